@@ -1,0 +1,3 @@
+"""rtcjax: batched planning for reaching through clutter (MuJoCo native + MJX)."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,137 @@
+"""MJX backend: all R robots × K samples in one jit-compiled vmap.
+
+The R robots' models are stacked leaf by leaf: a model field that differs
+between robots (sizes, masses, frictions, ...) gets a leading R axis and is
+vmapped; a field they share stays unbatched. Inside, a `lax.scan` over knots
+holds a `lax.scan` over engine steps that carries the running maxima of the
+per-object contact force and the gripper–wall contact flag.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compile_cache import enable_compilation_cache
+from .model import BatchModel
+from .rollout import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
+
+
+def _quiet_import_mjx():
+    # MJX prints a line about the optional Warp backend at import; we never use it.
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        from mujoco import mjx
+    return mjx
+
+
+def stack_models(mx_list):
+    """Stack R mjx.Models: returns (model, in_axes) for `jax.vmap`."""
+    import jax
+    import jax.numpy as jnp
+
+    leaves0, treedef = jax.tree_util.tree_flatten(mx_list[0])
+    all_leaves = [leaves0]
+    for r, mx in enumerate(mx_list[1:], 1):
+        leaves, td = jax.tree_util.tree_flatten(mx)
+        if td != treedef:
+            raise ValueError(f"robot {r}'s model has another static structure than robot 0's")
+        all_leaves.append(leaves)
+    stacked, axes = [], []
+    for i, l0 in enumerate(leaves0):
+        col = [np.asarray(ls[i]) for ls in all_leaves]
+        if all(c.shape == col[0].shape and np.array_equal(c, col[0], equal_nan=True) for c in col[1:]):
+            stacked.append(l0)
+            axes.append(None)
+        else:
+            stacked.append(jnp.stack([jnp.asarray(c) for c in col]))
+            axes.append(0)
+    return jax.tree_util.tree_unflatten(treedef, stacked), jax.tree_util.tree_unflatten(treedef, axes)
+
+
+class MjxRollout:
+    """Callable ``(x0, controls) -> Rollout`` on JAX's default device (GPU if any)."""
+
+    def __init__(self, bm: BatchModel, dtype: str = "float32"):
+        import jax
+
+        enable_compilation_cache()
+        self.mjx = _quiet_import_mjx()
+        self.bm = bm
+        self.dtype = dtype
+        mxs = [self.mjx.put_model(m) for m in bm.models]
+        self.mx, self.mx_axes = stack_models(mxs)
+        self._fn = jax.jit(self._build())
+
+    @classmethod
+    def cached(cls, bm: BatchModel, **kw) -> "MjxRollout":
+        key = ("mjx", tuple(sorted(kw.items())))
+        if key not in bm._cache:
+            bm._cache[key] = cls(bm, **kw)
+        return bm._cache[key]
+
+    def _build(self):
+        import jax
+        import jax.numpy as jnp
+
+        mjx, bm, idx = self.mjx, self.bm, self.bm.idx
+        S, nq = bm.steps_per_knot, bm.nq
+        fs, ss = jnp.asarray(idx.sens_force), jnp.asarray(idx.sens_static)
+
+        def one(m, x0, ctrls):
+            d = mjx.make_data(m)
+            d = d.replace(qpos=x0[:nq], qvel=x0[nq:])
+
+            def knot(d, u):
+                d = d.replace(ctrl=u)
+
+                def step(carry, _):
+                    d, fmax, st = carry
+                    d = mjx.step(m, d)
+                    f = jnp.sqrt(jnp.sum(d.sensordata[fs] ** 2, axis=-1))
+                    return (d, jnp.maximum(fmax, f), jnp.maximum(st, jnp.max(d.sensordata[ss]))), None
+
+                init = (d, jnp.zeros(bm.N, d.qpos.dtype), jnp.zeros((), d.qpos.dtype))
+                (d, fmax, st), _ = jax.lax.scan(step, init, None, length=S)
+                return d, (d.qpos, d.qvel, fmax, st > 0.5)
+
+            d, (q, v, f, st) = jax.lax.scan(knot, d, ctrls)
+            q = jnp.concatenate([x0[None, :nq], q], axis=0)
+            v = jnp.concatenate([x0[None, nq:], v], axis=0)
+            return q, v, f, st
+
+        per_sample = jax.vmap(one, in_axes=(None, 0, 0))
+        return jax.vmap(per_sample, in_axes=(self.mx_axes, 0, 0))
+
+    def __call__(self, x0, controls) -> Rollout:
+        import jax.numpy as jnp
+
+        bm, idx = self.bm, self.bm.idx
+        x, u = normalize_inputs(bm, x0, controls)
+        R, K, n = u.shape[:3]
+        dt = jnp.dtype(self.dtype)
+        q, v, f, st = self._fn(self.mx, jnp.asarray(x, dt), jnp.asarray(to_ctrl(u), dt))
+        q, v = np.asarray(q, np.float64), np.asarray(v, np.float64)
+        robot, objects = q[..., idx.robot_qpos], q[..., idx.obj_qpos]
+        return Rollout(
+            robot=robot,
+            objects=objects,
+            ee=ee_point(robot),
+            contact_force=np.asarray(f, np.float64),
+            robot_static_contact=np.asarray(st),
+            in_hand=in_hand(robot, objects),
+            unstable=diverged(q, v).any(axis=-1),
+            final_state=np.concatenate([q[:, :, -1], v[:, :, -1]], axis=-1),
+        )
+
+
+def device_summary() -> str:
+    """One line naming JAX's default device(s)."""
+    import jax
+
+    devs = jax.devices()
+    return f"{devs[0].platform}: {len(devs)} × {getattr(devs[0], 'device_kind', devs[0].platform)}"
+
+
+__all__ = ["MjxRollout", "stack_models", "device_summary"]

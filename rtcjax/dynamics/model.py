@@ -1,0 +1,128 @@
+"""`BatchModel`: R robots' scenes compiled into one model shape.
+
+Every robot r has its own scene and its own `mujoco.MjModel` (sizes, masses
+and frictions differ), but all share one `Layout` of object slots, so the
+native engine can run them in one `mujoco.batch.Batch` and MJX in one vmap.
+States are flat vectors ``x = [qpos, qvel]`` of length ``nx = nq + nv``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from ..scene.build import DEFAULT_TIMESTEP, Indices, Layout, build_model, indices, initial_qpos
+from ..scene.spec import Scene
+
+KNOT_DT = 0.375   # s each control is held (thesis ch. 4/5)
+N_KNOTS = 8
+
+
+@dataclass(frozen=True, eq=False)
+class BatchModel:
+    """Compiled models of R scenes sharing one layout.
+
+    Attributes:
+      scenes: the R scenes, in robot order.
+      layout: slot kinds shared by all robots (N slots).
+      models: R compiled planar MjModels of identical sizes.
+      idx: address maps (identical for every robot).
+      slots: per robot, the slot of each of its scene objects.
+      mask: (R, N) bool, True where a slot holds a real object.
+      goal_slot: (R,) int, slot of each robot's goal object.
+      knot_dt: seconds each control is held; steps_per_knot engine steps.
+    """
+
+    scenes: tuple[Scene, ...]
+    layout: Layout
+    models: tuple[mujoco.MjModel, ...]
+    idx: Indices
+    slots: tuple[np.ndarray, ...]
+    mask: np.ndarray
+    goal_slot: np.ndarray
+    knot_dt: float
+    steps_per_knot: int
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def R(self) -> int:
+        return len(self.scenes)
+
+    @property
+    def N(self) -> int:
+        return self.layout.n
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.models[0]
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def nx(self) -> int:
+        return self.model.nq + self.model.nv
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def initial_state(self) -> np.ndarray:
+        """(R, nx) states of every robot's scene at rest."""
+        x = np.zeros((self.R, self.nx))
+        for r, (s, m) in enumerate(zip(self.scenes, self.models)):
+            x[r, : self.nq] = initial_qpos(m, s, self.layout)
+        return x
+
+    def object_poses(self, x: np.ndarray) -> np.ndarray:
+        """(..., N, 3) slot poses from states (..., nx)."""
+        return np.asarray(x)[..., self.idx.obj_qpos]
+
+    def robot_pose(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x)[..., self.idx.robot_qpos]
+
+
+def make_batch_model(
+    scenes: Scene | list[Scene],
+    layout: Layout | None = None,
+    timestep: float = DEFAULT_TIMESTEP,
+    knot_dt: float = KNOT_DT,
+) -> BatchModel:
+    """Compile ``scenes`` (one or a list, one per robot) into a `BatchModel`."""
+    if isinstance(scenes, Scene):
+        scenes = [scenes]
+    scenes = list(scenes)
+    if not scenes:
+        raise ValueError("make_batch_model: need at least one scene")
+    layout = layout or (Layout.of(scenes[0]) if len(scenes) == 1 else Layout.covering(scenes))
+    steps = round(knot_dt / timestep)
+    if steps < 1 or abs(steps * timestep - knot_dt) > 1e-9 * max(1.0, knot_dt):
+        raise ValueError(f"knot_dt {knot_dt} s is not a whole number of {timestep} s steps")
+    models = tuple(build_model(s, layout, timestep) for s in scenes)
+    ref = models[0]
+    for r, m in enumerate(models[1:], 1):
+        if (m.nq, m.nv, m.nu, m.ngeom, m.nsensordata) != (ref.nq, ref.nv, ref.nu, ref.ngeom, ref.nsensordata):
+            raise ValueError(f"scene {r} does not compile to the shared model shape")
+    slots = tuple(layout.assign(s) for s in scenes)
+    mask = np.zeros((len(scenes), layout.n), bool)
+    for r, sl in enumerate(slots):
+        mask[r, sl] = True
+    goal = np.array([sl[s.goal_index] for s, sl in zip(scenes, slots)], dtype=np.int32)
+    return BatchModel(
+        scenes=tuple(scenes),
+        layout=layout,
+        models=models,
+        idx=indices(ref, layout.n),
+        slots=slots,
+        mask=mask,
+        goal_slot=goal,
+        knot_dt=knot_dt,
+        steps_per_knot=steps,
+    )

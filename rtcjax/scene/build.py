@@ -1,0 +1,384 @@
+"""Build the MuJoCo model of a scene with `mujoco.MjSpec`.
+
+Two models of the same scene exist:
+
+* the **planar** model (``build_model``), which both backends run: the gripper
+  and every object move on planar joints (slide x, slide y, hinge yaw), the
+  shelf's support friction is joint friction (Coulomb ``frictionloss`` plus a
+  little viscous damping), gravity is off, and every collision shape is one
+  that MJX's JAX collision code handles: vertical capsules for cylinders
+  (exactly a circle in the plane), boxes for boxes, gripper and walls.
+  All collision geometry shares one mid-plane band, so contacts are planar.
+* the **3-D** model (``build_model_3d``): objects on free joints with true
+  cylinder/box geoms standing on a floor under gravity (elliptic friction
+  cones). Native engine only; a "real world" for sim-to-real gaps and the
+  reference the planar friction is calibrated against.
+
+Objects occupy *slots*. A ``Layout`` fixes the shape kind of every slot so
+that scenes with fewer objects can share one compiled model shape: unused
+slots hold parked objects, far behind the robot, that never touch anything.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from . import gripper as G
+from .spec import Scene, SceneError, SceneObject
+
+GRAVITY = 9.81
+DEFAULT_TIMESTEP = 0.005       # s; see tests/dynamics/test_timestep.py
+THESIS_TIMESTEP = 0.0015       # s
+V_MAX = 0.25                   # m/s, actuator ctrlrange of vx, vy
+W_MAX = 1.0                    # rad/s, actuator ctrlrange of omega
+ROBOT_KV = 600.0               # N per (m/s) velocity-servo gain, x and y
+ROBOT_KV_YAW = 60.0            # N m per (rad/s)
+ROBOT_FORCE = 250.0            # N, actuator force limit (a wall stops the gripper)
+ROBOT_TORQUE = 100.0           # N m
+FINGER_KP = 400.0              # N/m
+FINGER_FORCE = 40.0            # N
+SUPPORT_DAMPING = 0.5          # N per (m/s) per kg, viscous part of support friction
+TORSION_FACTOR = 2.0 / 3.0     # torsional friction = factor * mu * m * g * r
+PLANE_HALF = 0.03              # m, half height of the collision band around Z_CENTRE
+PARK_X, PARK_Y, PARK_SPACING = -3.0, -3.0, 0.3  # m, where unused slots wait
+CONTACT_MARGIN = 0.0
+
+# contype / conaffinity bits
+_BIT_STATIC, _BIT_OBJECT, _BIT_ROBOT = 1, 2, 4
+
+# sensor dataspec bits and reductions (mjSENS_CONTACT intprm)
+_FOUND, _FORCE = 1, 2
+_REDUCE_MAXFORCE = 2
+
+KINDS = ("cylinder", "box")
+PARKED = {
+    "cylinder": SceneObject("parked", "cylinder", (0.03, 0.05), 1.0, 0.3, 0.0, 0.0),
+    "box": SceneObject("parked", "box", (0.04, 0.07, 0.05), 2.0, 0.5, 0.0, 0.0),
+}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Shape kind of each object slot, e.g. ``("cylinder",)*7 + ("box",)*3``."""
+
+    kinds: tuple[str, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.kinds)
+
+    @staticmethod
+    def of(scene: Scene) -> "Layout":
+        return Layout(tuple(o.shape for o in scene.objects))
+
+    @staticmethod
+    def covering(scenes: list[Scene]) -> "Layout":
+        """Smallest layout every scene fits: the largest scene's kinds, plus extras."""
+        base = list(max(scenes, key=lambda s: len(s.objects)).objects)
+        kinds = [o.shape for o in base]
+        for s in scenes:
+            for k in KINDS:
+                need = sum(o.shape == k for o in s.objects) - kinds.count(k)
+                kinds += [k] * max(need, 0)
+        return Layout(tuple(kinds))
+
+    def assign(self, scene: Scene) -> np.ndarray:
+        """Slot of each scene object, (N_scene,) int; scene order within a kind."""
+        free = {k: [i for i, kk in enumerate(self.kinds) if kk == k] for k in KINDS}
+        slots = []
+        for o in scene.objects:
+            if not free[o.shape]:
+                raise SceneError(f"scene has more {o.shape} objects than the layout's {self.kinds.count(o.shape)} slots")
+            slots.append(free[o.shape].pop(0))
+        return np.asarray(slots, dtype=np.int32)
+
+
+@dataclass(frozen=True)
+class Indices:
+    """Where things live in qpos/qvel/ctrl/sensordata of a built model."""
+
+    n_slots: int
+    robot_qpos: np.ndarray        # (3,) x, y, yaw
+    finger_qpos: np.ndarray       # (2,)
+    obj_qpos: np.ndarray          # (N, 3)
+    robot_qvel: np.ndarray        # (3,)
+    obj_qvel: np.ndarray          # (N, 3)
+    sens_force: np.ndarray        # (N, 3) contact force of each object's max contact
+    sens_static: np.ndarray       # (9,) found-flags gripper geom × wall
+    sens_obj_pose: np.ndarray     # (N, 3)
+    sens_robot_pose: np.ndarray   # (3,)
+    sens_ee: np.ndarray           # (3,)
+    nu: int
+
+
+def _slot_objects(scene: Scene, layout: Layout) -> tuple[list[SceneObject], np.ndarray, np.ndarray]:
+    """Per-slot objects (parked where unused), slot of each scene object, mask."""
+    slots = layout.assign(scene)
+    objs: list[SceneObject | None] = [None] * layout.n
+    for o, s in zip(scene.objects, slots):
+        objs[s] = o
+    mask = np.zeros(layout.n, bool)
+    mask[slots] = True
+    out = []
+    for i, o in enumerate(objs):
+        if o is None:
+            p = PARKED[layout.kinds[i]]
+            o = SceneObject(f"parked{i}", p.shape, p.size, p.mass, p.friction, PARK_X - PARK_SPACING * i, PARK_Y)
+        out.append(o)
+    return out, slots, mask
+
+
+def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool) -> list[str]:
+    s = scene.shelf
+    names = []
+    for name, r in s.walls().items():
+        spec.worldbody.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=[r.x, r.y, s.wall_height / 2.0],
+            size=[r.hx, r.hy, s.wall_height / 2.0],
+            contype=_BIT_STATIC,
+            conaffinity=_BIT_OBJECT | _BIT_ROBOT,
+            friction=[0.0, 0.005, 0.0001],
+            rgba=[0.6, 0.6, 0.6, 1.0],
+        )
+        names.append(name)
+    if floor:
+        spec.worldbody.add_geom(
+            name="floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[5.0, 5.0, 0.1],
+            contype=_BIT_STATIC,
+            conaffinity=_BIT_OBJECT,
+            friction=[0.0, 0.005, 0.0001],
+            rgba=[0.9, 0.9, 0.85, 1.0],
+        )
+    return names
+
+
+def _add_gripper(spec: mujoco.MjSpec, scene: Scene) -> list[str]:
+    r = scene.robot
+    body = spec.worldbody.add_body(name="gripper", pos=[0.0, 0.0, G.Z_CENTRE])
+    joint_kw = dict(damping=0.0, armature=0.0)
+    body.add_joint(name="robot_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], **joint_kw)
+    body.add_joint(name="robot_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0], **joint_kw)
+    body.add_joint(name="robot_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], **joint_kw)
+    geom_kw = dict(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        contype=_BIT_ROBOT,
+        conaffinity=_BIT_STATIC | _BIT_OBJECT,
+        friction=[0.0, 0.005, 0.0001],
+        rgba=[0.2, 0.3, 0.8, 1.0],
+    )
+    body.add_geom(name="palm", pos=[G.PALM_X, 0, 0], size=list(G.PALM_HALF), mass=G.BASE_MASS, **geom_kw)
+    body.add_site(name="ee", pos=[G.EE_OFFSET, 0, 0], size=[0.005, 0.005, 0.005])
+    names = ["palm"]
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        fb = body.add_body(name=f"finger_{side}", pos=[G.FINGER_X, sign * G.FINGER_Y_CLOSED, 0.0])
+        fb.add_joint(
+            name=f"finger_{side}",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0, sign, 0],
+            range=[0.0, G.FINGER_TRAVEL],
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            damping=5.0,
+        )
+        fb.add_geom(name=f"finger_{side}", size=list(G.FINGER_HALF), mass=G.FINGER_MASS, **geom_kw)
+        names.append(f"finger_{side}")
+    del r
+    return names
+
+
+def _add_actuators(spec: mujoco.MjSpec) -> None:
+    for jname, kv, limit, frc in (
+        ("robot_x", ROBOT_KV, V_MAX, ROBOT_FORCE),
+        ("robot_y", ROBOT_KV, V_MAX, ROBOT_FORCE),
+        ("robot_yaw", ROBOT_KV_YAW, W_MAX, ROBOT_TORQUE),
+    ):
+        a = spec.add_actuator(name=f"v_{jname}", target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_velocity(kv=kv)
+        a.ctrlrange = [-limit, limit]
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.forcerange = [-frc, frc]
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for side in ("left", "right"):
+        # force = kp * (travel * ctrl - q) - kv * qdot; ctrl 0 = closed, 1 = open
+        a = spec.add_actuator(name=f"p_finger_{side}", target=f"finger_{side}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        gain = np.zeros(10)
+        gain[0] = FINGER_KP * G.FINGER_TRAVEL
+        bias = np.zeros(10)
+        bias[1], bias[2] = -FINGER_KP, -2.0 * math.sqrt(FINGER_KP * G.FINGER_MASS)
+        a.gainprm, a.biasprm = gain, bias
+        a.ctrlrange = [0.0, 1.0]
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.forcerange = [-FINGER_FORCE, FINGER_FORCE]
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+def support_friction(o: SceneObject) -> tuple[float, float, float]:
+    """(linear Coulomb N, torsional Coulomb N m, linear damping N s/m) of the shelf under ``o``."""
+    f = o.friction * o.mass * GRAVITY
+    r = o.size[0] if o.shape == "cylinder" else 0.5 * (o.size[0] + o.size[1])
+    return f, TORSION_FACTOR * f * r, SUPPORT_DAMPING * o.mass
+
+
+def _object_geom_kw(o: SceneObject, planar: bool) -> dict:
+    kw = dict(
+        contype=_BIT_OBJECT,
+        conaffinity=_BIT_STATIC | _BIT_OBJECT | _BIT_ROBOT,
+        friction=[o.friction, 0.005, 0.0001],
+        mass=o.mass,
+        rgba=[0.8, 0.4, 0.2, 1.0],
+    )
+    if o.shape == "cylinder":
+        r = o.size[0]
+        if planar:
+            kw.update(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r, PLANE_HALF, 0.0])
+        else:
+            kw.update(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, o.size[1], 0.0])
+    else:
+        hz = PLANE_HALF if planar else o.size[2]
+        kw.update(type=mujoco.mjtGeom.mjGEOM_BOX, size=[o.size[0], o.size[1], hz])
+    return kw
+
+
+def _add_objects(spec: mujoco.MjSpec, objs: list[SceneObject], planar: bool) -> None:
+    for i, o in enumerate(objs):
+        if planar:
+            body = spec.worldbody.add_body(name=f"obj{i}", pos=[0.0, 0.0, G.Z_CENTRE])
+            fl, ft, damp = support_friction(o)
+            body.add_joint(name=f"obj{i}_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], frictionloss=fl, damping=damp)
+            body.add_joint(name=f"obj{i}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0], frictionloss=fl, damping=damp)
+            body.add_joint(name=f"obj{i}_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], frictionloss=ft)
+        else:
+            body = spec.worldbody.add_body(name=f"obj{i}", pos=[o.x, o.y, o.half_height])
+            body.add_freejoint(name=f"obj{i}_free")
+        body.add_geom(name=f"obj{i}", **_object_geom_kw(o, planar))
+
+
+def _add_sensors(spec: mujoco.MjSpec, n: int, grip: list[str], walls: list[str]) -> None:
+    geom = mujoco.mjtObj.mjOBJ_GEOM
+    for i in range(n):
+        spec.add_sensor(name=f"force{i}", type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=geom, objname=f"obj{i}",
+                        intprm=[_FORCE, _REDUCE_MAXFORCE, 1])
+    for g in grip:
+        for w in walls:
+            spec.add_sensor(name=f"static_{g}_{w}", type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=geom, objname=g,
+                            reftype=geom, refname=w, intprm=[_FOUND, 0, 1])
+    jnt = mujoco.mjtObj.mjOBJ_JOINT
+    for i in range(n):
+        for ax in ("x", "y", "yaw"):
+            spec.add_sensor(name=f"pose{i}_{ax}", type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=jnt, objname=f"obj{i}_{ax}")
+    for ax in ("x", "y", "yaw"):
+        spec.add_sensor(name=f"robot_{ax}", type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=jnt, objname=f"robot_{ax}")
+    spec.add_sensor(name="ee", type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ee")
+
+
+def _spec_common(timestep: float, planar: bool) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec()
+    spec.modelname = "rtc_planar" if planar else "rtc_3d"
+    o = spec.option
+    o.timestep = timestep
+    o.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    o.gravity = [0.0, 0.0, 0.0] if planar else [0.0, 0.0, -GRAVITY]
+    o.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL if planar else mujoco.mjtCone.mjCONE_ELLIPTIC
+    o.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    o.iterations = 8 if planar else 50
+    o.ls_iterations = 8 if planar else 50
+    spec.compiler.degree = False
+    return spec
+
+
+def build_spec(scene: Scene, layout: Layout | None = None, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjSpec:
+    """MjSpec of the planar model of ``scene`` (objects in ``layout`` slots)."""
+    layout = layout or Layout.of(scene)
+    objs, _, _ = _slot_objects(scene, layout)
+    spec = _spec_common(timestep, planar=True)
+    walls = _add_walls(spec, scene, floor=False)
+    grip = _add_gripper(spec, scene)
+    _add_objects(spec, objs, planar=True)
+    _add_actuators(spec)
+    _add_sensors(spec, layout.n, grip, walls)
+    return spec
+
+
+def initial_qpos(model: mujoco.MjModel, scene: Scene, layout: Layout | None = None) -> np.ndarray:
+    """qpos of the planar model with the scene's robot and object poses, (nq,)."""
+    layout = layout or Layout.of(scene)
+    objs, _, _ = _slot_objects(scene, layout)
+    idx = indices(model, layout.n)
+    q = model.qpos0.copy()
+    q[idx.robot_qpos] = [scene.robot.x, scene.robot.y, scene.robot.yaw]
+    for i, o in enumerate(objs):
+        q[idx.obj_qpos[i]] = [o.x, o.y, o.yaw]
+    return q
+
+
+def build_model(scene: Scene, layout: Layout | None = None, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjModel:
+    """Compiled planar model; the scene's initial state is its keyframe ``start``."""
+    spec = build_spec(scene, layout, timestep)
+    model = spec.compile()
+    q = initial_qpos(model, scene, layout)
+    spec.add_key(name="start", qpos=q.tolist())
+    return spec.compile()
+
+
+def build_model_3d(scene: Scene, timestep: float = 0.002) -> mujoco.MjModel:
+    """Compiled 3-D model: free-jointed objects on a floor under gravity (native only)."""
+    spec = _spec_common(timestep, planar=False)
+    _add_walls(spec, scene, floor=True)
+    _add_gripper(spec, scene)
+    _add_objects(spec, list(scene.objects), planar=False)
+    _add_actuators(spec)
+    model = spec.compile()
+    q = model.qpos0.copy()
+    r = scene.robot
+    q[:3] = [r.x, r.y, r.yaw]
+    spec.add_key(name="start", qpos=q.tolist())
+    return spec.compile()
+
+
+def export_xml(scene: Scene, path: str, timestep: float = DEFAULT_TIMESTEP) -> None:
+    """Write the planar model as MJCF, loadable by ``mujoco.MjModel.from_xml_path``."""
+    spec = build_spec(scene, timestep=timestep)
+    model = spec.compile()
+    spec.add_key(name="start", qpos=initial_qpos(model, scene).tolist())
+    with open(path, "w") as f:
+        f.write(spec.to_xml())
+
+
+def indices(model: mujoco.MjModel, n_slots: int) -> Indices:
+    """Address maps of a planar model with ``n_slots`` objects."""
+
+    def jq(name):
+        return model.jnt_qposadr[model.joint(name).id]
+
+    def jv(name):
+        return model.jnt_dofadr[model.joint(name).id]
+
+    def sa(name):
+        s = model.sensor(name)
+        return np.arange(model.sensor_adr[s.id], model.sensor_adr[s.id] + model.sensor_dim[s.id])
+
+    axes = ("x", "y", "yaw")
+    static = [model.sensor(i).name for i in range(model.nsensor) if model.sensor(i).name.startswith("static_")]
+    return Indices(
+        n_slots=n_slots,
+        robot_qpos=np.array([jq(f"robot_{a}") for a in axes]),
+        finger_qpos=np.array([jq("finger_left"), jq("finger_right")]),
+        obj_qpos=np.array([[jq(f"obj{i}_{a}") for a in axes] for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
+        robot_qvel=np.array([jv(f"robot_{a}") for a in axes]),
+        obj_qvel=np.array([[jv(f"obj{i}_{a}") for a in axes] for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
+        sens_force=np.array([sa(f"force{i}") for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
+        sens_static=np.concatenate([sa(n) for n in static]),
+        sens_obj_pose=np.array([[sa(f"pose{i}_{a}")[0] for a in axes] for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
+        sens_robot_pose=np.array([sa(f"robot_{a}")[0] for a in axes]),
+        sens_ee=sa("ee"),
+        nu=model.nu,
+    )
