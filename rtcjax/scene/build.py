@@ -41,11 +41,14 @@ ROBOT_FORCE = 250.0            # N, actuator force limit (a wall stops the gripp
 ROBOT_TORQUE = 100.0           # N m
 FINGER_KP = 400.0              # N/m
 FINGER_FORCE = 40.0            # N
-SUPPORT_DAMPING = 0.5          # N per (m/s) per kg, viscous part of support friction
-TORSION_FACTOR = 2.0 / 3.0     # torsional friction = factor * mu * m * g * r
+# Support friction of the shelf under an object (see support_friction()).
+COULOMB_FRACTION = 0.2         # share of mu*m*g held as per-axis Coulomb joint friction
+SLIP_SPEED = 0.05              # m/s at which the viscous part supplies the rest of mu*m*g
+TORSION_FACTOR = 2.0 / 3.0     # torsional friction radius = factor * footprint radius
 PLANE_HALF = 0.03              # m, half height of the collision band around Z_CENTRE
 PARK_X, PARK_Y, PARK_SPACING = -3.0, -3.0, 0.3  # m, where unused slots wait
 CONTACT_MARGIN = 0.0
+LOW_FRICTION = 0.1             # walls, floor and gripper: contacts take the larger friction, the object's
 
 # contype / conaffinity bits
 _BIT_STATIC, _BIT_OBJECT, _BIT_ROBOT = 1, 2, 4
@@ -143,7 +146,7 @@ def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool) -> list[str]:
             size=[r.hx, r.hy, s.wall_height / 2.0],
             contype=_BIT_STATIC,
             conaffinity=_BIT_OBJECT | _BIT_ROBOT,
-            friction=[0.0, 0.005, 0.0001],
+            friction=[LOW_FRICTION, 0.005, 0.0001],
             rgba=[0.6, 0.6, 0.6, 1.0],
         )
         names.append(name)
@@ -154,7 +157,7 @@ def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool) -> list[str]:
             size=[5.0, 5.0, 0.1],
             contype=_BIT_STATIC,
             conaffinity=_BIT_OBJECT,
-            friction=[0.0, 0.005, 0.0001],
+            friction=[LOW_FRICTION, 0.005, 0.0001],
             rgba=[0.9, 0.9, 0.85, 1.0],
         )
     return names
@@ -171,7 +174,7 @@ def _add_gripper(spec: mujoco.MjSpec, scene: Scene) -> list[str]:
         type=mujoco.mjtGeom.mjGEOM_BOX,
         contype=_BIT_ROBOT,
         conaffinity=_BIT_STATIC | _BIT_OBJECT,
-        friction=[0.0, 0.005, 0.0001],
+        friction=[LOW_FRICTION, 0.005, 0.0001],
         rgba=[0.2, 0.3, 0.8, 1.0],
     )
     body.add_geom(name="palm", pos=[G.PALM_X, 0, 0], size=list(G.PALM_HALF), mass=G.BASE_MASS, **geom_kw)
@@ -221,11 +224,23 @@ def _add_actuators(spec: mujoco.MjSpec) -> None:
         a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
-def support_friction(o: SceneObject) -> tuple[float, float, float]:
-    """(linear Coulomb N, torsional Coulomb N m, linear damping N s/m) of the shelf under ``o``."""
+def support_friction(o: SceneObject) -> tuple[float, float, float, float]:
+    """Joint friction standing in for the shelf's Coulomb friction under ``o``.
+
+    Returns (frictionloss N, damping N s/m) of the slide joints and
+    (frictionloss N m, damping N m s/rad) of the yaw hinge. Per-axis Coulomb
+    friction alone is a square limit surface: an object sliding along x would
+    keep its full static friction along y and stick to whatever pushes it
+    sideways. So only ``COULOMB_FRACTION`` of mu*m*g is Coulomb (it holds
+    objects still) and the rest is isotropic viscous friction reaching mu*m*g
+    at ``SLIP_SPEED``; calibrated against free-jointed objects on a floor
+    (tests/dynamics/test_calibration.py).
+    """
     f = o.friction * o.mass * GRAVITY
-    r = o.size[0] if o.shape == "cylinder" else 0.5 * (o.size[0] + o.size[1])
-    return f, TORSION_FACTOR * f * r, SUPPORT_DAMPING * o.mass
+    r = TORSION_FACTOR * (o.size[0] if o.shape == "cylinder" else math.hypot(o.size[0], o.size[1]))
+    a = COULOMB_FRACTION
+    c = (1.0 - a) * f / SLIP_SPEED
+    return a * f, c, a * f * r, c * r * r
 
 
 def _object_geom_kw(o: SceneObject, planar: bool) -> dict:
@@ -252,10 +267,10 @@ def _add_objects(spec: mujoco.MjSpec, objs: list[SceneObject], planar: bool) -> 
     for i, o in enumerate(objs):
         if planar:
             body = spec.worldbody.add_body(name=f"obj{i}", pos=[0.0, 0.0, G.Z_CENTRE])
-            fl, ft, damp = support_friction(o)
-            body.add_joint(name=f"obj{i}_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], frictionloss=fl, damping=damp)
-            body.add_joint(name=f"obj{i}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0], frictionloss=fl, damping=damp)
-            body.add_joint(name=f"obj{i}_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], frictionloss=ft)
+            fl, dl, ft, dt = support_friction(o)
+            body.add_joint(name=f"obj{i}_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], frictionloss=fl, damping=dl)
+            body.add_joint(name=f"obj{i}_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0], frictionloss=fl, damping=dl)
+            body.add_joint(name=f"obj{i}_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], frictionloss=ft, damping=dt)
         else:
             body = spec.worldbody.add_body(name=f"obj{i}", pos=[o.x, o.y, o.half_height])
             body.add_freejoint(name=f"obj{i}_free")

@@ -251,7 +251,10 @@ def _check_values(scene: Scene) -> None:
         where = f"objects[{i}]"
         if o.shape not in SHAPES:
             raise SceneError(f"{where}.shape: unknown shape {o.shape!r} (expected one of {', '.join(SHAPES)})")
-        fields = ("radius", "half_height") if o.shape == "cylinder" else ("half_extents[0]", "half_extents[1]", "half_extents[2]")
+        if o.shape == "cylinder":
+            fields = ("radius", "half_height")
+        else:
+            fields = ("half_extents[0]", "half_extents[1]", "half_extents[2]")
         if len(o.size) != len(fields):
             raise SceneError(f"{where}.size: expected {len(fields)} numbers for a {o.shape}, got {o.size!r}")
         for f, v in zip(fields, o.size):

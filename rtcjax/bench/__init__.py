@@ -1,0 +1,1 @@
+"""Benchmarks shipped with the package (run by `rtc bench` and benchmarks/)."""

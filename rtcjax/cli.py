@@ -1,0 +1,262 @@
+"""The `rtc` command: thin shells over the library.
+
+Errors in user input (a malformed scene, wrong control shapes, an unknown
+backend) print one line ``rtc: error: …`` and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="rtcjax: batched planning for reaching through clutter.")
+scene_app = typer.Typer(no_args_is_help=True, help="Make, check, draw and export scene files.")
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (numbers, not tests).")
+app.add_typer(scene_app, name="scene")
+app.add_typer(bench_app, name="bench")
+
+
+class UserError(Exception):
+    """Bad input from the user: reported in one line, exit status 2."""
+
+
+def _fail(msg: str) -> None:
+    typer.echo(f"rtc: error: {msg}", err=True)
+    raise typer.Exit(2)
+
+
+def _load_scene(path: Path):
+    from .scene import SceneError, load
+
+    try:
+        return load(path)
+    except SceneError as e:
+        _fail(str(e))
+
+
+# ---------------------------------------------------------------------------
+# rtc scene ...
+
+
+@scene_app.command("random")
+def scene_random(
+    preset: str = typer.Option("ch4", help="ch3, ch4, ch4-boxes or ch5"),
+    seed: int = typer.Option(0, help="random seed (same seed, same scene)"),
+    objects: Optional[int] = typer.Option(None, "--objects", help="override the preset's object count"),
+    out: Path = typer.Option(..., "-o", "--out", help="scene JSON to write"),
+):
+    """Write a random collision-free scene."""
+    from .scene import SceneError, save
+    from .scene.random import random_scene
+
+    try:
+        scene = random_scene(preset, seed, n_objects=objects)
+    except SceneError as e:
+        _fail(str(e))
+    save(scene, out)
+    typer.echo(f"wrote {out}: preset {preset}, seed {seed}, {len(scene.objects)} objects, goal {scene.goal}")
+
+
+@scene_app.command("validate")
+def scene_validate(path: Path = typer.Argument(..., help="scene JSON")):
+    """Check a scene file; prints 'ok' or one line naming the bad field (exit 2)."""
+    scene = _load_scene(path)
+    typer.echo(f"ok: {path}: {len(scene.objects)} objects, goal {scene.goal}")
+
+
+@scene_app.command("render")
+def scene_render(
+    path: Path = typer.Argument(..., help="scene JSON"),
+    out: Path = typer.Option(..., "-o", "--out", help="picture to write (PNG, SVG, PDF)"),
+):
+    """Draw the scene top-down: shelf, objects with names, goal highlighted, gripper."""
+    from .scene.render import render_scene
+
+    scene = _load_scene(path)
+    render_scene(scene, path=out, title=path.name)
+    typer.echo(f"wrote {out}")
+
+
+@scene_app.command("export")
+def scene_export(
+    path: Path = typer.Argument(..., help="scene JSON"),
+    out: Path = typer.Option(..., "-o", "--out", help="MJCF XML to write"),
+    timestep: Optional[float] = typer.Option(None, help="engine timestep (s); default the library's"),
+):
+    """Write the planar MuJoCo model the engine runs (loadable by mujoco.MjModel.from_xml_path)."""
+    from .scene.build import DEFAULT_TIMESTEP, export_xml
+
+    scene = _load_scene(path)
+    ts = DEFAULT_TIMESTEP if timestep is None else timestep
+    if not (ts > 0):
+        _fail("--timestep must be positive")
+    export_xml(scene, str(out), timestep=ts)
+    typer.echo(f"wrote {out} (timestep {ts} s)")
+
+
+# ---------------------------------------------------------------------------
+# rtc rollout
+
+
+def _save_rollout(out: Path, r, bm) -> None:
+    import numpy as np
+
+    np.savez(
+        out,
+        robot=r.robot[0],
+        objects=r.objects[0][..., bm.slots[0], :],
+        ee=r.ee[0],
+        contact_force=r.contact_force[0][..., bm.slots[0]],
+        robot_static_contact=r.robot_static_contact[0],
+        in_hand=r.in_hand[0][..., bm.slots[0]],
+        unstable=r.unstable[0],
+        names=np.array(bm.scenes[0].names),
+    )
+
+
+@app.command("rollout")
+def rollout_cmd(
+    path: Path = typer.Argument(..., help="scene JSON"),
+    controls: Path = typer.Option(..., "--controls", help="controls .npy of shape (B, n, 4): vx, vy, omega, open"),
+    backend: str = typer.Option("auto", help="auto, native or mjx"),
+    out: Path = typer.Option(..., "-o", "--out", help=".npz to write"),
+):
+    """Roll out B control sequences from the scene's start; write knot states to .npz."""
+    import numpy as np
+
+    from .dynamics import BACKENDS, make_batch_model, rollout
+
+    if backend not in BACKENDS:
+        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    scene = _load_scene(path)
+    try:
+        u = np.load(controls, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        _fail(f"{controls}: cannot read controls ({e})")
+    if u.ndim != 3 or u.shape[-1] != 4 or u.shape[0] < 1 or u.shape[1] < 1:
+        _fail(f"{controls}: controls must have shape (B, n, 4), got {u.shape}")
+    if not np.issubdtype(u.dtype, np.number) or not np.all(np.isfinite(u)):
+        _fail(f"{controls}: controls must be finite numbers")
+    bm = make_batch_model(scene)
+    t = time.perf_counter()
+    r = rollout(bm, bm.initial_state(), u[None], backend=backend)
+    dt = time.perf_counter() - t
+    _save_rollout(out, r, bm)
+    n_unstable = int(r.unstable.sum())
+    typer.echo(f"wrote {out}: {u.shape[0]} rollouts × {u.shape[1]} knots in {dt:.2f} s ({n_unstable} unstable)")
+
+
+# ---------------------------------------------------------------------------
+# rtc demo (the README's main job for now)
+
+
+@app.command("demo")
+def demo(
+    preset: str = typer.Option("ch4", help="scene preset"),
+    seed: int = typer.Option(0, help="scene and noise seed"),
+    samples: int = typer.Option(120, help="noisy rollouts in the batch"),
+    backend: str = typer.Option("auto", help="auto, native or mjx"),
+    out: Path = typer.Option(Path("out"), "-o", "--out", help="folder for scene.json, rollouts.png, best.gif"),
+):
+    """Generate a random scene, roll out a batch of noisy reaches, render them, print throughput."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from .dynamics import BACKENDS, N_KNOTS, default_backend, make_batch_model, rollout
+    from .scene import SceneError, save
+    from .scene.random import random_scene
+    from .scene.render import render_frames_gif, render_scene
+
+    if backend not in BACKENDS:
+        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if samples < 1:
+        _fail("--samples must be at least 1")
+    backend = default_backend() if backend == "auto" else backend
+    try:
+        scene = random_scene(preset, seed)
+    except SceneError as e:
+        _fail(str(e))
+    out.mkdir(parents=True, exist_ok=True)
+    save(scene, out / "scene.json")
+    bm = make_batch_model(scene)
+    goal = scene.objects[scene.goal_index]
+    r0 = scene.robot
+    # straight-line reach: end-effector to just short of the goal, fingers open in the second half
+    dist = np.hypot(goal.x - r0.x, goal.y - r0.y) - 0.18 - 0.035
+    heading = np.arctan2(goal.y - r0.y, goal.x - r0.x)
+    T = N_KNOTS * bm.knot_dt
+    base = np.zeros((N_KNOTS, 4))
+    base[:, 0], base[:, 1] = dist / T * np.cos(heading), dist / T * np.sin(heading)
+    base[:, 2] = (heading - r0.yaw) / T
+    base[N_KNOTS // 2 :, 3] = 1.0
+    rng = np.random.default_rng(seed)
+    u = base[None] + rng.normal(0, 0.04, (samples, N_KNOTS, 4)) * [1, 1, 1, 0]
+    u[0] = base
+    typer.echo(f"scene {preset} seed {seed}: {len(scene.objects)} objects; backend {backend}; {samples} rollouts of {T:.1f} s")
+    times = []
+    for _ in tqdm(range(3), desc="rollout batches", unit="batch", file=sys.stderr):
+        t = time.perf_counter()
+        r = rollout(bm, bm.initial_state(), u[None], backend=backend)
+        times.append(time.perf_counter() - t)
+    steady = min(times[1:])
+    steps = samples * N_KNOTS * bm.steps_per_knot
+    g = bm.goal_slot[0]
+    dgoal = np.hypot(*(r.ee[0, :, -1] - r.objects[0, :, -1, g, :2]).T)
+    best = int(np.argmin(np.where(r.unstable[0], np.inf, dgoal)))
+    render_scene(scene, path=out / "rollouts.png", robot_pose=r.robot[0, best, -1], object_poses=r.objects[0, best, -1][bm.slots[0]],
+                 opening=1.0, trail=r.robot[0, best], title=f"{preset} seed {seed}: best of {samples} (ee–goal {dgoal[best]*100:.1f} cm)")
+    render_frames_gif(scene, r.robot[0, best], r.objects[0, best][:, bm.slots[0]], u[best, np.r_[0, :N_KNOTS], 3].clip(0, 1),
+                      out / "best.gif")
+    typer.echo(f"first call {times[0]:.2f} s (includes compile/setup), steady {steady*1e3:.1f} ms per batch")
+    typer.echo(f"throughput: {samples/steady:,.0f} rollouts/s, {steps/steady:,.0f} engine steps/s")
+    typer.echo(f"best rollout {best}: end-effector {dgoal[best]*100:.1f} cm from the goal; max contact force "
+               f"{r.contact_force[0, best].max():.1f} N; wrote {out}/scene.json, rollouts.png, best.gif")
+
+
+# ---------------------------------------------------------------------------
+# rtc bench rollout
+
+
+@bench_app.command("rollout")
+def bench_rollout(
+    objects: str = typer.Option("10,20", help="object counts, comma separated"),
+    batches: str = typer.Option("1,15,120,480,4096,16384", help="batch sizes, comma separated"),
+    engines: str = typer.Option("native,mjx,raw-batch,raw-rollout", help="engines, comma separated"),
+    knots: int = typer.Option(8, help="knots per rollout"),
+    repeats: int = typer.Option(3, help="timed repeats per config (median)"),
+    max_seconds: float = typer.Option(30.0, help="skip configs predicted to take longer than this per call"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+):
+    """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
+    from .bench import rollout as br
+
+    try:
+        objs = tuple(int(v) for v in objects.split(","))
+        bs = tuple(int(v) for v in batches.split(","))
+    except ValueError:
+        _fail("--objects and --batches take comma-separated integers")
+    engs = tuple(e.strip() for e in engines.split(","))
+    bad = [e for e in engs if e not in ("native", "mjx", "raw-batch", "raw-rollout")]
+    if bad:
+        _fail(f"unknown engine {bad[0]!r}")
+    log = (lambda s: print(s, file=sys.stderr)) if as_json else print
+    rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log)
+    if as_json:
+        typer.echo(json.dumps(br.as_json(rows), indent=1))
+    else:
+        hw = br.hardware()
+        typer.echo(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}\n")
+        typer.echo(br.table(rows))
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,203 @@
+"""`World`: the executing environment the online replanner acts in.
+
+The world runs the native engine on its own model of the scene, which the
+planner never reads: the planar model (optionally with mass/friction
+mismatch) or the 3-D free-joint model as a "real world". It executes one
+control knot at a time and reports the state the planner observes, in the
+planar model's coordinates ``x = [qpos, qvel]``.
+
+Physics uncertainty follows the thesis: at every engine step each object
+moving faster than ``noise_speed`` (0.05 m/s) gets Gaussian noise added to
+its planar velocity. The thesis's std (0.02 m/s) was per 0.0015 s step; the
+std here is scaled by sqrt(timestep / 0.0015) so that the diffusion per
+second is the same at any timestep.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import mujoco
+import numpy as np
+
+from ..scene.build import THESIS_TIMESTEP, Layout, build_model, build_model_3d, indices
+from ..scene.spec import Scene
+from .model import BatchModel
+from .rollout import diverged, in_hand, to_ctrl
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """Multiplicative model error of the world relative to the planner's model."""
+
+    mass_scale: float = 1.0
+    friction_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class KnotReport:
+    """What executing one knot did. Shapes: N object slots."""
+
+    x: np.ndarray                 # (nx,) observed planar state after the knot
+    contact_force: np.ndarray     # (N,) max contact force on each object (N)
+    robot_static_contact: bool
+    in_hand: np.ndarray           # (N,) bool
+    unstable: bool
+    time: float                   # simulated seconds since the world started
+
+
+def _scaled(scene: Scene, mm: Mismatch) -> Scene:
+    objs = tuple(replace(o, mass=o.mass * mm.mass_scale, friction=o.friction * mm.friction_scale) for o in scene.objects)
+    return replace(scene, objects=objs)
+
+
+class World:
+    """A single executing simulation of robot 0 of ``bm`` (side effects live here).
+
+    Args:
+      bm: the planner's batch model (its layout and knot duration are used).
+      robot: which robot's scene to execute.
+      noise_std: thesis velocity-noise std (m/s per 0.0015 s step); 0 = none.
+      noise_speed: objects slower than this (m/s) get no noise.
+      mismatch: mass/friction scaling of the world's model.
+      real: "planar" (the planner's model family) or "3d" (free joints + floor).
+      seed: seed of the world's noise generator.
+    """
+
+    def __init__(
+        self,
+        bm: BatchModel,
+        robot: int = 0,
+        noise_std: float = 0.0,
+        noise_speed: float = 0.05,
+        mismatch: Mismatch | None = None,
+        real: str = "planar",
+        seed: int = 0,
+    ):
+        if real not in ("planar", "3d"):
+            raise ValueError(f"unknown world model {real!r}; choose planar or 3d")
+        if noise_std < 0:
+            raise ValueError("noise_std must be non-negative")
+        self.bm, self.robot, self.real = bm, robot, real
+        self.noise_speed = noise_speed
+        self.rng = np.random.default_rng(seed)
+        scene = _scaled(bm.scenes[robot], mismatch or Mismatch())
+        self.layout: Layout = bm.layout
+        self.slots = bm.slots[robot]
+        if real == "planar":
+            self.model = build_model(scene, bm.layout, bm.timestep)
+            self._pidx = indices(self.model, bm.N)
+        else:
+            self.model = build_model_3d(scene, timestep=bm.timestep)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        mujoco.mj_forward(self.model, self.data)
+        self.noise_std_step = noise_std * np.sqrt(bm.timestep / THESIS_TIMESTEP)
+        self.time = 0.0
+        self._obj_v = self._object_velocity_adr()
+        self._contact_geoms = self._object_geoms()
+        m = self.model
+        self._floor = m.geom("floor").id if real == "3d" else -2
+        self._static_geoms = set(np.nonzero(m.geom_bodyid == 0)[0].tolist()) - {self._floor}
+        self._robot_geoms = {m.geom(n).id for n in ("palm", "finger_left", "finger_right")}
+
+    # -- addressing ---------------------------------------------------------
+    def _object_velocity_adr(self) -> np.ndarray:
+        """(n_scene, 2) qvel addresses of each scene object's planar velocity."""
+        m = self.model
+        if self.real == "planar":
+            return self._pidx.obj_qvel[self.slots][:, :2]
+        return np.array([[m.jnt_dofadr[m.joint(f"obj{i}_free").id] + k for k in (0, 1)] for i in range(len(self.slots))])
+
+    def _object_geoms(self) -> np.ndarray:
+        m = self.model
+        if self.real == "planar":
+            return np.array([m.geom(f"obj{s}").id for s in self.slots])
+        return np.array([m.geom(f"obj{i}").id for i in range(len(self.slots))])
+
+    # -- observation --------------------------------------------------------
+    def observe(self) -> np.ndarray:
+        """(nx,) planar state of the world as the planner's model encodes it."""
+        bm, d = self.bm, self.data
+        if self.real == "planar":
+            return np.concatenate([d.qpos, d.qvel]).copy()
+        x = bm.initial_state()[self.robot].copy()
+        idx, nq = bm.idx, bm.nq
+        x[idx.robot_qpos] = d.qpos[:3]
+        x[idx.finger_qpos] = d.qpos[3:5]
+        x[nq + idx.robot_qvel] = d.qvel[:3]
+        for i, s in enumerate(self.slots):
+            jq = self.model.jnt_qposadr[self.model.joint(f"obj{i}_free").id]
+            jv = self.model.jnt_dofadr[self.model.joint(f"obj{i}_free").id]
+            p, quat = d.qpos[jq : jq + 3], d.qpos[jq + 3 : jq + 7]
+            yaw = np.arctan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]), 1 - 2 * (quat[2] ** 2 + quat[3] ** 2))
+            x[idx.obj_qpos[s]] = [p[0], p[1], yaw]
+            x[nq + idx.obj_qvel[s]] = [d.qvel[jv], d.qvel[jv + 1], d.qvel[jv + 5]]
+        return x
+
+    def snapshot(self) -> Scene:
+        """The robot's scene with the world's current robot and object poses."""
+        x = self.observe()
+        scene = self.bm.scenes[self.robot]
+        poses = self.bm.object_poses(x)[self.slots]
+        rp = self.bm.robot_pose(x)
+        return replace(scene.with_poses(poses), robot=replace(scene.robot, x=float(rp[0]), y=float(rp[1]), yaw=float(rp[2])))
+
+    # -- execution ----------------------------------------------------------
+    def _max_contact(self) -> tuple[np.ndarray, bool]:
+        m, d = self.model, self.data
+        force = np.zeros(self.bm.N)
+        static = False
+        f6 = np.zeros(6)
+        world_geoms, robot_geoms, floor = self._static_geoms, self._robot_geoms, self._floor
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g = (con.geom1, con.geom2)
+            if (g[0] in robot_geoms and g[1] in world_geoms) or (g[1] in robot_geoms and g[0] in world_geoms):
+                static = True
+            if floor in g:
+                continue
+            mujoco.mj_contactForce(m, d, c, f6)
+            fn = float(np.linalg.norm(f6[:3]))
+            for i, gid in enumerate(self._contact_geoms):
+                if gid in g:
+                    s = self.slots[i]
+                    force[s] = max(force[s], fn)
+        return force, static
+
+    def step(self, control) -> KnotReport:
+        """Execute one control (4,) for one knot; returns the `KnotReport`."""
+        u = np.asarray(control, dtype=np.float64)
+        if u.shape != (4,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"control must be 4 finite numbers, got {control!r}")
+        m, d = self.model, self.data
+        d.ctrl[:] = to_ctrl(u)
+        force = np.zeros(self.bm.N)
+        static = False
+        bad = False
+        for _ in range(self.bm.steps_per_knot):
+            if self.noise_std_step > 0:
+                v = d.qvel[self._obj_v]
+                moving = np.hypot(v[:, 0], v[:, 1]) > self.noise_speed
+                if moving.any():
+                    noise = self.rng.normal(0.0, self.noise_std_step, size=v.shape)
+                    d.qvel[self._obj_v[moving]] += noise[moving]
+            mujoco.mj_step(m, d)
+            f, s = self._max_contact()
+            force = np.maximum(force, f)
+            static |= s
+            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qvel)):
+                bad = True
+                break
+        self.time += self.bm.knot_dt
+        x = self.observe()
+        bm = self.bm
+        unstable = bad or bool(diverged(x[: bm.nq], x[bm.nq :]))
+        return KnotReport(
+            x=x,
+            contact_force=force,
+            robot_static_contact=bool(static),
+            in_hand=in_hand(bm.robot_pose(x), bm.object_poses(x)),
+            unstable=unstable,
+            time=self.time,
+        )
