@@ -26,11 +26,39 @@ def _quiet_import_mjx():
     return mjx
 
 
+# Static (numpy) model fields that may differ between robots without changing
+# what the compiled step computes: keyframes are unused by a rollout and the
+# heightfield bound is read only for heightfield collisions (there are none).
+_UNUSED_STATIC = ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl", "_impl.geom_rbound_hfield")
+
+
+def _harmonize(mx_list):
+    """Give every robot's model robot 0's values of the unused static fields."""
+    ref = mx_list[0]
+
+    def get(m, path):
+        for part in path.split("."):
+            m = getattr(m, part)
+        return m
+
+    fields = [f for f in _UNUSED_STATIC if _has(ref, f)]
+    return [ref] + [m.tree_replace({f: get(ref, f) for f in fields}) for m in mx_list[1:]]
+
+
+def _has(m, path) -> bool:
+    for part in path.split("."):
+        if not hasattr(m, part):
+            return False
+        m = getattr(m, part)
+    return True
+
+
 def stack_models(mx_list):
     """Stack R mjx.Models: returns (model, in_axes) for `jax.vmap`."""
     import jax
     import jax.numpy as jnp
 
+    mx_list = _harmonize(list(mx_list))
     leaves0, treedef = jax.tree_util.tree_flatten(mx_list[0])
     all_leaves = [leaves0]
     for r, mx in enumerate(mx_list[1:], 1):

@@ -39,8 +39,8 @@ ROBOT_KV = 600.0               # N per (m/s) velocity-servo gain, x and y
 ROBOT_KV_YAW = 60.0            # N m per (rad/s)
 ROBOT_FORCE = 250.0            # N, actuator force limit (a wall stops the gripper)
 ROBOT_TORQUE = 100.0           # N m
-FINGER_KP = 400.0              # N/m
-FINGER_FORCE = 40.0            # N
+FINGER_KP = 2000.0             # N/m
+FINGER_FORCE = 150.0           # N
 # Support friction of the shelf under an object (see support_friction()).
 COULOMB_FRACTION = 0.2         # share of mu*m*g held as per-axis Coulomb joint friction
 SLIP_SPEED = 0.05              # m/s at which the viscous part supplies the rest of mu*m*g

@@ -15,7 +15,7 @@ from .geometry import Rect
 
 EE_OFFSET = 0.18          # end-effector point ahead of the base (m)
 OPEN_GAP = 0.077          # inner gap with fingers open (m)
-CLOSED_GAP = 0.004        # inner gap with fingers closed (m)
+CLOSED_GAP = 0.0          # inner gap with fingers closed (m): flush, no wedge for objects
 
 PALM_X = 0.095            # palm centre ahead of the base (m)
 PALM_HALF = (0.02, 0.065, 0.02)  # palm half sizes (x, y, z) (m)

@@ -1,0 +1,116 @@
+"""Behaviour of the batched rollout core, asserted on both backends."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rtcjax.scene import gripper as G
+
+from .conftest import FREE, IN_HAND, K, N_KNOTS, PUSH, UNSTABLE, WALL, probe_inputs
+
+
+def _knot_s(bm):
+    return bm.knot_dt
+
+
+def test_shapes(probe, probe_model):
+    _, r = probe
+    R, N, n = probe_model.R, probe_model.N, N_KNOTS
+    assert r.robot.shape == (R, K, n + 1, 3)
+    assert r.objects.shape == (R, K, n + 1, N, 3)
+    assert r.ee.shape == (R, K, n + 1, 2)
+    assert r.contact_force.shape == (R, K, n, N)
+    assert r.robot_static_contact.shape == (R, K, n)
+    assert r.in_hand.shape == (R, K, n + 1, N)
+    assert r.unstable.shape == (R, K)
+    assert r.final_state.shape == (R, K, probe_model.nx)
+
+
+def test_free_motion_ends_where_velocities_say(probe, probe_model):
+    _, r = probe
+    T = N_KNOTS * probe_model.knot_dt
+    for rob in range(probe_model.R):
+        end = r.robot[rob, FREE, -1]
+        np.testing.assert_allclose(end, [0.1 * T, 0.05 * T, 0.2 * T], atol=2e-3)
+        # each knot advances by velocity × knot time
+        np.testing.assert_allclose(np.diff(r.robot[rob, FREE, :, 0]), 0.1 * probe_model.knot_dt, atol=1.5e-3)
+        # nothing touched: no force, no wall, no object moved
+        assert r.contact_force[rob, FREE].max() < 1e-6
+        assert not r.robot_static_contact[rob, FREE].any()
+        np.testing.assert_allclose(r.objects[rob, FREE, -1], r.objects[rob, FREE, 0], atol=1e-6)
+
+
+def test_push_moves_pushed_object_not_distant_neighbours(probe, probe_model, probe_inputs_fx):
+    _, r = probe
+    for rob in range(probe_model.R):
+        goal = probe_model.goal_slot[rob]
+        real = np.nonzero(probe_model.mask[rob])[0]
+        pushed = [s for s in real if s != goal][0]
+        d = r.objects[rob, PUSH, -1] - r.objects[rob, PUSH, 0]
+        assert d[pushed, 0] > 0.05, f"pushed object moved only {d[pushed, 0]:.3f} m"
+        assert r.contact_force[rob, PUSH, :, pushed].max() > 1.0
+        for s in range(probe_model.N):
+            if s != pushed:
+                assert np.abs(d[s, :2]).max() < 1e-4, f"slot {s} moved {d[s]} though far from the push"
+        # the gripper stopped after 2 knots, the object stopped too (friction)
+        v_last = r.objects[rob, PUSH, -1, pushed, 0] - r.objects[rob, PUSH, -2, pushed, 0]
+        assert abs(v_last) < 0.01
+
+
+def test_wall_stops_gripper_and_sets_static_flag(probe, probe_model):
+    _, r = probe
+    for rob in range(probe_model.R):
+        y = r.robot[rob, WALL, :, 1]
+        free_end = 0.25 + 0.2 * N_KNOTS * probe_model.knot_dt
+        wall_stop = probe_model.scenes[rob].shelf.y_max - G.PALM_HALF[1]   # palm touches first
+        assert y[-1] < free_end - 0.05, "the wall did not stop the gripper"
+        assert abs(y[-1] - wall_stop) < 0.01, f"gripper stopped at y {y[-1]:.3f}, wall face at {wall_stop:.3f}"
+        assert not r.robot_static_contact[rob, WALL, 0]
+        assert r.robot_static_contact[rob, WALL, -1]
+        assert not r.robot_static_contact[rob, PUSH].any()
+
+
+def test_object_between_open_fingers_is_reported(probe, probe_model):
+    _, r = probe
+    for rob in range(probe_model.R):
+        goal = probe_model.goal_slot[rob]
+        assert not r.in_hand[rob, IN_HAND, 0, goal]
+        assert r.in_hand[rob, IN_HAND, -1, goal]
+        assert r.in_hand[rob, IN_HAND, -1].sum() == 1
+        # the goal was not pushed: it entered the hand without contact
+        assert r.contact_force[rob, IN_HAND, :, goal].max() < 1e-6
+        assert not r.in_hand[rob, PUSH].any()
+
+
+def test_unstable_rollout_is_flagged_not_raised(probe, probe_model):
+    _, r = probe
+    assert r.unstable[:, UNSTABLE].all()
+    assert not r.unstable[:, :UNSTABLE].any(), "a diverged sample must not taint its neighbours"
+
+
+def test_backends_agree_at_every_knot(native_probe, mjx_probe, probe_model):
+    """Parity: same scenes and controls on mjx (float32) and native (float64).
+
+    Tolerances: 3 mm and 0.03 rad on poses at every knot, forces within
+    15 % + 1 N, identical contact and in-hand flags.
+    """
+    ok = ~native_probe.unstable
+    assert np.array_equal(ok, ~mjx_probe.unstable)
+    a, b = native_probe, mjx_probe
+    np.testing.assert_allclose(a.robot[ok][..., :2], b.robot[ok][..., :2], atol=3e-3)
+    np.testing.assert_allclose(a.robot[ok][..., 2], b.robot[ok][..., 2], atol=3e-2)
+    np.testing.assert_allclose(a.objects[ok][..., :2], b.objects[ok][..., :2], atol=3e-3)
+    np.testing.assert_allclose(a.objects[ok][..., 2], b.objects[ok][..., 2], atol=3e-2)
+    np.testing.assert_allclose(a.contact_force[ok], b.contact_force[ok], rtol=0.15, atol=1.0)
+    assert np.array_equal(a.robot_static_contact[ok], b.robot_static_contact[ok])
+    assert np.array_equal(a.in_hand[ok], b.in_hand[ok])
+
+
+def test_padded_slot_stays_parked(probe, probe_model):
+    _, r = probe
+    parked = np.nonzero(~probe_model.mask[1])[0]
+    assert len(parked) == 1
+    p = r.objects[1, :, :, parked[0]]
+    ok = ~r.unstable[1]
+    np.testing.assert_allclose(p[ok], p[ok][:, :1].repeat(N_KNOTS + 1, axis=1), atol=1e-9)
+    assert r.contact_force[1][ok][..., parked[0]].max() == 0.0
