@@ -6,8 +6,12 @@ backend) print one line ``rtc: error: …`` and exit with status 2.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Optional
@@ -28,6 +32,39 @@ class UserError(Exception):
 def _fail(msg: str) -> None:
     typer.echo(f"rtc: error: {msg}", err=True)
     raise typer.Exit(2)
+
+
+@contextlib.contextmanager
+def _output(out: Path):
+    """Yield a scratch path (same name, in a fresh folder beside ``out``); on success move it to ``out``.
+
+    A failed command leaves no half-written ``out``; a folder that does not
+    exist or cannot be written is a user error, not a traceback.
+    """
+    out = Path(out)
+    try:
+        tmpdir = tempfile.mkdtemp(prefix=".rtc-", dir=out.parent)
+    except OSError as e:
+        _fail(f"{out}: cannot write ({e.strerror or e})")
+    try:
+        tmp = Path(tmpdir) / out.name
+        try:
+            yield tmp
+            os.replace(tmp, out)
+        except OSError as e:
+            _fail(f"{out}: cannot write ({e.strerror or e})")
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _positive_ints(value: str, option: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(v) for v in value.split(","))
+    except ValueError:
+        _fail(f"{option}: expected comma-separated integers, got {value!r}")
+    if any(v < 1 for v in vals):
+        _fail(f"{option}: expected positive integers, got {value!r}")
+    return vals
 
 
 def _load_scene(path: Path):
@@ -57,8 +94,9 @@ def scene_random(
     try:
         scene = random_scene(preset, seed, n_objects=objects)
     except SceneError as e:
-        _fail(str(e))
-    save(scene, out)
+        _fail(str(e).replace("n_objects:", "--objects:", 1))
+    with _output(out) as tmp:
+        save(scene, tmp)
     typer.echo(f"wrote {out}: preset {preset}, seed {seed}, {len(scene.objects)} objects, goal {scene.goal}")
 
 
@@ -75,10 +113,16 @@ def scene_render(
     out: Path = typer.Option(..., "-o", "--out", help="picture to write (PNG, SVG, PDF)"),
 ):
     """Draw the scene top-down: shelf, objects with names, goal highlighted, gripper."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
     from .scene.render import render_scene
 
+    fmt = out.suffix.lower().lstrip(".")
+    if fmt not in FigureCanvasBase.get_supported_filetypes():  # no suffix: matplotlib would write `out`.png
+        _fail(f"{out}: unknown picture format {out.suffix or '(no suffix)'!r} (use .png, .svg or .pdf)")
     scene = _load_scene(path)
-    render_scene(scene, path=out, title=path.name)
+    with _output(out) as tmp:
+        render_scene(scene, path=tmp, title=path.name)
     typer.echo(f"wrote {out}")
 
 
@@ -95,7 +139,8 @@ def scene_export(
     ts = DEFAULT_TIMESTEP if timestep is None else timestep
     if not (ts > 0):
         _fail("--timestep must be positive")
-    export_xml(scene, str(out), timestep=ts)
+    with _output(out) as tmp:
+        export_xml(scene, str(tmp), timestep=ts)
     typer.echo(f"wrote {out} (timestep {ts} s)")
 
 
@@ -106,17 +151,18 @@ def scene_export(
 def _save_rollout(out: Path, r, bm) -> None:
     import numpy as np
 
-    np.savez(
-        out,
-        robot=r.robot[0],
-        objects=r.objects[0][..., bm.slots[0], :],
-        ee=r.ee[0],
-        contact_force=r.contact_force[0][..., bm.slots[0]],
-        robot_static_contact=r.robot_static_contact[0],
-        in_hand=r.in_hand[0][..., bm.slots[0]],
-        unstable=r.unstable[0],
-        names=np.array(bm.scenes[0].names),
-    )
+    with _output(out) as tmp, open(tmp, "wb") as f:  # a file object: np.savez then writes exactly `out`
+        np.savez(
+            f,
+            robot=r.robot[0],
+            objects=r.objects[0][..., bm.slots[0], :],
+            ee=r.ee[0],
+            contact_force=r.contact_force[0][..., bm.slots[0]],
+            robot_static_contact=r.robot_static_contact[0],
+            in_hand=r.in_hand[0][..., bm.slots[0]],
+            unstable=r.unstable[0],
+            names=np.array(bm.scenes[0].names),
+        )
 
 
 @app.command("rollout")
@@ -138,10 +184,13 @@ def rollout_cmd(
         u = np.load(controls, allow_pickle=False)
     except (OSError, ValueError) as e:
         _fail(f"{controls}: cannot read controls ({e})")
+    if not isinstance(u, np.ndarray):  # an .npz archive
+        u.close()
+        _fail(f"{controls}: controls must be one .npy array, not an .npz archive")
     if u.ndim != 3 or u.shape[-1] != 4 or u.shape[0] < 1 or u.shape[1] < 1:
         _fail(f"{controls}: controls must have shape (B, n, 4), got {u.shape}")
-    if not np.issubdtype(u.dtype, np.number) or not np.all(np.isfinite(u)):
-        _fail(f"{controls}: controls must be finite numbers")
+    if u.dtype.kind not in "iuf" or not np.all(np.isfinite(u)):
+        _fail(f"{controls}: controls must be finite real numbers, got dtype {u.dtype} or non-finite values")
     bm = make_batch_model(scene)
     t = time.perf_counter()
     r = rollout(bm, bm.initial_state(), u[None], backend=backend)
@@ -181,7 +230,10 @@ def demo(
         scene = random_scene(preset, seed)
     except SceneError as e:
         _fail(str(e))
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        _fail(f"{out}: cannot make the output folder ({e.strerror or e})")
     save(scene, out / "scene.json")
     bm = make_batch_model(scene)
     goal = scene.objects[scene.goal_index]
@@ -235,17 +287,23 @@ def bench_rollout(
     """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
     from .bench import rollout as br
 
-    try:
-        objs = tuple(int(v) for v in objects.split(","))
-        bs = tuple(int(v) for v in batches.split(","))
-    except ValueError:
-        _fail("--objects and --batches take comma-separated integers")
+    from .scene import SceneError
+
+    objs = _positive_ints(objects, "--objects")
+    bs = _positive_ints(batches, "--batches")
+    if knots < 1:
+        _fail(f"--knots: expected a positive integer, got {knots}")
+    if repeats < 1:
+        _fail(f"--repeats: expected a positive integer, got {repeats}")
     engs = tuple(e.strip() for e in engines.split(","))
     bad = [e for e in engs if e not in ("native", "mjx", "raw-batch", "raw-rollout")]
     if bad:
         _fail(f"unknown engine {bad[0]!r}")
     log = (lambda s: print(s, file=sys.stderr)) if as_json else print
-    rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log)
+    try:
+        rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log)
+    except SceneError as e:
+        _fail(f"--objects: {str(e).removeprefix('n_objects: ')}")
     if as_json:
         typer.echo(json.dumps(br.as_json(rows), indent=1))
     else:

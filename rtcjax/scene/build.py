@@ -31,7 +31,7 @@ from . import gripper as G
 from .spec import Scene, SceneError, SceneObject
 
 GRAVITY = 9.81
-DEFAULT_TIMESTEP = 0.005       # s; see tests/dynamics/test_timestep.py
+DEFAULT_TIMESTEP = 0.0075      # s (50 steps a knot); see tests/dynamics/test_timestep.py
 THESIS_TIMESTEP = 0.0015       # s
 V_MAX = 0.25                   # m/s, actuator ctrlrange of vx, vy
 W_MAX = 1.0                    # rad/s, actuator ctrlrange of omega
@@ -364,8 +364,10 @@ def export_xml(scene: Scene, path: str, timestep: float = DEFAULT_TIMESTEP) -> N
     spec = build_spec(scene, timestep=timestep)
     model = spec.compile()
     spec.add_key(name="start", qpos=initial_qpos(model, scene).tolist())
+    from .mjcf import restore_precision
+
     with open(path, "w") as f:
-        f.write(spec.to_xml())
+        f.write(restore_precision(spec.to_xml(), spec))
 
 
 def indices(model: mujoco.MjModel, n_slots: int) -> Indices:
