@@ -81,13 +81,19 @@ def stack_models(mx_list):
 class MjxRollout:
     """Callable ``(x0, controls) -> Rollout`` on JAX's default device (GPU if any)."""
 
-    def __init__(self, bm: BatchModel, dtype: str = "float32"):
+    def __init__(self, bm: BatchModel, dtype: str = "float32", sequential: bool | None = None):
         import jax
 
         enable_compilation_cache()
         self.mjx = _quiet_import_mjx()
         self.bm = bm
         self.dtype = dtype
+        # On a CPU, vmap buys nothing over a sequential map (XLA runs a batch on
+        # one core either way) and the batched LAPACK Cholesky of the Newton
+        # solver deadlocks jaxlib 0.10's intra-op pool once batch × nv³ passes
+        # its parallel threshold (seen at 15 samples of a 10-object shelf on 2
+        # cores). So on a CPU every (robot, sample) runs in a `lax.map`.
+        self.sequential = jax.default_backend() == "cpu" if sequential is None else sequential
         mxs = [self.mjx.put_model(m) for m in bm.models]
         self.mx, self.mx_axes = stack_models(mxs)
         self._fn = jax.jit(self._build())
@@ -129,6 +135,23 @@ class MjxRollout:
             v = jnp.concatenate([x0[None, nq:], v], axis=0)
             return q, v, f, st
 
+        if self.sequential:
+            axes = jax.tree_util.tree_structure(self.mx).flatten_up_to(self.mx_axes)
+
+            def flat(mx, x0, ctrls):
+                R, K = x0.shape[:2]
+                rob = jnp.repeat(jnp.arange(R), K)
+
+                def body(args):
+                    r, x, u = args
+                    leaves, treedef = jax.tree_util.tree_flatten(mx)
+                    m = treedef.unflatten([l if a is None else l[r] for l, a in zip(leaves, axes)])
+                    return one(m, x, u)
+
+                out = jax.lax.map(body, (rob, x0.reshape(R * K, *x0.shape[2:]), ctrls.reshape(R * K, *ctrls.shape[2:])))
+                return jax.tree_util.tree_map(lambda a: a.reshape(R, K, *a.shape[1:]), out)
+
+            return flat
         per_sample = jax.vmap(one, in_axes=(None, 0, 0))
         return jax.vmap(per_sample, in_axes=(self.mx_axes, 0, 0))
 

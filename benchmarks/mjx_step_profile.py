@@ -1,0 +1,138 @@
+#!/usr/bin/env python3
+"""Where an MJX step's time goes, and what the solver settings cost.
+
+For a 10- and a 20-object shelf at one batch size, times ``jit(vmap(scan of
+mjx.step))`` under variants of the model options:
+
+* ``default``          — the model as rtcjax builds it (Newton, 8 iterations, 8 line-search),
+* ``iter4`` / ``iter2`` / ``iter1`` — fewer solver iterations (line search likewise),
+* ``cg8``              — the CG solver instead of Newton,
+* ``no-contact``       — contacts disabled (collision detection and contact
+  constraints skipped): full − no-contact ≈ what contacts cost,
+* ``no-constraint``    — all constraints off: what is left is smooth dynamics
+  and kinematics.
+
+Also reports the model's collision-pair count after contype/affinity filtering
+(MJX collides a fixed set of candidate pairs every step) and the accuracy
+cost of fewer iterations: the mean final object-position difference to the
+default over the batch (m), for a push-through-clutter control.
+
+  python benchmarks/mjx_step_profile.py [--batch 4096] [--steps 50] [--objects 10,20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--batch", type=int, default=4096)
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--objects", default="10,20")
+    args = ap.parse_args()
+
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+
+    from rtcjax.bench.rollout import PRESET_FOR, hardware
+    from rtcjax.dynamics import make_batch_model
+    from rtcjax.dynamics.mjx_backend import _quiet_import_mjx
+    from rtcjax.dynamics.rollout import to_ctrl
+    from rtcjax.scene.random import random_scene
+
+    mjx = _quiet_import_mjx()
+    hw = hardware()
+    print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}")
+    B, S = args.batch, args.steps
+    print(f"\nbatch {B}, {S} steps per call, float32\n")
+    print("| objects | variant | collision pairs | ms / call | steps/s | µs / step (batch) | share of default | mean |Δ obj pos| vs default (m) |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|")
+    for n_obj in (int(s) for s in args.objects.split(",")):
+        scene = random_scene(PRESET_FOR.get(n_obj, "ch5"), 0, n_objects=n_obj)
+        bm = make_batch_model(scene)
+        base = bm.model
+        npair = _pair_count(base)
+        x0 = bm.initial_state()[0]
+        rng = np.random.default_rng(0)
+        u = np.zeros((B, 4))
+        u[:, 0] = 0.2 + rng.normal(0, 0.04, B)
+        u[:, 1] = rng.normal(0, 0.04, B)
+        ctrl = jnp.asarray(to_ctrl(u[:, None])[:, 0], jnp.float32)
+
+        def variant(name):
+            m = _copy(base)
+            o = m.opt
+            if name.startswith("iter"):
+                o.iterations = o.ls_iterations = int(name[4:])
+            elif name == "cg8":
+                o.solver = mujoco.mjtSolver.mjSOL_CG
+            elif name == "no-contact":
+                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+            elif name == "no-constraint":
+                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+            return m
+
+        ref_pos = None
+        base_time = None
+        for name in ("default", "iter4", "iter2", "iter1", "cg8", "no-contact", "no-constraint"):
+            m = variant(name)
+            mx = mjx.put_model(m)
+
+            def run(ctrl, mx=mx):
+                def one(c):
+                    d = mjx.make_data(mx)
+                    d = d.replace(qpos=jnp.asarray(x0[: bm.nq], jnp.float32), ctrl=c)
+
+                    def body(d, _):
+                        return mjx.step(mx, d), None
+
+                    d, _ = jax.lax.scan(body, d, None, length=S)
+                    return d.qpos
+
+                return jax.vmap(one)(ctrl)
+
+            fn = jax.jit(run)
+            t = time.perf_counter()
+            q = np.asarray(fn(ctrl))
+            comp = time.perf_counter() - t
+            times = []
+            for _ in range(5):
+                t = time.perf_counter()
+                jax.block_until_ready(fn(ctrl))
+                times.append(time.perf_counter() - t)
+            sec = float(np.median(times))
+            if name == "default":
+                ref_pos, base_time = q[:, bm.idx.obj_qpos][..., :2], sec
+            err = float(np.abs(q[:, bm.idx.obj_qpos][..., :2] - ref_pos).max(axis=-1).mean())
+            print(
+                f"| {n_obj} | {name} | {npair} | {sec*1e3:.1f} | {B*S/sec:,.0f} | {sec/S*1e6:.1f} | {sec/base_time:.2f} | {err:.2e} |"
+                f"  <!-- compile {comp:.1f} s -->",
+                flush=True,
+            )
+
+
+def _copy(m):
+    import copy
+
+    return copy.copy(m)
+
+
+def _pair_count(m) -> int:
+    """Geom pairs that pass contype/conaffinity filtering and are not in one body."""
+    n = 0
+    for i in range(m.ngeom):
+        for j in range(i + 1, m.ngeom):
+            if m.geom_bodyid[i] == m.geom_bodyid[j]:
+                continue
+            if (m.geom_contype[i] & m.geom_conaffinity[j]) or (m.geom_contype[j] & m.geom_conaffinity[i]):
+                n += 1
+    return n
+
+
+if __name__ == "__main__":
+    main()

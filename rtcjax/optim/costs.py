@@ -1,0 +1,217 @@
+"""Cost terms of the thesis (ch. 4, eqs. 4.1–4.3; ch. 5's blocker term), pure and jittable.
+
+Every function takes arrays shaped as in `rtcjax.dynamics.Rollout` — R robots,
+K samples, n knots, N object slots — and works on numpy or JAX arrays alike
+(``xp`` is ``numpy`` or ``jax.numpy``). Distances are metres, forces newtons,
+costs unitless.
+
+A `Task` says, per robot, what the cost asks for: reach the goal slot, or push
+an object slot to a target point (a human's high-level action).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from ..scene import gripper as G
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Weights, thresholds and success tests (defaults: thesis chapter 4)."""
+
+    w_goal: float = 2000.0          # per metre of end-effector → goal distance at the final knot
+    w_heading: float = 0.09         # metres of distance per radian of heading error
+    reach_tol: float = 0.057        # m: ee–goal distance under which the heading term is dropped and the goal test may pass
+    w_push: float = 2000.0          # per metre of pushed object → target distance at the final knot
+    push_tol_cylinder: float = 0.10  # m: push success radius for cylinders
+    push_tol_box: float = 0.05      # m: push success radius for boxes
+    w_outside: float = 300.0        # per object per knot outside the shelf region
+    outside_margin_x: float = 0.015  # m: region is x_min … x_max − margin
+    outside_margin_y: float = 0.025  # m: region is y_min + margin … y_max − margin
+    w_force: float = 50.0           # per object per knot whose max contact force exceeds the threshold
+    force_threshold: float = 60.0   # N
+    w_static: float = 300.0         # per knot in which the gripper touches a wall
+    w_blocker: float = 0.0          # per non-goal object in the hand at the final knot (ch. 5: 450)
+    success_threshold: float = 70.0  # total cost under which a trajectory counts as feasible
+
+    @classmethod
+    def preset(cls, name: str) -> "CostConfig":
+        """'ch4' (default values) or 'ch5' (thesis chapter 5)."""
+        if name == "ch4":
+            return cls()
+        if name == "ch5":
+            return cls(w_goal=4000.0, reach_tol=0.06, w_force=30.0, force_threshold=40.0, w_blocker=450.0, success_threshold=20.0)
+        raise ValueError(f"unknown cost preset {name!r}; choose ch4 or ch5")
+
+    def with_(self, **kw) -> "CostConfig":
+        return replace(self, **kw)
+
+
+class Task(NamedTuple):
+    """What each robot's cost asks for (a pytree of (R, …) arrays).
+
+    goal_slot: (R,) int, the goal object's slot.
+    push_slot: (R,) int, slot of the object to push, or −1 to reach the goal.
+    target: (R, 2) push target (m); ignored when reaching.
+    push_tol: (R,) push success radius (m).
+    region: (R, 4) shelf region x_lo, x_hi, y_lo, y_hi for the outside term (m).
+    mask: (R, N) bool, slots holding real objects (parked padding is never costed).
+    """
+
+    goal_slot: np.ndarray
+    push_slot: np.ndarray
+    target: np.ndarray
+    push_tol: np.ndarray
+    region: np.ndarray
+    mask: np.ndarray
+
+
+class Breakdown(NamedTuple):
+    """Per-term costs, each (R, K); ``total`` is their sum."""
+
+    reach: np.ndarray
+    push: np.ndarray
+    outside: np.ndarray
+    force: np.ndarray
+    static: np.ndarray
+    blocker: np.ndarray
+    total: np.ndarray
+
+
+TERMS = ("reach", "push", "outside", "force", "static", "blocker")
+
+
+def shelf_region(scene, cfg: CostConfig) -> tuple[float, float, float, float]:
+    s = scene.shelf
+    return (s.x_min, s.x_max - cfg.outside_margin_x, s.y_min + cfg.outside_margin_y, s.y_max - cfg.outside_margin_y)
+
+
+def reach_task(bm, cfg: CostConfig = CostConfig()) -> Task:
+    """The autonomous task for every robot of a `BatchModel`: reach its goal."""
+    R = bm.R
+    return Task(
+        goal_slot=np.asarray(bm.goal_slot, np.int32),
+        push_slot=np.full(R, -1, np.int32),
+        target=np.zeros((R, 2)),
+        push_tol=np.full(R, cfg.push_tol_cylinder),
+        region=np.array([shelf_region(s, cfg) for s in bm.scenes]),
+        mask=np.asarray(bm.mask),
+    )
+
+
+def with_push(task: Task, robot: int, slot: int, target, tol: float) -> Task:
+    """``task`` with robot ``robot`` pushing ``slot`` to ``target`` (x, y)."""
+    push, tgt, ptol = task.push_slot.copy(), task.target.copy(), task.push_tol.copy()
+    push[robot], tgt[robot], ptol[robot] = slot, np.asarray(target, float), tol
+    return task._replace(push_slot=push, target=tgt, push_tol=ptol)
+
+
+def with_reach(task: Task, robot: int) -> Task:
+    push = task.push_slot.copy()
+    push[robot] = -1
+    return task._replace(push_slot=push)
+
+
+def _take(a, idx, xp):
+    """a (R, K, ..., N) → (R, K, ...) at per-robot slot idx (R,)."""
+    idx = xp.clip(idx, 0, a.shape[-1] - 1)
+    shape = (a.shape[0],) + (1,) * (a.ndim - 1)
+    return xp.take_along_axis(a, xp.reshape(idx, shape), axis=-1)[..., 0]
+
+
+def reach_distance(robot_final, goal_xy, cfg: CostConfig, xp=np):
+    """(…) reach distance d: ee → goal centre, plus w_heading · heading error while d ≥ reach_tol.
+
+    robot_final (…, 3) base poses; goal_xy (…, 2).
+    """
+    ex = robot_final[..., 0] + G.EE_OFFSET * xp.cos(robot_final[..., 2])
+    ey = robot_final[..., 1] + G.EE_OFFSET * xp.sin(robot_final[..., 2])
+    d = xp.hypot(goal_xy[..., 0] - ex, goal_xy[..., 1] - ey)
+    bearing = xp.arctan2(goal_xy[..., 1] - robot_final[..., 1], goal_xy[..., 0] - robot_final[..., 0])
+    err = xp.abs(xp.arctan2(xp.sin(bearing - robot_final[..., 2]), xp.cos(bearing - robot_final[..., 2])))
+    return xp.where(d < cfg.reach_tol, d, d + cfg.w_heading * err)
+
+
+def goal_reached(robot_final, objects_final, in_hand_final, goal_slot, cfg: CostConfig, xp=np):
+    """(R, K) bool: the goal object sits between the fingers, ee within reach_tol of it."""
+    gx = _take(objects_final[..., 0], goal_slot, xp)
+    gy = _take(objects_final[..., 1], goal_slot, xp)
+    ex = robot_final[..., 0] + G.EE_OFFSET * xp.cos(robot_final[..., 2])
+    ey = robot_final[..., 1] + G.EE_OFFSET * xp.sin(robot_final[..., 2])
+    near = xp.hypot(gx - ex, gy - ey) < cfg.reach_tol
+    return near & _take(in_hand_final, goal_slot, xp)
+
+
+def breakdown(ro, task: Task, cfg: CostConfig, xp=np) -> Breakdown:
+    """Per-term costs of a batch of rollouts ``ro`` (a `Rollout`) under ``task``."""
+    objects, robot = ro.objects, ro.robot
+    mask = xp.asarray(task.mask)[:, None, None, :]  # (R, 1, 1, N)
+    fin_obj, fin_rob = objects[:, :, -1], robot[:, :, -1]
+    pushing = xp.asarray(task.push_slot) >= 0  # (R,)
+
+    gxy = xp.stack([_take(fin_obj[..., 0], task.goal_slot, xp), _take(fin_obj[..., 1], task.goal_slot, xp)], -1)
+    reach = cfg.w_goal * reach_distance(fin_rob, gxy, cfg, xp)
+
+    tgt = xp.asarray(task.target)
+    px = _take(fin_obj[..., 0], task.push_slot, xp) - tgt[:, None, 0]
+    py = _take(fin_obj[..., 1], task.push_slot, xp) - tgt[:, None, 1]
+    push = cfg.w_push * xp.hypot(px, py)
+
+    reg = xp.asarray(task.region)[:, None, None, None, :]
+    ox, oy = objects[:, :, 1:, :, 0], objects[:, :, 1:, :, 1]
+    out = (ox < reg[..., 0]) | (ox > reg[..., 1]) | (oy < reg[..., 2]) | (oy > reg[..., 3])
+    outside = cfg.w_outside * xp.sum(out & mask, axis=(-1, -2))
+
+    hard = (ro.contact_force > cfg.force_threshold) & mask
+    force = cfg.w_force * xp.sum(hard, axis=(-1, -2))
+
+    static = cfg.w_static * xp.sum(ro.robot_static_contact, axis=-1)
+
+    goal_onehot = xp.arange(objects.shape[-2])[None, :] == xp.asarray(task.goal_slot)[:, None]  # (R, N)
+    others = ro.in_hand[:, :, -1] & xp.asarray(task.mask)[:, None, :] & ~goal_onehot[:, None, :]
+    blocker = cfg.w_blocker * xp.sum(others, axis=-1)
+
+    reach = xp.where(pushing[:, None], 0.0, reach)
+    push = xp.where(pushing[:, None], push, 0.0)
+    total = reach + push + outside + force + static + blocker
+    unstable = xp.asarray(ro.unstable)
+    total = xp.where(unstable | ~xp.isfinite(total), xp.inf, total)
+    return Breakdown(reach, push, outside * 1.0, force * 1.0, static * 1.0, blocker * 1.0, total)
+
+
+def success(ro, task: Task, bd: Breakdown, cfg: CostConfig, xp=np):
+    """(R, K) bool: the trajectory is feasible and ends in its task's goal test.
+
+    Reach: total ≤ success_threshold and the goal is in the hand.
+    Push: the object ends within push_tol of the target and the shared
+    penalties (outside, force, static, blocker) total ≤ success_threshold.
+    """
+    fin_obj = ro.objects[:, :, -1]
+    reached = goal_reached(ro.robot[:, :, -1], fin_obj, ro.in_hand[:, :, -1], task.goal_slot, cfg, xp)
+    ok_reach = (bd.total <= cfg.success_threshold) & reached
+    px = _take(fin_obj[..., 0], task.push_slot, xp) - xp.asarray(task.target)[:, None, 0]
+    py = _take(fin_obj[..., 1], task.push_slot, xp) - xp.asarray(task.target)[:, None, 1]
+    penalties = bd.outside + bd.force + bd.static + bd.blocker
+    ok_push = (xp.hypot(px, py) <= xp.asarray(task.push_tol)[:, None]) & (penalties <= cfg.success_threshold)
+    ok = xp.where(xp.asarray(task.push_slot)[:, None] >= 0, ok_push, ok_reach)
+    return ok & ~xp.asarray(ro.unstable)
+
+
+__all__ = [
+    "CostConfig",
+    "Task",
+    "Breakdown",
+    "TERMS",
+    "reach_task",
+    "with_push",
+    "with_reach",
+    "reach_distance",
+    "goal_reached",
+    "breakdown",
+    "success",
+    "shelf_region",
+]
