@@ -146,6 +146,18 @@ def goal_reached(robot_final, objects_final, in_hand_final, goal_slot, cfg: Cost
     return near & _take(in_hand_final, goal_slot, xp)
 
 
+def truncate(ro, h: int):
+    """The `Rollout` ``ro`` cut after knot ``h`` (1 … n): costs and success judged there."""
+    return ro._replace(
+        robot=ro.robot[:, :, : h + 1],
+        objects=ro.objects[:, :, : h + 1],
+        ee=ro.ee[:, :, : h + 1],
+        contact_force=ro.contact_force[:, :, :h],
+        robot_static_contact=ro.robot_static_contact[:, :, :h],
+        in_hand=ro.in_hand[:, :, : h + 1],
+    )
+
+
 def breakdown(ro, task: Task, cfg: CostConfig, xp=np) -> Breakdown:
     """Per-term costs of a batch of rollouts ``ro`` (a `Rollout`) under ``task``."""
     objects, robot = ro.objects, ro.robot
@@ -214,4 +226,5 @@ __all__ = [
     "breakdown",
     "success",
     "shelf_region",
+    "truncate",
 ]

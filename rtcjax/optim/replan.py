@@ -45,7 +45,7 @@ class PlannerConfig:
     opt: OptConfig = field(default_factory=OptConfig)
     stall: StallConfig = field(default_factory=StallConfig)
     restart_scale: float = 3.0         # noise multiple for a restart after a local minimum
-    restart_patience: int = 3          # local minima in a row before a restart
+    restart_patience: int = 4          # local minima in a row before a restart
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -139,6 +139,10 @@ def solve(
     def elapsed() -> float:
         return planning + world.time
 
+    # Knot by which the current plan promised the goal; a shifted plan is
+    # re-checked against that knot, so the pad cannot push the goal ever later.
+    deadline: int | None = None
+
     while True:
         if world_goal_reached(bm, x, task, cfg.cost):
             break
@@ -148,8 +152,13 @@ def solve(
         # -- optimisation (Algorithm 5) -----------------------------------
         t0 = clock()
         evaluate = make_evaluator(bm, x[None], task, cfg.cost, backend)
-        st = init(evaluate, traj[None])
-        stall = stall_init(st.cost)
+        st = None
+        if deadline is not None and deadline >= 1:
+            st = init(make_evaluator(bm, x[None], task, cfg.cost, backend, horizon=deadline), traj[None])
+        if st is None or not st.success[0]:
+            st = init(evaluate, traj[None])
+            deadline = n
+        stall = stall_init(st.mean_cost)
         minima = 0
         spent = 0
         while not st.success[0]:
@@ -161,18 +170,18 @@ def solve(
             st = iterate(st, k_it, evaluate, cfg.opt)
             iterations += 1
             spent += 1
-            stall, stuck = stall_update(stall, st.cost, cfg.stall)
+            stall, stuck = stall_update(stall, st.mean_cost, cfg.stall)
             minima = minima + 1 if stuck[0] else 0
             if log:
                 log(
-                    f"iter {iterations:4d}  cost {float(st.cost[0]):9.1f}  "
+                    f"iter {iterations:4d}  cost {float(st.mean_cost[0]):9.1f}  best {float(st.cost[0]):9.1f}  "
                     + " ".join(f"{t} {float(getattr(st.breakdown, t)[0]):.0f}" for t in C.TERMS if float(getattr(st.breakdown, t)[0]) > 0)
                     + f"  t {planning + clock() - t0:6.2f} s" + ("  local-min" if stuck[0] else "")
                 )
             if minima >= cfg.restart_patience and not st.success[0]:
                 key, k_r = jax.random.split(key)
                 st = restart(st, k_r, evaluate, st.best, cfg.restart_scale, np.array([True]))
-                stall = stall_init(st.cost)
+                stall = stall_init(st.mean_cost)
                 minima = 0
                 restarts += 1
         planning += clock() - t0
@@ -189,7 +198,10 @@ def solve(
         # -- execution -------------------------------------------------------
         steps = [traj[0]] if online else list(traj)
         for u in steps:
+            if elapsed() >= cfg.time_limit:
+                break
             rep = world.step(u)
+            deadline -= 1
             executed.append(np.asarray(u, float))
             x = rep.x
             frames_r.append(bm.robot_pose(x).tolist())

@@ -38,7 +38,8 @@ def stall_update(state: StallState, cost, cfg: StallConfig = StallConfig()) -> t
     """Feed this iteration's costs (R,); returns the new state and (R,) bool "at a local minimum"."""
     c = np.asarray(cost, float)
     both_inf = ~np.isfinite(c) & ~np.isfinite(state.prev)
-    delta = np.where(both_inf, 0.0, c - state.prev)
+    with np.errstate(invalid="ignore"):
+        delta = np.where(both_inf, 0.0, c - state.prev)
     stuck = (np.abs(delta) < cfg.flat) | (delta > cfg.jump)
     count = np.where(stuck, state.count + 1, 0)
     return StallState(c.copy(), count), count >= cfg.consecutive

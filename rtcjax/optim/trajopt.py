@@ -47,13 +47,17 @@ class OptState(NamedTuple):
     """Per-robot optimiser state (arrays with a leading R axis).
 
     mean: (R, n, 4) trajectory the next samples are drawn around.
-    best: (R, n, 4) lowest-cost trajectory rolled out so far.
+    mean_cost: (R,) its cost (greedy: rolled out; mppi: the sample-0 cost,
+      i.e. the previous mean's) — what stall detection watches.
+    best: (R, n, 4) lowest-cost trajectory rolled out so far (a restart moves
+      the mean, never loses the best).
     cost: (R,) its total cost; breakdown: `Breakdown` of (R,) arrays.
     success: (R,) bool, ``best`` passes the success test.
     iteration: (R,) int, iterations done.
     """
 
     mean: np.ndarray
+    mean_cost: np.ndarray
     best: np.ndarray
     cost: np.ndarray
     breakdown: C.Breakdown
@@ -78,7 +82,7 @@ def propose(key, mean, cfg: OptConfig):
     eps = jax.random.normal(key, (R, cfg.k, n, 4)) * std
     if cfg.keep_current:
         eps = eps.at[:, 0].set(0.0)
-    return np.asarray(clamp(jnp.asarray(mean)[:, None] + eps, jnp), dtype=np.float64)
+    return clamp(np.asarray(mean, np.float64)[:, None] + np.asarray(eps, np.float64))
 
 
 def _pick(bd: C.Breakdown, idx) -> C.Breakdown:
@@ -94,40 +98,49 @@ def select(state: OptState, cand, bd: C.Breakdown, ok, cfg: OptConfig, active=No
     R = cand.shape[0]
     active = np.ones(R, bool) if active is None else np.asarray(active)
     total = np.asarray(bd.total)
-    # Prefer successful samples, then lower cost.
-    key = np.where(np.asarray(ok), total - 1e12, total)
-    i = np.argmin(key, axis=1)
+    ok = np.asarray(ok)
     r = np.arange(R)
-    c_new = total[r, i]
-    ok_new = np.asarray(ok)[r, i]
-    better = active & ((ok_new & ~state.success) | ((ok_new == state.success) & (c_new < state.cost)))
-    best = np.where(better[:, None, None], cand[r, i], state.best)
-    cost = np.where(better, c_new, state.cost)
-    succ = np.where(better, ok_new, state.success)
-    picked = _pick(bd, i)
+    i = np.argmin(total, axis=1)
+    c_min = total[r, i]
+    # best: prefer a successful sample, then the lowest cost
+    j = np.argmin(np.where(ok, total - 1e12, total), axis=1)
+    c_j, ok_j = total[r, j], ok[r, j]
+    better = active & ((ok_j & ~state.success) | ((ok_j == state.success) & (c_j < state.cost)))
+    best = np.where(better[:, None, None], cand[r, j], state.best)
+    cost = np.where(better, c_j, state.cost)
+    succ = np.where(better, ok_j, state.success)
+    picked = _pick(bd, j)
     brk = C.Breakdown(*(np.where(better, p, s) for p, s in zip(picked, state.breakdown)))
     if cfg.update == "greedy":
-        mean = best
+        move = active & (c_min < state.mean_cost)
+        mean = np.where(move[:, None, None], cand[r, i], state.mean)
+        mean_cost = np.where(move, c_min, state.mean_cost)
     else:
         finite = np.isfinite(total)
-        base = np.min(np.where(finite, total, np.inf), axis=1, keepdims=True)
+        base = np.where(np.isfinite(c_min), c_min, 0.0)[:, None]
         w = np.where(finite, np.exp(-(total - base) / cfg.lam), 0.0)
         w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
         avg = np.einsum("rk,rknd->rnd", w, cand)
         mean = np.where(active[:, None, None], clamp(avg), state.mean)
+        mean_cost = np.where(active, total[:, 0] if cfg.keep_current else c_min, state.mean_cost)
     it = state.iteration + active.astype(int)
-    return OptState(mean, best, cost, brk, succ, it)
+    return OptState(mean, mean_cost, best, cost, brk, succ, it)
 
 
 Evaluator = Callable[[np.ndarray], tuple]
 
 
-def make_evaluator(bm, x0, task: C.Task, cost_cfg: C.CostConfig, backend: str = "auto") -> Evaluator:
-    """``controls (R, K, n, 4) -> (Rollout, Breakdown, success (R, K))`` from states x0 (R, nx)."""
+def make_evaluator(bm, x0, task: C.Task, cost_cfg: C.CostConfig, backend: str = "auto", horizon: int | None = None) -> Evaluator:
+    """``controls (R, K, n, 4) -> (Rollout, Breakdown, success (R, K))`` from states x0 (R, nx).
+
+    ``horizon`` h: judge costs and success at knot h instead of the last.
+    """
     from ..dynamics import rollout
 
     def evaluate(u):
         ro = rollout(bm, x0, u, backend=backend)
+        if horizon is not None:
+            ro = C.truncate(ro, horizon)
         bd = C.breakdown(ro, task, cost_cfg)
         return ro, bd, C.success(ro, task, bd, cost_cfg)
 
@@ -140,7 +153,7 @@ def init(evaluate: Evaluator, controls) -> OptState:
     ro, bd, ok = evaluate(u[:, None])
     bd1 = C.Breakdown(*(np.asarray(t)[:, 0] for t in bd))
     R = u.shape[0]
-    return OptState(u, u.copy(), bd1.total.copy(), bd1, np.asarray(ok)[:, 0].copy(), np.zeros(R, int))
+    return OptState(u, bd1.total.copy(), u.copy(), bd1.total.copy(), bd1, np.asarray(ok)[:, 0].copy(), np.zeros(R, int))
 
 
 def iterate(state: OptState, key, evaluate: Evaluator, cfg: OptConfig, active=None) -> OptState:
@@ -151,22 +164,24 @@ def iterate(state: OptState, key, evaluate: Evaluator, cfg: OptConfig, active=No
 
 
 def restart(state: OptState, key, evaluate: Evaluator, controls, scale: float, robots) -> OptState:
-    """Replace the trajectories of ``robots`` (R,) bool by ``controls`` (R, n, 4) perturbed with std × scale, re-rolled out."""
+    """Move the mean of ``robots`` (R,) bool to ``controls`` (R, n, 4) perturbed with std × scale.
+
+    The perturbed trajectories are rolled out (one call); the best so far is
+    kept, and replaced only if a restart beats it.
+    """
     import jax
 
     robots = np.asarray(robots)
     std = np.array([0.04, 0.04, 0.04, 0.0]) * scale
     u = clamp(np.asarray(controls) + np.asarray(jax.random.normal(key, np.shape(controls))) * std)
-    fresh = init(evaluate, np.where(robots[:, None, None], u, state.best))
-    keep = ~robots
-    pick = lambda a, b: np.where(keep.reshape((-1,) + (1,) * (np.ndim(a) - 1)), a, b)  # noqa: E731
-    return OptState(
-        pick(state.mean, fresh.mean),
-        pick(state.best, fresh.best),
-        pick(state.cost, fresh.cost),
-        C.Breakdown(*(pick(a, b) for a, b in zip(state.breakdown, fresh.breakdown))),
-        pick(state.success, fresh.success),
-        state.iteration,
+    _, bd, ok = evaluate(u[:, None])
+    tot = np.asarray(bd.total)[:, 0]
+    mean = np.where(robots[:, None, None], u, state.mean)
+    mean_cost = np.where(robots, tot, state.mean_cost)
+    moved = state._replace(mean=mean, mean_cost=mean_cost)
+    # let the restart samples compete for "best" like any other sample
+    return select(moved, u[:, None], bd, ok, OptConfig(update="greedy"), active=robots)._replace(
+        mean=mean, mean_cost=mean_cost, iteration=state.iteration
     )
 
 

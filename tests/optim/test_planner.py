@@ -1,0 +1,113 @@
+"""The optimiser and the online/open-loop planners on scenes they must solve or must fail.
+
+All on the native engine (no compile); scenes are small and hand-made.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import numpy as np
+import pytest
+
+from rtcjax.dynamics import make_batch_model
+from rtcjax.optim import costs as C
+from rtcjax.optim import initial
+from rtcjax.optim import trajopt as T
+from rtcjax.optim.replan import PlannerConfig, solve
+from rtcjax.scene import from_dict
+
+SHELF = {"x_min": 0.20, "x_max": 0.595, "y_min": -0.405, "y_max": 0.405, "wall_thickness": 0.01, "wall_height": 0.31}
+
+
+def cyl(n, x, y, m=1.0):
+    return {"name": n, "shape": "cylinder", "radius": 0.03, "half_height": 0.05, "mass": m, "friction": 0.3, "x": x, "y": y, "yaw": 0.0}
+
+
+def box(n, x, y, yaw=0.0, m=2.0):
+    return {"name": n, "shape": "box", "half_extents": [0.04, 0.07, 0.05], "mass": m, "friction": 0.5, "x": x, "y": y, "yaw": yaw}
+
+
+def scene(objs):
+    return from_dict({"version": 1, "shelf": SHELF, "robot": {"x": 0.0, "y": 0.0, "yaw": 0.0}, "goal": "goal", "objects": objs})
+
+
+FREE = scene([cyl("goal", 0.50, 0.0), cyl("a", 0.30, 0.33), box("b", 0.45, -0.30)])
+BLOCKED = scene([cyl("goal", 0.55, 0.0), cyl("a", 0.42, 0.0), box("b", 0.45, -0.30)])
+# heavy boxes (1000 kg: support friction far beyond the gripper's 250 N) wall the goal in
+WALLED = scene([cyl("goal", 0.55, 0.0), box("f", 0.47, 0.0, m=1000), box("l", 0.55, 0.11, m=1000), box("r", 0.55, -0.11, m=1000)])
+
+
+def ticking(step=1e-3):
+    """A deterministic planning clock: each reading advances ``step`` seconds."""
+    c = itertools.count()
+    return lambda: next(c) * step
+
+
+def test_free_path_is_solved_by_the_initial_trajectory_alone():
+    r = solve(FREE, PlannerConfig(time_limit=30), backend="native")
+    assert r.success and r.failure is None
+    assert r.iterations == 0
+    assert r.execution_time_s == pytest.approx(3.0)
+    assert r.cost["total"] <= 70.0
+
+
+@pytest.mark.parametrize("update", ["greedy", "mppi"])
+def test_optimiser_strictly_lowers_the_cost_with_one_blocker(update):
+    bm = make_batch_model(BLOCKED)
+    task = C.reach_task(bm)
+    x0 = bm.initial_state()
+    ev = T.make_evaluator(bm, x0, task, C.CostConfig(), "native")
+    u0 = initial.reach(bm.robot_pose(x0[0]), bm.object_poses(x0[0])[bm.goal_slot[0], :2])
+    st = T.init(ev, u0[None])
+    assert not st.success[0] and st.cost[0] > 70.0        # the straight reach shoves the blocker into the goal
+    c0 = float(st.cost[0])
+    key = jax.random.PRNGKey(0)
+    history = [c0]
+    for _ in range(8):
+        key, k = jax.random.split(key)
+        st = T.iterate(st, k, ev, T.OptConfig(update=update))
+        history.append(float(st.cost[0]))
+    assert all(b <= a for a, b in zip(history, history[1:]))  # the best never gets worse
+    assert history[-1] < c0
+
+
+def test_proposals_respect_limits_and_keep_the_current_trajectory():
+    mean = np.zeros((2, 8, 4))
+    mean[..., 0] = 0.249
+    mean[..., 3] = 1.0
+    cand = T.propose(jax.random.PRNGKey(1), mean, T.OptConfig(k=15))
+    assert cand.shape == (2, 15, 8, 4)
+    assert np.abs(cand[..., :2]).max() <= 0.25 + 1e-12 and np.abs(cand[..., 2]).max() <= 1.0
+    np.testing.assert_array_equal(cand[:, 0], mean)
+    np.testing.assert_array_equal(cand[..., 3], 1.0)             # the gripper channel is not perturbed
+    assert np.std(cand[:, 1:, :, 1]) == pytest.approx(0.04, rel=0.2)
+
+
+def test_walled_in_goal_fails_with_timeout_inside_its_limit():
+    r = solve(WALLED, PlannerConfig(time_limit=3.0), backend="native")
+    assert not r.success and r.failure == "timeout"
+    assert r.total_time_s <= 3.0 + 1.0       # stops at the first check past the limit
+    assert r.iterations > 0
+
+
+def test_max_iterations_gives_an_optimisation_failure():
+    r = solve(WALLED, PlannerConfig(time_limit=60.0, max_iterations=3), backend="native")
+    assert r.failure == "optimisation" and r.iterations == 3
+
+
+def test_same_seed_same_result():
+    kw = dict(backend="native", seed=3, world_noise=0.05, clock=ticking())
+    a = solve(BLOCKED, PlannerConfig(time_limit=20), **kw)
+    kw["clock"] = ticking()
+    b = solve(BLOCKED, PlannerConfig(time_limit=20), **kw)
+    assert a.success == b.success and a.iterations == b.iterations
+    np.testing.assert_array_equal(np.asarray(a.controls), np.asarray(b.controls))
+
+
+def test_bad_planner_config_is_rejected():
+    with pytest.raises(ValueError, match="unknown planner"):
+        PlannerConfig(planner="rrt")
+    with pytest.raises(ValueError, match="time limit"):
+        PlannerConfig(time_limit=-1)
