@@ -7,10 +7,11 @@ mjx.step))`` under variants of the model options:
 * ``default``          — the model as rtcjax builds it (Newton, 8 iterations, 8 line-search),
 * ``iter4`` / ``iter2`` / ``iter1`` — fewer solver iterations (line search likewise),
 * ``cg8``              — the CG solver instead of Newton,
-* ``no-contact``       — contacts disabled (collision detection and contact
-  constraints skipped): full − no-contact ≈ what contacts cost,
-* ``no-constraint``    — all constraints off: what is left is smooth dynamics
-  and kinematics.
+* ``no-sensor``        — sensors off (the per-object contact-force and wall sensors),
+* ``no-contact``       — contacts (and sensors) disabled: collision detection and
+  contact constraints skipped; no-sensor − no-contact ≈ what contacts cost,
+* ``no-constraint``    — all constraints (and sensors) off: what is left is
+  smooth dynamics and kinematics.
 
 Also reports the model's collision-pair count after contype/affinity filtering
 (MJX collides a fixed set of candidate pairs every step) and the accuracy
@@ -33,6 +34,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--objects", default="10,20")
+    ap.add_argument("--variants", default=",".join(VARIANTS))
     args = ap.parse_args()
 
     import jax
@@ -71,15 +73,17 @@ def main() -> None:
                 o.iterations = o.ls_iterations = int(name[4:])
             elif name == "cg8":
                 o.solver = mujoco.mjtSolver.mjSOL_CG
-            elif name == "no-contact":
-                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+            elif name == "no-sensor":
+                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+            elif name == "no-contact":  # contact sensors need contacts: sensors off too
+                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_SENSOR
             elif name == "no-constraint":
-                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
             return m
 
         ref_pos = None
         base_time = None
-        for name in ("default", "iter4", "iter2", "iter1", "cg8", "no-contact", "no-constraint"):
+        for name in args.variants.split(","):
             m = variant(name)
             mx = mjx.put_model(m)
 
@@ -114,6 +118,9 @@ def main() -> None:
                 f"  <!-- compile {comp:.1f} s -->",
                 flush=True,
             )
+
+
+VARIANTS = ("default", "iter4", "iter1", "cg8", "no-sensor", "no-contact", "no-constraint")
 
 
 def _copy(m):

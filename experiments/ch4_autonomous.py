@@ -42,7 +42,7 @@ def summarise(rows, hardware: str, args) -> str:
     lines = [
         "# Chapter 4, autonomous planners (no human)",
         "",
-        f"{args.scenes} random `ch4` scenes (seeds 0–{args.scenes - 1}), time limit {args.time_limit:.0f} s "
+        f"{args.scenes} random `{args.preset}` scenes (seeds 0–{args.scenes - 1}), time limit {args.time_limit:.0f} s "
         f"(planning wall time + simulated execution), backend `{args.backend}`, optimiser `{args.update}`, "
         f"k = 15, noise std 0.04. World noise: the thesis's N(0, σ) m/s on objects faster than 0.05 m/s.",
         "",
@@ -78,6 +78,7 @@ def main() -> None:
     ap.add_argument("--backend", default="native")
     ap.add_argument("--update", default="greedy", choices=["greedy", "mppi"])
     ap.add_argument("--noises", default="0,0.02")
+    ap.add_argument("--preset", default="ch4", help="scene randomiser: ch4, ch4-boxes, ch5")
     ap.add_argument("--planners", default="autonomous,ol-autonomous")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch4_autonomous")
@@ -104,7 +105,7 @@ def main() -> None:
         if new_file:
             w.writeheader()
         for seed in range(args.scenes):
-            scene = random_scene("ch4", seed)
+            scene = random_scene(args.preset, seed)
             bm = make_batch_model(scene)
             for noise in (float(x) for x in args.noises.split(",")):
                 for planner in args.planners.split(","):

@@ -210,9 +210,10 @@ def demo(
     seed: int = typer.Option(0, help="scene and noise seed"),
     samples: int = typer.Option(120, help="noisy rollouts in the batch"),
     backend: str = typer.Option("auto", help="auto, native or mjx"),
-    out: Path = typer.Option(Path("out"), "-o", "--out", help="folder for scene.json, rollouts.png, best.gif"),
+    out: Path = typer.Option(Path("out"), "-o", "--out", help="folder for scene.json, rollouts.png, best.gif, solve.json, solve.gif"),
+    solve_too: bool = typer.Option(True, "--solve/--no-solve", help="also solve the scene with the autonomous planner"),
 ):
-    """Generate a random scene, roll out a batch of noisy reaches, render them, print throughput."""
+    """Generate a random scene, roll out a batch of noisy reaches (throughput), then solve it and render the motion."""
     import numpy as np
     from tqdm import tqdm
 
@@ -268,6 +269,16 @@ def demo(
     typer.echo(f"throughput: {samples/steady:,.0f} rollouts/s, {steps/steady:,.0f} engine steps/s")
     typer.echo(f"best rollout {best}: end-effector {dgoal[best]*100:.1f} cm from the goal; max contact force "
                f"{r.contact_force[0, best].max():.1f} N; wrote {out}/scene.json, rollouts.png, best.gif")
+    if solve_too:
+        from .optim.replan import PlannerConfig, solve
+
+        res = solve(scene, PlannerConfig(time_limit=60.0), backend=backend, seed=seed, bm=bm)
+        verdict = "success" if res.success else f"failure ({res.failure})"
+        (out / "solve.json").write_text(json.dumps(res.to_json(), indent=1))
+        render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, out / "solve.gif")
+        typer.echo(f"solve (autonomous, online replanning): {verdict} — planning {res.planning_time_s:.2f} s (wall), "
+                   f"execution {res.execution_time_s:.2f} s (simulated), {res.iterations} iterations; "
+                   f"wrote {out}/solve.json, solve.gif")
 
 
 # ---------------------------------------------------------------------------

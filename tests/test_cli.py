@@ -327,6 +327,9 @@ def test_demo_native(tmp_path):
     assert png[:8] == PNG_MAGIC and len(png) > 5_000
     assert (out / "best.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
     assert any("rollouts/s" in line for line in res.stdout.splitlines())
+    assert any(line.startswith("solve (autonomous") for line in res.stdout.splitlines())
+    assert json.loads((out / "solve.json").read_text())["planner"] == "autonomous"
+    assert (out / "solve.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
 
 def test_bench_rollout_json(tmp_path):
