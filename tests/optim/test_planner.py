@@ -111,3 +111,21 @@ def test_bad_planner_config_is_rejected():
         PlannerConfig(planner="rrt")
     with pytest.raises(ValueError, match="time limit"):
         PlannerConfig(time_limit=-1)
+
+
+@pytest.mark.slow
+def test_online_replanning_succeeds_where_open_loop_fails_under_seeded_noise():
+    """ch4-boxes scene 26, world noise 0.05 m/s, seed 26: found by experiments/ch4_autonomous.py.
+
+    The planning clock ticks 0.1 s per reading, so the time limit binds at the
+    same iteration on any machine.
+    """
+    from rtcjax.scene.random import random_scene
+
+    s = random_scene("ch4-boxes", 26)
+    kw = dict(backend="native", seed=26, world_noise=0.05)
+    online = solve(s, PlannerConfig(planner="autonomous", time_limit=18.0), clock=ticking(0.1), **kw)
+    assert online.success, online.failure
+    assert online.replanning_iterations >= 1          # the noise broke the plan and it was repaired
+    ol = solve(s, PlannerConfig(planner="ol-autonomous", time_limit=18.0), clock=ticking(0.1), **kw)
+    assert not ol.success and ol.failure == "execution"
