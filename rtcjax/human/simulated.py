@@ -1,0 +1,110 @@
+"""A simulated operator (experiments and tests; every report labels it simulated).
+
+It answers with privileged look-ahead: for each of the straight-line
+heuristic's candidate pushes it places the object at the target in the
+planner's model (as if the push had worked), rolls out the straight reach for
+all candidates in one call of the batched core, and keeps the candidate whose
+reach costs least. Its response time is simulated, drawn from a lognormal
+distribution (default median 2.5 s, the thesis's mean human time per
+Adaptive problem); it never sleeps. With probability ``poor`` it gives a
+poor answer instead: a random valid push of a random non-goal object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..optim import costs as C
+from ..optim import heuristic as H
+from ..optim import initial
+from .actions import ActionError, HighLevelAction, validate_action
+from .operator import HelpRequest
+
+
+@dataclass
+class SimulatedOperator:
+    """Operator answering from a model of each robot; ``last_delay_s`` is its simulated response time."""
+
+    bm_for: dict = field(default_factory=dict)     # robot id → BatchModel of its scene
+    seed: int = 0
+    median_s: float = 2.5                          # median response time (s, simulated)
+    sigma: float = 0.5                             # lognormal shape
+    poor: float = 0.0                              # fraction of poor answers
+    candidates: int = 8
+    backend: str = "native"
+    simulated: bool = True
+    last_delay_s: float = 0.0
+    log: list = field(default_factory=list)
+
+    def __post_init__(self):
+        if not 0.0 <= self.poor <= 1.0:
+            raise ValueError("poor must be a fraction in [0, 1]")
+        self.rng = np.random.default_rng(self.seed)
+
+    def delay(self) -> float:
+        return float(self.median_s * np.exp(self.sigma * self.rng.standard_normal()))
+
+    async def ask(self, request: HelpRequest) -> HighLevelAction:
+        self.last_delay_s = self.delay()
+        return self.choose(request)
+
+    def report(self, robot: int, action: HighLevelAction, outcome: str) -> None:
+        self.log.append((robot, action, outcome))
+
+    # -- choosing -------------------------------------------------------------
+    def choose(self, request: HelpRequest) -> HighLevelAction:
+        scene = request.scene
+        bm = self.bm_for[request.robot]
+        x0 = state_of(bm, scene)
+        if self.rng.random() < self.poor:
+            return self._poor(scene)
+        acts = H.candidate_actions(scene, bm, x0, self.rng, self.candidates, self.backend)
+        if len(acts) == 1:
+            return acts[0]
+        return acts[int(np.argmin(self.score(bm, scene, x0, acts)))]
+
+    def score(self, bm, scene, x0, acts) -> np.ndarray:
+        """(len(acts),) reach cost after each action, with the pushed object teleported to its target."""
+        from ..dynamics import rollout
+
+        goal = int(bm.goal_slot[0])
+        names = scene.names
+        xs, us = [], []
+        for a in acts:
+            x = x0.copy()
+            if not a.is_reach(scene):
+                s = int(bm.slots[0][names.index(a.object)])
+                x[bm.idx.obj_qpos[s][:2]] = [a.x, a.y]
+            xs.append(x)
+            us.append(initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], 8, bm.knot_dt))
+        ro = rollout(bm, np.asarray(xs)[None], np.asarray(us)[None], backend=self.backend)
+        bd = C.breakdown(ro, C.reach_task(bm), C.CostConfig())
+        pushes = np.array([0.0 if a.is_reach(scene) else 1.0 for a in acts])
+        return np.asarray(bd.total)[0] + 5.0 * pushes   # tie-break: fewer pushes
+
+    def _poor(self, scene) -> HighLevelAction:
+        others = [o for o in scene.objects if o.name != scene.goal]
+        s = scene.shelf
+        for _ in range(200):
+            o = others[int(self.rng.integers(len(others)))]
+            a = HighLevelAction(o.name, float(self.rng.uniform(s.x_min, s.x_max)), float(self.rng.uniform(s.y_min, s.y_max)))
+            try:
+                return validate_action(scene, a)
+            except ActionError:
+                continue
+        return HighLevelAction(scene.goal)
+
+
+def state_of(bm, scene) -> np.ndarray:
+    """(nx,) planner state of robot 0 of ``bm`` with the robot and object poses of ``scene`` (at rest)."""
+    x = bm.initial_state()[0].copy()
+    x[bm.nq:] = 0.0
+    x[bm.idx.robot_qpos] = [scene.robot.x, scene.robot.y, scene.robot.yaw]
+    for i, o in enumerate(scene.objects):
+        x[bm.idx.obj_qpos[int(bm.slots[0][i])]] = [o.x, o.y, o.yaw]
+    return x
+
+
+__all__ = ["SimulatedOperator", "state_of"]
