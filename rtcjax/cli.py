@@ -288,7 +288,11 @@ def demo(
 @app.command("solve")
 def solve_cmd(
     path: Path = typer.Argument(..., help="scene JSON"),
-    planner: str = typer.Option("autonomous", help="autonomous (online replanning) or ol-autonomous (open loop)"),
+    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
+    operator: str = typer.Option("simulated", help="who answers the OR-HITL planners: simulated or console (a person, in a browser)"),
+    help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
+    poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
+    port: int = typer.Option(8000, help="console operator: port on 127.0.0.1"),
     backend: str = typer.Option("auto", help="auto, native or mjx"),
     seed: int = typer.Option(0, help="seed of the optimiser and the world noise"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s, thesis: 0.02); 0 = none"),
@@ -320,16 +324,41 @@ def solve_cmd(
         _fail(f"--samples must be at least 1, got {samples}")
     if costs not in ("ch4", "ch5"):
         _fail(f"unknown cost preset {costs!r}; choose ch4 or ch5")
+    if operator not in ("simulated", "console"):
+        _fail(f"unknown operator {operator!r}; choose simulated or console")
+    if not (help_after > 0 and help_after < float("inf")):
+        _fail(f"--help-after must be a positive number of seconds, got {help_after}")
+    if not 0.0 <= poor <= 1.0:
+        _fail(f"--poor must be a fraction in [0, 1], got {poor}")
     if render is not None and render.suffix.lower() not in (".gif", ".png"):
         _fail(f"--render: {render} must end in .gif or .png")
     scene = _load_scene(path)
-    cfg = PlannerConfig(planner=planner, time_limit=time_limit, cost=CostConfig.preset(costs), opt=OptConfig(k=samples, update=update))
+    cfg = PlannerConfig(planner=planner, time_limit=time_limit, cost=CostConfig.preset(costs), opt=OptConfig(k=samples, update=update),
+                        help_after=help_after)
     log = None if quiet else (lambda line: typer.echo(line))
-    res = solve(scene, cfg, backend=backend, seed=seed, world_noise=world_noise, log=log)
+    from .dynamics import make_batch_model
+
+    bm = make_batch_model(scene)
+    op, closer = None, contextlib.nullcontext()
+    if planner.startswith("or-hitl"):
+        if operator == "simulated":
+            from .human.simulated import SimulatedOperator
+
+            op = SimulatedOperator({0: bm}, seed=seed, poor=poor, backend="native")
+            typer.echo("operator: simulated (not a person)")
+        else:
+            from .console import ConsoleOperator
+
+            op = ConsoleOperator(port=port)
+            closer = op
+            typer.echo(f"operator: a person at the console, {op.url if hasattr(op, 'url') else f'http://127.0.0.1:{port}/'}")
+    with closer:
+        res = solve(scene, cfg, backend=backend, seed=seed, world_noise=world_noise, log=log, bm=bm, operator=op)
     verdict = "success" if res.success else f"failure ({res.failure})"
     typer.echo(
         f"{verdict}: planning {res.planning_time_s:.2f} s (wall), execution {res.execution_time_s:.2f} s (simulated), "
         f"{res.iterations} iterations, {res.replanning_iterations} replanning, {res.restarts} restarts"
+        + (f"; human {res.human_time_s:.1f} s ({res.operator}), {res.human_inputs} inputs, {res.failed_inputs} failed" if res.operator else "")
     )
     if json_out is not None:
         with _output(json_out) as tmp:
