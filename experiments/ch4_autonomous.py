@@ -14,13 +14,13 @@ No human is involved: every planner here is autonomous.
 from __future__ import annotations
 
 import argparse
-import csv
-import math
-import os
 import statistics
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from sweep import Sweep, ci95, hardware_line  # noqa: E402
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "total_time_s",
           "iterations", "replanning_iterations", "restarts", "final_cost"]
@@ -30,12 +30,6 @@ THESIS = {  # Table 4.1 (no noise, 10 objects) and Table 4.2 (noise, of 60)
     ("ol-autonomous", 0.02): "23/60 = 38.3 % success, 121 s total (Table 4.2)",
     ("ol-autonomous", 0.0): "—",
 }
-
-
-def ci95(xs):
-    if len(xs) < 2:
-        return float("nan")
-    return 1.96 * statistics.stdev(xs) / math.sqrt(len(xs))
 
 
 def summarise(rows, hardware: str, args) -> str:
@@ -84,32 +78,20 @@ def main() -> None:
     ap.add_argument("--name", default="ch4_autonomous")
     args = ap.parse_args()
 
-    from rtcjax.bench.rollout import hardware
     from rtcjax.dynamics import make_batch_model
     from rtcjax.optim.replan import PlannerConfig, solve
     from rtcjax.optim.trajopt import OptConfig
     from rtcjax.scene.random import random_scene
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    csv_path = args.out / f"{args.name}.csv"
-    done = {}
-    if csv_path.exists():
-        with open(csv_path) as f:
-            for r in csv.DictReader(f):
-                done[(r["planner"], float(r["noise"]), int(r["seed"]))] = r
-    hw = hardware()
-    hw_line = f"{hw['cpu']}, {hw['cores']} cores; JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}"
-    new_file = not csv_path.exists()
-    with open(csv_path, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        if new_file:
-            w.writeheader()
+    sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
+    hw_line = hardware_line()
+    with sweep:
         for seed in range(args.scenes):
             scene = random_scene(args.preset, seed)
             bm = make_batch_model(scene)
             for noise in (float(x) for x in args.noises.split(",")):
                 for planner in args.planners.split(","):
-                    if (planner, noise, seed) in done:
+                    if sweep.has(planner, noise, seed):
                         continue
                     cfg = PlannerConfig(planner=planner, time_limit=args.time_limit, opt=OptConfig(update=args.update))
                     t = time.perf_counter()
@@ -119,14 +101,10 @@ def main() -> None:
                            "total_time_s": f"{r.total_time_s:.3f}", "iterations": r.iterations,
                            "replanning_iterations": r.replanning_iterations, "restarts": r.restarts,
                            "final_cost": f"{r.cost.get('total', float('nan')):.1f}"}
-                    w.writerow(row)
-                    f.flush()
-                    os.fsync(f.fileno())
-                    done[(planner, noise, seed)] = {k: str(v) for k, v in row.items()}
+                    sweep.add(row)
                     print(f"seed {seed:3d} {planner:14s} noise {noise:<5g} {'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} "
                           f"plan {r.planning_time_s:6.2f} s  iters {r.iterations:4d}  ({time.perf_counter() - t:.1f} s wall)", flush=True)
-    rows = [r for r in done.values()]
-    md = summarise(rows, hw_line, args)
+    md = summarise(sweep.rows(), hw_line, args)
     (args.out / f"{args.name}.md").write_text(md)
     sys.stdout.write("\n" + md)
 

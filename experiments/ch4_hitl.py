@@ -13,15 +13,13 @@ Writes ``results/ch4_hitl.csv`` (appended per run; a killed sweep resumes) and
 from __future__ import annotations
 
 import argparse
-import csv
-import os
 import statistics
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ch4_autonomous import ci95  # noqa: E402
+from sweep import Sweep, ci95, hardware_line  # noqa: E402
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "human_time_s",
           "total_time_s", "human_inputs", "failed_inputs", "first_help_iteration", "iterations"]
@@ -82,32 +80,20 @@ def main() -> None:
     ap.add_argument("--name", default="ch4_hitl")
     args = ap.parse_args()
 
-    from rtcjax.bench.rollout import hardware
     from rtcjax.dynamics import make_batch_model
     from rtcjax.human.simulated import SimulatedOperator
     from rtcjax.optim.replan import PlannerConfig, solve
     from rtcjax.scene.random import random_scene
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"{args.name}.csv"
-    done = {}
-    if path.exists():
-        with open(path) as f:
-            for r in csv.DictReader(f):
-                done[(r["planner"], float(r["noise"]), int(r["seed"]))] = r
-    hw = hardware()
-    hw_line = f"{hw['cpu']}, {hw['cores']} cores; mujoco {hw['mujoco']}, jax {hw['jax']}"
-    fresh = not path.exists()
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        if fresh:
-            w.writeheader()
+    sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
+    hw_line = hardware_line()
+    with sweep:
         for seed in range(args.scenes):
             scene = random_scene("ch4", seed)
             bm = make_batch_model(scene)
             for noise in (float(x) for x in args.noises.split(",")):
                 for spec in args.planners.split(","):
-                    if (spec, noise, seed) in done:
+                    if sweep.has(spec, noise, seed):
                         continue
                     name, _, z = spec.partition(":")
                     cfg = PlannerConfig(planner=name, time_limit=args.time_limit, help_after=float(z) if z else 20.0)
@@ -120,14 +106,11 @@ def main() -> None:
                            "human_inputs": r.human_inputs, "failed_inputs": r.failed_inputs,
                            "first_help_iteration": "" if r.first_help_iteration is None else r.first_help_iteration,
                            "iterations": r.iterations}
-                    w.writerow(row)
-                    f.flush()
-                    os.fsync(f.fileno())
-                    done[(spec, noise, seed)] = {k: str(v) for k, v in row.items()}
+                    sweep.add(row)
                     print(f"seed {seed:3d} {spec:18s} noise {noise:<5g} {'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} "
                           f"plan {r.planning_time_s:6.2f} s  human {r.human_time_s:5.1f} s ({r.human_inputs})  "
                           f"({time.perf_counter() - t:.1f} s wall)", flush=True)
-    md = summarise(list(done.values()), hw_line, args)
+    md = summarise(sweep.rows(), hw_line, args)
     (args.out / f"{args.name}.md").write_text(md)
     sys.stdout.write("\n" + md)
 

@@ -1,0 +1,77 @@
+"""Resumable sweeps: one CSV row per finished run, appended and fsynced, so a killed sweep keeps what it did."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import statistics
+from pathlib import Path
+
+
+def ci95(xs) -> float:
+    """Half-width of a normal 95 % confidence interval of the mean."""
+    xs = list(xs)
+    if len(xs) < 2:
+        return float("nan")
+    return 1.96 * statistics.stdev(xs) / math.sqrt(len(xs))
+
+
+def hardware_line() -> str:
+    from rtcjax.bench.rollout import hardware
+
+    hw = hardware()
+    return f"{hw['cpu']}, {hw['cores']} cores; JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}"
+
+
+class Sweep:
+    """Rows keyed by (planner, noise, seed); rows already in ``path`` are skipped on a rerun."""
+
+    def __init__(self, path: Path, fields: list[str]):
+        self.path, self.fields = Path(path), fields
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.done: dict[tuple, dict] = {}
+        if self.path.exists():
+            good = []
+            with open(self.path, newline="") as f:
+                for r in csv.DictReader(f):
+                    try:  # a row cut short by a kill has missing fields: drop it, it is run again
+                        if any(r.get(k) is None for k in self.fields) or None in r or r["success"] not in ("True", "False"):
+                            raise ValueError
+                        self.done[self.key(r)] = r
+                        good.append(r)
+                    except (ValueError, KeyError):
+                        continue
+            tmp = self.path.with_suffix(".tmp")
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
+                w.writeheader()
+                w.writerows(good)
+            os.replace(tmp, self.path)
+
+    @staticmethod
+    def key(r) -> tuple:
+        return (str(r["planner"]), float(r["noise"]), int(r["seed"]))
+
+    def __enter__(self) -> "Sweep":
+        fresh = not self.path.exists()
+        self._f = open(self.path, "a", newline="")
+        self._w = csv.DictWriter(self._f, fieldnames=self.fields)
+        if fresh:
+            self._w.writeheader()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._f.close()
+
+    def has(self, planner: str, noise: float, seed: int) -> bool:
+        return (planner, float(noise), int(seed)) in self.done
+
+    def add(self, row: dict) -> None:
+        self._w.writerow(row)
+        self._f.flush()
+        os.fsync(self._f.fileno())
+        self.done[self.key(row)] = {k: str(v) for k, v in row.items()}
+
+    def rows(self) -> list[dict]:
+        return list(self.done.values())
