@@ -58,6 +58,7 @@ class PlannerConfig:
     restart_scale: float = 3.0         # noise multiple for a restart after a local minimum
     restart_patience: int = 4          # local minima in a row before a restart
     help_after: float = 20.0           # s of planning without success before or-hitl-fixed asks (Fixed z)
+    ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -114,7 +115,8 @@ def world_goal_reached(bm, x, task: C.Task, cfg: C.CostConfig) -> bool:
 class _Help:
     """The human (or heuristic) side of a solve: asks, validates, times and counts (side effects live here)."""
 
-    def __init__(self, planner, operator, bm, seed, backend, clock, log):
+    def __init__(self, planner, operator, bm, seed, backend, clock, log, robot=0):
+        self.robot = robot
         self.planner, self.operator, self.bm, self.backend, self.clock, self.log = planner, operator, bm, backend, clock, log
         self.rng = np.random.default_rng(seed + 7919)
         self.human_time = 0.0
@@ -122,7 +124,8 @@ class _Help:
         self.failed = 0
         self.first_iteration: int | None = None
 
-    def ask(self, snapshot, x, reason: str, message: str | None, iteration: int, plan=()):
+    def ask(self, snapshot, x, reason: str, message: str | None, iteration: int, plan=(), remaining: float = float("inf")):
+        """The validated action, or None when no valid answer came within ``remaining`` seconds."""
         from ..human.actions import ActionError, validate_action
         from ..human.operator import HelpRequest
         from .heuristic import straight_line_action
@@ -136,9 +139,16 @@ class _Help:
                 import asyncio
 
                 t = self.clock()
-                action = asyncio.run(self.operator.ask(HelpRequest(0, snapshot, reason, tuple(plan), message)))
+                req = HelpRequest(self.robot, snapshot, reason, tuple(plan), message)
+                left = remaining
+                try:
+                    action = asyncio.run(asyncio.wait_for(self.operator.ask(req), None if left == float("inf") else max(left, 0.0)))
+                except asyncio.TimeoutError:
+                    self.human_time += self.clock() - t
+                    return None
                 waited = self.clock() - t
                 self.human_time += self.operator.last_delay_s if getattr(self.operator, "simulated", False) else waited
+                remaining -= self.operator.last_delay_s if getattr(self.operator, "simulated", False) else waited
             self.inputs += 1
             try:
                 action = validate_action(snapshot, action)
@@ -146,7 +156,7 @@ class _Help:
                 self.failed += 1
                 message = f"rejected: {e}"
                 if self.operator is not None:
-                    self.operator.report(0, action, message)
+                    self.operator.report(self.robot, action, message)
                 continue
             if self.log:
                 who = "heuristic" if self.operator is None else ("simulated operator" if self.operator.simulated else "operator")
@@ -158,7 +168,17 @@ class _Help:
         if outcome != "done":
             self.failed += 1
         if self.operator is not None:
-            self.operator.report(0, action, outcome)
+            self.operator.report(self.robot, action, outcome)
+
+
+def _ee_path(bm, x, traj) -> np.ndarray:
+    """(n+1, 2) kinematic end-effector points of ``traj`` from state x (for display)."""
+    from ..dynamics.rollout import ee_point
+
+    p = [bm.robot_pose(x)]
+    for u in traj:
+        p.append(initial.integrate(p[-1], [u], bm.knot_dt))
+    return ee_point(np.asarray(p))
 
 
 def solve(
@@ -173,12 +193,17 @@ def solve(
     clock: Callable[[], float] = time.perf_counter,
     bm=None,
     operator=None,
+    robot: int = 0,
+    on_update: Callable | None = None,
 ) -> SolveResult:
     """Plan and execute ``scene`` with ``cfg.planner``; returns a `SolveResult`.
 
     ``world_noise`` is the thesis's velocity-noise std (m/s); ``bm`` may pass a
     prebuilt `BatchModel` of the scene (to share compiled functions);
-    ``operator`` (an `rtcjax.human.Operator`) answers the OR-HITL planners.
+    ``operator`` (an `rtcjax.human.Operator`) answers the OR-HITL planners;
+    ``robot`` is this problem's id in its requests; ``on_update(phase, scene,
+    plan)`` hears each phase change ("planning", "waiting", "executing",
+    "done", "failed") with the live scene and the plan's ee points (n+1, 2).
     """
     import jax
 
@@ -196,7 +221,11 @@ def solve(
     goal = int(bm.goal_slot[0])
     online = cfg.planner != "ol-autonomous"
     asks = cfg.planner in ("or-hitl-adaptive", "or-hitl-fixed", "adaptive-heuristic")
-    help_ = _Help(cfg.planner, operator, bm, seed, backend, clock, log)
+    help_ = _Help(cfg.planner, operator, bm, seed, backend, clock, log, robot)
+
+    def tell(phase, plan=()):
+        if on_update is not None:
+            on_update(phase, world.snapshot(), [tuple(map(float, p)) for p in plan])
     names = list(scene.names)
 
     x = world.observe()
@@ -214,6 +243,7 @@ def solve(
     push_slot = -1
     message: str | None = None
     since_help = 0.0       # planning seconds since the last help or success (Fixed z)
+    phase_iters = 0        # optimiser iterations since the task last changed
 
     def elapsed() -> float:
         return planning + world.time + help_.human_time
@@ -242,6 +272,7 @@ def solve(
     # re-checked against that knot, so the pad cannot push the goal ever later.
     deadline: int | None = None
 
+    tell("planning")
     while True:
         if world_goal_reached(bm, x, reach_task, cfg.cost):
             break
@@ -271,6 +302,7 @@ def solve(
             st = iterate(st, k_it, evaluate, cfg.opt)
             iterations += 1
             spent += 1
+            phase_iters += 1
             stall, stuck = stall_update(stall, st.mean_cost, cfg.stall)
             minima = minima + 1 if stuck[0] else 0
             if log:
@@ -281,7 +313,7 @@ def solve(
                 )
             if st.success[0]:
                 break
-            if cfg.planner in ("or-hitl-adaptive", "adaptive-heuristic") and stuck[0]:
+            if cfg.planner in ("or-hitl-adaptive", "adaptive-heuristic") and stuck[0] and phase_iters >= cfg.ask_min_iterations:
                 need_help = "local-minimum"
                 break
             if cfg.planner == "or-hitl-fixed" and since_help + (clock() - t0) >= cfg.help_after:
@@ -302,14 +334,18 @@ def solve(
                 help_.report(action, "failed: the push could not be planned")
                 message = f"push of {action.object} failed"
             snap = world.snapshot()
-            act = help_.ask(snap, x, need_help, message, iterations, plan=[tuple(p) for p in st.best[0, :, :2]])
+            tell("waiting", _ee_path(bm, x, st.best[0]))
+            act = help_.ask(snap, x, need_help, message, iterations, plan=[tuple(map(float, p)) for p in _ee_path(bm, x, st.best[0])],
+                            remaining=cfg.time_limit - elapsed())
             message = None
             since_help = 0.0
             if act is None:
-                failure = "optimisation"
+                failure = "timeout"
                 break
             task, traj = take(act, x)
             deadline = None
+            phase_iters = 0
+            tell("planning")
             continue
         if not st.success[0]:
             if cfg.max_iterations is not None and iterations >= cfg.max_iterations:
@@ -321,6 +357,7 @@ def solve(
         if spent and executed:
             replans += 1
         traj = st.best[0]
+        tell("executing", _ee_path(bm, x, traj))
         # -- execution -------------------------------------------------------
         steps = [traj[0]] if online else list(traj)
         finished_push = False
@@ -356,6 +393,7 @@ def solve(
             frames_g.append(0.0)
             task, traj = take(None, x)
             deadline = None
+            phase_iters = 0
             continue
         pose, gxy = bm.robot_pose(x), bm.object_poses(x)[goal, :2]
         if online:
@@ -367,6 +405,7 @@ def solve(
             task, traj = take(action, x)
 
     success = failure is None
+    tell("done" if success else "failed")
     return SolveResult(
         success=success,
         failure=failure,

@@ -59,7 +59,7 @@ def test_an_action_makes_a_stalled_planner_succeed():
     assert not auto.success and auto.failure == "optimisation"
     assert any("local-min" in l for l in lines)
     op = SimulatedOperator({0: bm}, seed=0)
-    hitl = solve(s, PlannerConfig(planner="or-hitl-adaptive", time_limit=120, max_iterations=8), backend="native", bm=bm, operator=op)
+    hitl = solve(s, PlannerConfig(planner="or-hitl-adaptive", time_limit=120, max_iterations=8, ask_min_iterations=2), backend="native", bm=bm, operator=op)
     assert hitl.success, hitl.failure
     assert hitl.human_inputs >= 1 and hitl.operator == "simulated"
     assert hitl.human_time_s > 0 and hitl.first_help_iteration is not None

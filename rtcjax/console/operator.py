@@ -1,0 +1,140 @@
+"""`ConsoleOperator`: a person answering help requests in a browser.
+
+It implements the `Operator` protocol (``simulated = False``) on top of a
+uvicorn server that runs in its own thread and event loop, so ``await ask()``
+works from any loop or thread: the request is registered in a thread-safe
+`ConsoleState`, every page is told, and the coroutine resolves when a page
+sends an action that passes `validate_action`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import ipaddress
+import logging
+import threading
+import time
+from urllib.parse import quote
+
+import uvicorn
+
+from ..human.actions import HighLevelAction
+from ..human.operator import HelpRequest
+from ..scene.spec import Scene
+from .server import create_app
+from .state import ConsoleState
+
+log = logging.getLogger(__name__)
+
+
+def is_loopback(host: str) -> bool:
+    """True for "localhost" and loopback addresses (127.0.0.0/8, ::1)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+class ConsoleOperator:
+    """The browser console as an `Operator`. ``port=0`` picks a free port.
+
+    A non-loopback ``host`` needs a ``token``; with a token the page and the
+    websocket want ``?token=…`` (`url` includes it).
+    """
+
+    simulated = False
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8000, token: str | None = None):
+        if token is not None and (not isinstance(token, str) or not token):
+            raise ValueError("token: expected a non-empty string")
+        if not is_loopback(host) and token is None:
+            raise ValueError(f"host {host!r} is not a loopback address: pass a token so strangers cannot steer robots")
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"port: expected 0 … 65535, got {port!r}")
+        self.host, self.port, self.token = host, port, token
+        self.state = ConsoleState()
+        self._server: uvicorn.Server | None = None
+        self._thread: threading.Thread | None = None
+
+    # -- lifecycle -----------------------------------------------------------
+    @property
+    def serving(self) -> bool:
+        return self._server is not None and self._server.started and not self._server.should_exit
+
+    @property
+    def url(self) -> str:
+        """Address of the page (with the token); the port is the bound one after `start`."""
+        host = {"0.0.0.0": "127.0.0.1", "::": "::1"}.get(self.host, self.host)
+        if ":" in host:
+            host = f"[{host.strip('[]')}]"
+        query = f"?token={quote(self.token, safe='')}" if self.token else ""
+        return f"http://{host}:{self.port}/{query}"
+
+    def start(self, timeout: float = 10.0) -> "ConsoleOperator":
+        """Serve in a background thread; returns once the server accepts connections."""
+        if self._thread is not None:
+            raise RuntimeError("console already started")
+        config = uvicorn.Config(create_app(self.state, self.token), host=self.host, port=self.port,
+                                log_level="warning", timeout_graceful_shutdown=2)
+        sock = config.bind_socket()
+        self.port = sock.getsockname()[1]
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]},
+                                        name=f"rtc-console:{self.port}", daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + timeout
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                self.stop()
+                sock.close()
+                raise RuntimeError(f"console server did not start on {self.host}:{self.port}")
+            time.sleep(0.01)
+        log.info("operator console at %s", self.url)
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Shut the server down; open `ask` calls fail with RuntimeError."""
+        self.state.fail_all(RuntimeError("the operator console stopped"))
+        server, thread = self._server, self._thread
+        if server is None or thread is None:
+            return
+        server.should_exit = True
+        thread.join(timeout)
+        if thread.is_alive():
+            server.force_exit = True
+            thread.join(timeout)
+        self._server = self._thread = None
+
+    def __enter__(self) -> "ConsoleOperator":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # -- the Operator protocol ---------------------------------------------------
+    async def ask(self, request: HelpRequest) -> HighLevelAction:
+        """Wait (on the caller's loop) for a valid action for ``request`` from a page."""
+        if not self.serving:
+            raise RuntimeError("the operator console is not serving; call start() first")
+        future = self.state.open_request(request)
+        try:
+            return await asyncio.wrap_future(future)
+        finally:
+            future.cancel()  # no-op once answered; withdraws the request if the caller gave up
+
+    def update(self, robot: int, phase: str, scene: Scene, plan=(), *, opening: float | None = None) -> None:
+        """Show ``robot`` in ``phase`` ("planning", "waiting", "executing", "done", "failed") with its live scene.
+
+        ``plan`` is the current plan's (n, 2) end-effector points (m); ``opening``
+        the finger opening drawn, 0 … 1 (open by default).
+        """
+        self.state.update(robot, phase, scene, plan, opening)
+
+    def report(self, robot: int, action: HighLevelAction, outcome: str) -> None:
+        """Show on every page what became of ``action`` (e.g. "failed: o3 did not move")."""
+        self.state.report(robot, action, outcome)
+
+
+__all__ = ["ConsoleOperator", "is_loopback"]

@@ -1,0 +1,234 @@
+"""The console's shared state: robots, their phases, open help requests, outcomes.
+
+Thread-safe: the planner's threads (`open_request`, `update`, `report`) and the
+web server's loop (`snapshot`, `submit`) all go through one lock. Every change
+calls the listener (the server's broadcaster) outside the lock. Times are
+`time.monotonic` seconds; the snapshot sends durations, never clock times.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import itertools
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from ..human.actions import ActionError, HighLevelAction, validate_action
+from ..human.operator import HelpRequest
+from ..scene.spec import Scene
+from .view import as_plan, scene_view
+
+PHASES = ("planning", "waiting", "executing", "done", "failed")
+MAX_REPORTS = 50  # outcomes kept for the page, newest last
+
+
+@dataclass
+class _Pending:
+    id: int
+    request: HelpRequest
+    future: concurrent.futures.Future
+    since: float
+
+
+@dataclass
+class _Robot:
+    phase: str
+    scene: Scene
+    view: dict
+    since: float  # when the current phase began
+    opening: float = 1.0  # finger opening drawn, 0 (closed) … 1 (open)
+    pending: _Pending | None = None
+    last_action: str | None = None
+
+
+def describe(action: HighLevelAction, scene: Scene | None) -> str:
+    """A short description: "reach for goal" or "push o3 to (0.412, -0.100)"."""
+    if scene is not None and action.is_reach(scene):
+        return f"reach for {action.object}"
+    return f"push {action.object} to ({action.x:.3f}, {action.y:.3f})"
+
+
+def _robot_id(robot) -> int:
+    if isinstance(robot, bool) or not isinstance(robot, int):
+        raise ValueError(f"robot: expected an integer id, got {robot!r}")
+    return robot
+
+
+class ConsoleState:
+    """Robots by id, each with a phase, a live scene and at most one open help request."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self._lock = threading.Lock()
+        self._robots: dict[int, _Robot] = {}
+        self._reports: list[dict] = []
+        self._ids = itertools.count(1)
+        self._version = 0
+        self._clock = clock
+        self._listener: Callable[[], None] | None = None
+
+    # -- plumbing ------------------------------------------------------------
+    def set_listener(self, listener: Callable[[], None] | None) -> None:
+        """Call ``listener()`` (from any thread) after every change."""
+        self._listener = listener
+
+    def _changed(self) -> None:
+        listener = self._listener
+        if listener is not None:
+            listener()
+
+    def _set(self, robot: int, phase: str, scene: Scene, plan, opening: float | None) -> _Robot:
+        """Store phase and scene (lock held); keeps `since` while the phase is unchanged."""
+        r = self._robots.get(robot)
+        opening = float(opening) if opening is not None else (r.opening if r else 1.0)
+        view = scene_view(scene, plan, opening)
+        now = self._clock()
+        if r is None:
+            r = self._robots[robot] = _Robot(phase, scene, view, now, opening)
+        else:
+            if r.phase != phase:
+                r.since = now
+            r.phase, r.scene, r.view, r.opening = phase, scene, view, opening
+        self._version += 1
+        return r
+
+    # -- the planner's side ----------------------------------------------------
+    def update(self, robot: int, phase: str, scene: Scene, plan=(), opening: float | None = None) -> None:
+        """Set a robot's phase (one of `PHASES`) and live scene.
+
+        ``plan``: (n, 2) end-effector points (m); ``opening``: finger opening
+        drawn, 0 … 1 (None keeps the last one, open at first).
+        """
+        robot = _robot_id(robot)
+        if phase not in PHASES:
+            raise ValueError(f"phase: expected one of {', '.join(PHASES)}, got {phase!r}")
+        if not isinstance(scene, Scene):
+            raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
+        with self._lock:
+            self._set(robot, phase, scene, plan, opening)
+        self._changed()
+
+    def open_request(self, request: HelpRequest) -> concurrent.futures.Future:
+        """Register ``request``; the returned future gets the operator's valid action."""
+        robot = _robot_id(request.robot)
+        if not isinstance(request.scene, Scene):
+            raise ValueError(f"request.scene: expected a Scene, got {type(request.scene).__name__}")
+        as_plan(request.plan)  # fail here, not in the page
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        with self._lock:
+            r = self._robots.get(robot)
+            if r is not None and r.pending is not None:
+                raise RuntimeError(f"robot {robot} is already waiting for help")
+            r = self._set(robot, "waiting", request.scene, request.plan, None)
+            pending = r.pending = _Pending(next(self._ids), request, future, self._clock())
+
+        def on_done(f: concurrent.futures.Future) -> None:
+            if f.cancelled():
+                self.withdraw(robot, pending.id)
+
+        future.add_done_callback(on_done)
+        self._changed()
+        return future
+
+    def withdraw(self, robot: int, request_id: int) -> None:
+        """Drop an open request (its asker gave up); the robot goes back to "planning"."""
+        with self._lock:
+            r = self._robots.get(robot)
+            if r is None or r.pending is None or r.pending.id != request_id:
+                return
+            r.pending = None
+            r.phase, r.since = "planning", self._clock()
+            self._version += 1
+        self._changed()
+
+    def fail_all(self, error: BaseException) -> None:
+        """Fail every open request with ``error`` (the console is stopping)."""
+        with self._lock:
+            pending = [r.pending for r in self._robots.values() if r.pending is not None]
+            for r in self._robots.values():
+                r.pending = None
+            self._version += 1
+        for p in pending:
+            if not p.future.done():
+                p.future.set_exception(error)
+        self._changed()
+
+    def report(self, robot: int, action: HighLevelAction, outcome: str) -> str:
+        """Record what became of ``action``; returns the text shown on the page."""
+        robot = _robot_id(robot)
+        with self._lock:
+            r = self._robots.get(robot)
+            text = f"robot {robot}: {describe(action, r.scene if r else None)}: {outcome}"
+            self._reports.append({"robot": robot, "text": text, "outcome": str(outcome)})
+            del self._reports[:-MAX_REPORTS]
+            self._version += 1
+        self._changed()
+        return text
+
+    # -- the page's side --------------------------------------------------------
+    def submit(self, robot, request_id, obj, x, y) -> tuple[HighLevelAction, str]:
+        """Answer robot ``robot``'s open request ``request_id``; raises `ActionError` if invalid.
+
+        Returns the action and its description. A click on the goal becomes
+        ``HighLevelAction(goal)`` (reach now; x, y dropped).
+
+        On success the asker's future gets the action and the robot goes to
+        "planning" (until the planner's next `update`).
+        """
+        if not isinstance(obj, str):
+            raise ActionError(f"object: expected a name, got {obj!r}")
+        with self._lock:
+            r = self._robots.get(robot) if isinstance(robot, int) else None
+            p = r.pending if r is not None else None
+            if p is None or p.id != request_id:
+                raise ActionError(f"robot {robot} is not waiting for this request any more (answered elsewhere?)")
+            scene = r.scene
+            if obj == scene.goal:
+                action = HighLevelAction(obj)
+            elif any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in (x, y)):
+                raise ActionError(f"target ({x}, {y}) is not a point")
+            else:
+                action = HighLevelAction(obj, float(x), float(y))
+            validate_action(scene, action)
+            if not p.future.set_running_or_notify_cancel():
+                raise ActionError(f"robot {robot} stopped waiting")
+            p.future.set_result(action)
+            r.pending = None
+            r.phase, r.since = "planning", self._clock()
+            r.last_action = text = describe(action, scene)
+            self._version += 1
+        self._changed()
+        return action, text
+
+    def snapshot(self) -> dict:
+        """The whole state as JSON-ready data (sent to every page)."""
+        now = self._clock()
+        with self._lock:
+            robots = []
+            for rid in sorted(self._robots):
+                r = self._robots[rid]
+                p = r.pending
+                robots.append({
+                    "robot": rid,
+                    "phase": r.phase,
+                    "phase_s": now - r.since,
+                    "waiting": p is not None,
+                    "request": p.id if p else None,
+                    "waiting_s": (now - p.since) if p else None,
+                    "reason": p.request.reason if p else None,
+                    "message": p.request.message if p else None,
+                    "last_action": r.last_action,
+                    "scene": r.view,
+                })
+            return {"type": "state", "version": self._version, "phases": list(PHASES),
+                    "robots": robots, "reports": list(self._reports)}
+
+    def waiting(self) -> list[int]:
+        """Ids of robots with an open request, longest waiting first."""
+        with self._lock:
+            items = [(r.pending.since, rid) for rid, r in self._robots.items() if r.pending is not None]
+        return [rid for _, rid in sorted(items)]
+
+
+__all__ = ["PHASES", "ConsoleState", "describe"]
