@@ -31,7 +31,7 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-f
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 MM = 0.003  # how close a clicked point must come back (m)
 
-if not os.path.exists(CHROMIUM) and not os.environ.get("CI"):  # CI installs it: there a missing one fails
+if not os.path.exists(CHROMIUM) and not os.environ.get("RTCJAX_REQUIRE_BROWSER"):  # .ci/run sets it once chromium is installed
     pytest.skip(f"{CHROMIUM} missing (apt-get install chromium)", allow_module_level=True)
 
 SCENE = random_scene("ch4", 0)
