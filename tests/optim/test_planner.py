@@ -129,3 +129,13 @@ def test_online_replanning_succeeds_where_open_loop_fails_under_seeded_noise():
     assert online.replanning_iterations >= 1          # the noise broke the plan and it was repaired
     ol = solve(s, PlannerConfig(planner="ol-autonomous", time_limit=18.0), clock=ticking(0.1), **kw)
     assert not ol.success and ol.failure == "execution"
+
+
+@pytest.mark.slow
+def test_solve_on_the_mjx_backend_agrees_with_native():
+    """The planner runs unchanged on MJX (one K = 1 compile on the CPU): same verdict, same controls, close costs."""
+    nat = solve(FREE, PlannerConfig(time_limit=60), backend="native")
+    mjx = solve(FREE, PlannerConfig(time_limit=60), backend="mjx")
+    assert mjx.backend == "mjx" and mjx.success and mjx.iterations == nat.iterations == 0
+    np.testing.assert_allclose(np.asarray(mjx.controls), np.asarray(nat.controls))
+    assert mjx.cost["total"] == pytest.approx(nat.cost["total"], abs=5.0)
