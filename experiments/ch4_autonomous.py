@@ -16,11 +16,10 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep import Sweep, ci95, hardware_line  # noqa: E402
+from sweep import Sweep, ci95, hardware_line, run_grid, write_summary  # noqa: E402
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "total_time_s",
           "iterations", "replanning_iterations", "restarts", "final_cost"]
@@ -78,35 +77,22 @@ def main() -> None:
     ap.add_argument("--name", default="ch4_autonomous")
     args = ap.parse_args()
 
-    from rtcjax.dynamics import make_batch_model
     from rtcjax.optim.replan import PlannerConfig, solve
     from rtcjax.optim.trajopt import OptConfig
-    from rtcjax.scene.random import random_scene
+
+    def one(scene, bm, planner, noise, seed):
+        cfg = PlannerConfig(planner=planner, time_limit=args.time_limit, opt=OptConfig(update=args.update))
+        r = solve(scene, cfg, backend=args.backend, seed=seed, world_noise=noise, bm=bm)
+        row = {"planner": planner, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
+               "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
+               "total_time_s": f"{r.total_time_s:.3f}", "iterations": r.iterations,
+               "replanning_iterations": r.replanning_iterations, "restarts": r.restarts,
+               "final_cost": f"{r.cost.get('total', float('nan')):.1f}"}
+        return row, f"{'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} plan {r.planning_time_s:6.2f} s  iters {r.iterations:4d}"
 
     sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
-    hw_line = hardware_line()
-    with sweep:
-        for seed in range(args.scenes):
-            scene = random_scene(args.preset, seed)
-            bm = make_batch_model(scene)
-            for noise in (float(x) for x in args.noises.split(",")):
-                for planner in args.planners.split(","):
-                    if sweep.has(planner, noise, seed):
-                        continue
-                    cfg = PlannerConfig(planner=planner, time_limit=args.time_limit, opt=OptConfig(update=args.update))
-                    t = time.perf_counter()
-                    r = solve(scene, cfg, backend=args.backend, seed=seed, world_noise=noise, bm=bm)
-                    row = {"planner": planner, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
-                           "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
-                           "total_time_s": f"{r.total_time_s:.3f}", "iterations": r.iterations,
-                           "replanning_iterations": r.replanning_iterations, "restarts": r.restarts,
-                           "final_cost": f"{r.cost.get('total', float('nan')):.1f}"}
-                    sweep.add(row)
-                    print(f"seed {seed:3d} {planner:14s} noise {noise:<5g} {'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} "
-                          f"plan {r.planning_time_s:6.2f} s  iters {r.iterations:4d}  ({time.perf_counter() - t:.1f} s wall)", flush=True)
-    md = summarise(sweep.rows(), hw_line, args)
-    (args.out / f"{args.name}.md").write_text(md)
-    sys.stdout.write("\n" + md)
+    run_grid(sweep, args.preset, args.scenes, args.noises, args.planners, one)
+    write_summary(summarise(sweep.rows(), hardware_line(), args), args.out / f"{args.name}.md")
 
 
 if __name__ == "__main__":

@@ -15,11 +15,10 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep import Sweep, ci95, hardware_line  # noqa: E402
+from sweep import Sweep, ci95, hardware_line, run_grid, write_summary  # noqa: E402
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "human_time_s",
           "total_time_s", "human_inputs", "failed_inputs", "first_help_iteration", "iterations"]
@@ -80,39 +79,26 @@ def main() -> None:
     ap.add_argument("--name", default="ch4_hitl")
     args = ap.parse_args()
 
-    from rtcjax.dynamics import make_batch_model
     from rtcjax.human.simulated import SimulatedOperator
     from rtcjax.optim.replan import PlannerConfig, solve
-    from rtcjax.scene.random import random_scene
+
+    def one(scene, bm, spec, noise, seed):
+        name, _, z = spec.partition(":")
+        cfg = PlannerConfig(planner=name, time_limit=args.time_limit, help_after=float(z) if z else 20.0)
+        op = SimulatedOperator({0: bm}, seed=seed) if name.startswith("or-hitl") else None
+        r = solve(scene, cfg, backend="native", seed=seed, world_noise=noise, bm=bm, operator=op)
+        row = {"planner": spec, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
+               "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
+               "human_time_s": f"{r.human_time_s:.3f}", "total_time_s": f"{r.total_time_s:.3f}",
+               "human_inputs": r.human_inputs, "failed_inputs": r.failed_inputs,
+               "first_help_iteration": "" if r.first_help_iteration is None else r.first_help_iteration,
+               "iterations": r.iterations}
+        return row, (f"{'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} plan {r.planning_time_s:6.2f} s  "
+                     f"human {r.human_time_s:5.1f} s ({r.human_inputs})")
 
     sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
-    hw_line = hardware_line()
-    with sweep:
-        for seed in range(args.scenes):
-            scene = random_scene("ch4", seed)
-            bm = make_batch_model(scene)
-            for noise in (float(x) for x in args.noises.split(",")):
-                for spec in args.planners.split(","):
-                    if sweep.has(spec, noise, seed):
-                        continue
-                    name, _, z = spec.partition(":")
-                    cfg = PlannerConfig(planner=name, time_limit=args.time_limit, help_after=float(z) if z else 20.0)
-                    op = SimulatedOperator({0: bm}, seed=seed) if name.startswith("or-hitl") else None
-                    t = time.perf_counter()
-                    r = solve(scene, cfg, backend="native", seed=seed, world_noise=noise, bm=bm, operator=op)
-                    row = {"planner": spec, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
-                           "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
-                           "human_time_s": f"{r.human_time_s:.3f}", "total_time_s": f"{r.total_time_s:.3f}",
-                           "human_inputs": r.human_inputs, "failed_inputs": r.failed_inputs,
-                           "first_help_iteration": "" if r.first_help_iteration is None else r.first_help_iteration,
-                           "iterations": r.iterations}
-                    sweep.add(row)
-                    print(f"seed {seed:3d} {spec:18s} noise {noise:<5g} {'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} "
-                          f"plan {r.planning_time_s:6.2f} s  human {r.human_time_s:5.1f} s ({r.human_inputs})  "
-                          f"({time.perf_counter() - t:.1f} s wall)", flush=True)
-    md = summarise(sweep.rows(), hw_line, args)
-    (args.out / f"{args.name}.md").write_text(md)
-    sys.stdout.write("\n" + md)
+    run_grid(sweep, "ch4", args.scenes, args.noises, args.planners, one)
+    write_summary(summarise(sweep.rows(), hardware_line(), args), args.out / f"{args.name}.md")
 
 
 if __name__ == "__main__":

@@ -75,3 +75,31 @@ class Sweep:
 
     def rows(self) -> list[dict]:
         return list(self.done.values())
+
+
+def run_grid(sweep: Sweep, preset: str, scenes: int, noises: str, planners: str, one) -> None:
+    """Run ``one(scene, bm, planner, noise, seed) -> (row, line)`` for every missing (seed, noise, planner); print each line."""
+    import time
+
+    from rtcjax.dynamics import make_batch_model
+    from rtcjax.scene.random import random_scene
+
+    with sweep:
+        for seed in range(scenes):
+            scene = random_scene(preset, seed)
+            bm = make_batch_model(scene)
+            for noise in (float(x) for x in noises.split(",")):
+                for planner in planners.split(","):
+                    if sweep.has(planner, noise, seed):
+                        continue
+                    t = time.perf_counter()
+                    row, line = one(scene, bm, planner, noise, seed)
+                    sweep.add(row)
+                    print(f"seed {seed:3d} {planner:18s} noise {noise:<5g} {line}  ({time.perf_counter() - t:.1f} s wall)", flush=True)
+
+
+def write_summary(md: str, path: Path) -> None:
+    import sys
+
+    Path(path).write_text(md)
+    sys.stdout.write("\n" + md)
