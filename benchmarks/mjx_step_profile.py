@@ -52,7 +52,7 @@ def main() -> None:
     print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}")
     B, S = args.batch, args.steps
     print(f"\nbatch {B}, {S} steps per call, float32\n")
-    print("| objects | variant | collision pairs | ms / call | steps/s | µs / step (batch) | share of default | mean |Δ obj pos| vs default (m) |")
+    print("| objects | variant | collision pairs | ms / call | steps/s | µs / step (batch) | share of default | mean Δ obj pos vs default (m) |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|")
     for n_obj in (int(s) for s in args.objects.split(",")):
         scene = random_scene(PRESET_FOR.get(n_obj, "ch5"), 0, n_objects=n_obj)
