@@ -33,16 +33,28 @@ _UNUSED_STATIC = ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "ke
 
 
 def _harmonize(mx_list):
-    """Give every robot's model robot 0's values of the unused static fields."""
-    ref = mx_list[0]
+    """Give every model fixed (zero) values of the unused static fields.
+
+    Robots of one batch then stack, and scenes of one layout share one static
+    structure — so one compiled rollout serves every scene of that layout.
+    """
 
     def get(m, path):
         for part in path.split("."):
             m = getattr(m, part)
         return m
 
-    fields = [f for f in _UNUSED_STATIC if _has(ref, f)]
-    return [ref] + [m.tree_replace({f: get(ref, f) for f in fields}) for m in mx_list[1:]]
+    out = []
+    for m in mx_list:
+        fields = [f for f in _UNUSED_STATIC if _has(m, f)]
+        out.append(m.tree_replace({f: np.zeros_like(np.asarray(get(m, f))) for f in fields}))
+    return out
+
+
+# Compiled rollouts shared by every MjxRollout with the same static structure
+# (layout, steps per knot, sensors, robot axes): a new scene of a known layout
+# costs no new trace or compile.
+_FN_CACHE: dict = {}
 
 
 def _has(m, path) -> bool:
@@ -96,7 +108,12 @@ class MjxRollout:
         self.sequential = jax.default_backend() == "cpu" if sequential is None else sequential
         mxs = [self.mjx.put_model(m) for m in bm.models]
         self.mx, self.mx_axes = stack_models(mxs)
-        self._fn = jax.jit(self._build())
+        treedef = jax.tree_util.tree_structure(self.mx)
+        key = (treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype, self.sequential,
+               bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
+        if key not in _FN_CACHE:
+            _FN_CACHE[key] = jax.jit(self._build())
+        self._fn = _FN_CACHE[key]
 
     @classmethod
     def cached(cls, bm: BatchModel, **kw) -> "MjxRollout":
