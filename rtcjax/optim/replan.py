@@ -252,14 +252,11 @@ def solve(
         xy = bm.object_poses(x)[push_slot, :2]
         return bool(np.hypot(*(xy - task.target[0])) <= task.push_tol[0])
 
-    def start_reach(x):
-        return reach_task, initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], n, dt)
-
     def take(act, x):
         nonlocal action, push_slot
         if act is None or act.is_reach(scene):
             action, push_slot = None, -1
-            return start_reach(x)
+            return reach_task, initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], n, dt)
         i = names.index(act.object)
         slot = int(bm.slots[0][i])
         kind = scene.objects[i].shape
@@ -267,6 +264,15 @@ def solve(
         action, push_slot = act, slot
         t = C.with_push(reach_task, 0, slot, (act.x, act.y), tol)
         return t, initial.push(bm.robot_pose(x), bm.object_poses(x)[slot, :2], (act.x, act.y), n, dt)
+
+    def execute(u):
+        """Run one knot in the world and record it (controls and frames for the render)."""
+        rep = world.step(u)
+        executed.append(np.asarray(u, float))
+        frames_r.append(bm.robot_pose(rep.x).tolist())
+        frames_o.append(bm.object_poses(rep.x)[bm.slots[0]].tolist())
+        frames_g.append(float(u[3]))
+        return rep
 
     # Knot by which the current plan promised its goal; a shifted plan is
     # re-checked against that knot, so the pad cannot push the goal ever later.
@@ -364,13 +370,9 @@ def solve(
         for u in steps:
             if elapsed() >= cfg.time_limit:
                 break
-            rep = world.step(u)
-            deadline -= 1
-            executed.append(np.asarray(u, float))
+            rep = execute(u)
             x = rep.x
-            frames_r.append(bm.robot_pose(x).tolist())
-            frames_o.append(bm.object_poses(x)[bm.slots[0]].tolist())
-            frames_g.append(float(u[3]))
+            deadline -= 1
             if rep.unstable:
                 failure = "unstable"
                 break
@@ -384,13 +386,11 @@ def solve(
         feasible_executed = True
         if finished_push:
             help_.report(action, "done")
-            back = initial.back_off(bm.robot_pose(x), dt)[0]
-            rep = world.step(back)
-            executed.append(back)
+            rep = execute(initial.back_off(bm.robot_pose(x), dt)[0])
             x = rep.x
-            frames_r.append(bm.robot_pose(x).tolist())
-            frames_o.append(bm.object_poses(x)[bm.slots[0]].tolist())
-            frames_g.append(0.0)
+            if rep.unstable:
+                failure = "unstable"
+                break
             task, traj = take(None, x)
             deadline = None
             phase_iters = 0
@@ -399,9 +399,7 @@ def solve(
         if online:
             pad = initial.goal_pad(pose, traj[1:], gxy, dt) if action is None else np.zeros(4)
             traj = initial.shift(traj, pad)
-        elif action is None:
-            traj = initial.reach(pose, gxy, n, dt)
-        else:
+        else:                                  # open loop: a fresh plan of the same phase
             task, traj = take(action, x)
 
     success = failure is None
