@@ -351,8 +351,9 @@ def solve_cmd(
 
             op = ConsoleOperator(port=port)
             closer = op
-            typer.echo(f"operator: a person at the console, {op.url if hasattr(op, 'url') else f'http://127.0.0.1:{port}/'}")
     with closer:
+        if closer is op:
+            typer.echo(f"operator: a person at the console, {op.url}")
         res = solve(scene, cfg, backend=backend, seed=seed, world_noise=world_noise, log=log, bm=bm, operator=op)
     verdict = "success" if res.success else f"failure ({res.failure})"
     typer.echo(

@@ -99,11 +99,10 @@ class SimulatedOperator:
 
 def state_of(bm, scene) -> np.ndarray:
     """(nx,) planner state of robot 0 of ``bm`` with the robot and object poses of ``scene`` (at rest)."""
-    x = bm.initial_state()[0].copy()
-    x[bm.nq:] = 0.0
-    x[bm.idx.robot_qpos] = [scene.robot.x, scene.robot.y, scene.robot.yaw]
-    for i, o in enumerate(scene.objects):
-        x[bm.idx.obj_qpos[int(bm.slots[0][i])]] = [o.x, o.y, o.yaw]
+    from ..scene.build import initial_qpos
+
+    x = np.zeros(bm.nx)
+    x[: bm.nq] = initial_qpos(bm.models[0], scene, bm.layout)
     return x
 
 

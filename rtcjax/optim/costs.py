@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..scene import gripper as G
+from ..dynamics.rollout import ee_point
 
 
 @dataclass(frozen=True)
@@ -128,9 +128,8 @@ def reach_distance(robot_final, goal_xy, cfg: CostConfig, xp=np):
 
     robot_final (…, 3) base poses; goal_xy (…, 2).
     """
-    ex = robot_final[..., 0] + G.EE_OFFSET * xp.cos(robot_final[..., 2])
-    ey = robot_final[..., 1] + G.EE_OFFSET * xp.sin(robot_final[..., 2])
-    d = xp.hypot(goal_xy[..., 0] - ex, goal_xy[..., 1] - ey)
+    ee = ee_point(robot_final, xp)
+    d = xp.hypot(goal_xy[..., 0] - ee[..., 0], goal_xy[..., 1] - ee[..., 1])
     bearing = xp.arctan2(goal_xy[..., 1] - robot_final[..., 1], goal_xy[..., 0] - robot_final[..., 0])
     err = xp.abs(xp.arctan2(xp.sin(bearing - robot_final[..., 2]), xp.cos(bearing - robot_final[..., 2])))
     return xp.where(d < cfg.reach_tol, d, d + cfg.w_heading * err)
@@ -140,10 +139,17 @@ def goal_reached(robot_final, objects_final, in_hand_final, goal_slot, cfg: Cost
     """(R, K) bool: the goal object sits between the fingers, ee within reach_tol of it."""
     gx = _take(objects_final[..., 0], goal_slot, xp)
     gy = _take(objects_final[..., 1], goal_slot, xp)
-    ex = robot_final[..., 0] + G.EE_OFFSET * xp.cos(robot_final[..., 2])
-    ey = robot_final[..., 1] + G.EE_OFFSET * xp.sin(robot_final[..., 2])
-    near = xp.hypot(gx - ex, gy - ey) < cfg.reach_tol
+    ee = ee_point(robot_final, xp)
+    near = xp.hypot(gx - ee[..., 0], gy - ee[..., 1]) < cfg.reach_tol
     return near & _take(in_hand_final, goal_slot, xp)
+
+
+def push_distance(objects_final, task: Task, xp=np):
+    """(R, K) distance (m) of each robot's push object to its target at the final knot."""
+    tgt = xp.asarray(task.target)
+    px = _take(objects_final[..., 0], task.push_slot, xp) - tgt[:, None, 0]
+    py = _take(objects_final[..., 1], task.push_slot, xp) - tgt[:, None, 1]
+    return xp.hypot(px, py)
 
 
 def truncate(ro, h: int):
@@ -168,10 +174,7 @@ def breakdown(ro, task: Task, cfg: CostConfig, xp=np) -> Breakdown:
     gxy = xp.stack([_take(fin_obj[..., 0], task.goal_slot, xp), _take(fin_obj[..., 1], task.goal_slot, xp)], -1)
     reach = cfg.w_goal * reach_distance(fin_rob, gxy, cfg, xp)
 
-    tgt = xp.asarray(task.target)
-    px = _take(fin_obj[..., 0], task.push_slot, xp) - tgt[:, None, 0]
-    py = _take(fin_obj[..., 1], task.push_slot, xp) - tgt[:, None, 1]
-    push = cfg.w_push * xp.hypot(px, py)
+    push = cfg.w_push * push_distance(fin_obj, task, xp)
 
     reg = xp.asarray(task.region)[:, None, None, None, :]
     ox, oy = objects[:, :, 1:, :, 0], objects[:, :, 1:, :, 1]
@@ -205,10 +208,8 @@ def success(ro, task: Task, bd: Breakdown, cfg: CostConfig, xp=np):
     fin_obj = ro.objects[:, :, -1]
     reached = goal_reached(ro.robot[:, :, -1], fin_obj, ro.in_hand[:, :, -1], task.goal_slot, cfg, xp)
     ok_reach = (bd.total <= cfg.success_threshold) & reached
-    px = _take(fin_obj[..., 0], task.push_slot, xp) - xp.asarray(task.target)[:, None, 0]
-    py = _take(fin_obj[..., 1], task.push_slot, xp) - xp.asarray(task.target)[:, None, 1]
     penalties = bd.outside + bd.force + bd.static + bd.blocker
-    ok_push = (xp.hypot(px, py) <= xp.asarray(task.push_tol)[:, None]) & (penalties <= cfg.success_threshold)
+    ok_push = (push_distance(fin_obj, task, xp) <= xp.asarray(task.push_tol)[:, None]) & (penalties <= cfg.success_threshold)
     ok = xp.where(xp.asarray(task.push_slot)[:, None] >= 0, ok_push, ok_reach)
     return ok & ~xp.asarray(ro.unstable)
 
@@ -227,4 +228,5 @@ __all__ = [
     "success",
     "shelf_region",
     "truncate",
+    "push_distance",
 ]

@@ -327,7 +327,7 @@ def solve(
                 break
             if not asks and minima >= cfg.restart_patience:
                 key, k_r = jax.random.split(key)
-                st = restart(st, k_r, evaluate, st.best, cfg.restart_scale, np.array([True]))
+                st = restart(st, k_r, evaluate, st.best, cfg.restart_scale, np.array([True]), cfg.opt)
                 stall = stall_init(st.mean_cost)
                 minima = 0
                 restarts += 1

@@ -163,8 +163,8 @@ def iterate(state: OptState, key, evaluate: Evaluator, cfg: OptConfig, active=No
     return select(state, cand, bd, ok, cfg, active)
 
 
-def restart(state: OptState, key, evaluate: Evaluator, controls, scale: float, robots) -> OptState:
-    """Move the mean of ``robots`` (R,) bool to ``controls`` (R, n, 4) perturbed with std × scale.
+def restart(state: OptState, key, evaluate: Evaluator, controls, scale: float, robots, cfg: OptConfig = OptConfig()) -> OptState:
+    """Move the mean of ``robots`` (R,) bool to ``controls`` (R, n, 4) perturbed with cfg's std × scale.
 
     The perturbed trajectories are rolled out (one call); the best so far is
     kept, and replaced only if a restart beats it.
@@ -172,7 +172,7 @@ def restart(state: OptState, key, evaluate: Evaluator, controls, scale: float, r
     import jax
 
     robots = np.asarray(robots)
-    std = np.array([0.04, 0.04, 0.04, 0.0]) * scale
+    std = np.array([cfg.noise_lin, cfg.noise_lin, cfg.noise_ang, 0.0]) * scale
     u = clamp(np.asarray(controls) + np.asarray(jax.random.normal(key, np.shape(controls))) * std)
     _, bd, ok = evaluate(u[:, None])
     tot = np.asarray(bd.total)[:, 0]
