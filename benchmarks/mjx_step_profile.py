@@ -2,21 +2,27 @@
 """Where an MJX step's time goes, and what the solver settings cost.
 
 For a 10- and a 20-object shelf at one batch size, times ``jit(vmap(scan of
-mjx.step))`` under variants of the model options:
+mjx.step))`` under variants of the model, named by ``+``-joined tokens:
 
-* ``default``          — the model as rtcjax builds it (Newton, 8 iterations, 8 line-search),
-* ``iter4`` / ``iter2`` / ``iter1`` — fewer solver iterations (line search likewise),
-* ``cg8``              — the CG solver instead of Newton,
+* ``default``          — the model as rtcjax builds it (Newton, 8 iterations,
+  8 line-search, MJX keeps the closest ``MJX_MAX_CONTACTS`` contacts),
+* ``nocap``            — every candidate contact kept (MJX's default),
+* ``mcpK``             — keep the closest K contacts (the ``max_contact_points`` numeric),
+* ``iterN`` / ``lsN``  — N solver / line-search iterations (``iterN`` alone sets both),
+* ``cg``               — the CG solver instead of Newton,
+* ``planes`` / ``spheres`` / ``capgrip`` — collision geoms (see `Shapes`): walls as
+  planes, cylinders as spheres, the gripper as capsules; ``fast`` = all three,
 * ``no-sensor``        — sensors off (the per-object contact-force and wall sensors),
 * ``no-contact``       — contacts (and sensors) disabled: collision detection and
   contact constraints skipped; no-sensor − no-contact ≈ what contacts cost,
 * ``no-constraint``    — all constraints (and sensors) off: what is left is
   smooth dynamics and kinematics.
 
-Also reports the model's collision-pair count after contype/affinity filtering
-(MJX collides a fixed set of candidate pairs every step) and the accuracy
-cost of fewer iterations: the mean final object-position difference to the
-default over the batch (m), for a push-through-clutter control.
+Also reports the collision-pair count after contype/affinity filtering and
+the candidate contacts MJX carries each step (each becomes 4 constraint rows
+of a pyramidal cone), and the accuracy cost of a variant: the mean final
+object-position difference to the first variant over the batch (m), for a
+push-into-clutter control.
 
   python benchmarks/mjx_step_profile.py [--batch 4096] [--steps 50] [--objects 10,20]
 """
@@ -35,6 +41,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--objects", default="10,20")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
 
     import jax
@@ -45,15 +52,17 @@ def main() -> None:
     from rtcjax.dynamics import make_batch_model
     from rtcjax.dynamics.mjx_backend import _quiet_import_mjx
     from rtcjax.dynamics.rollout import to_ctrl
+    from rtcjax.scene.build import DEFAULT_SHAPES, MJX_MAX_CONTACTS, Shapes, build_model
     from rtcjax.scene.random import random_scene
+    from mujoco.mjx._src.collision_driver import make_condim
 
     mjx = _quiet_import_mjx()
     hw = hardware()
     print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}")
     B, S = args.batch, args.steps
     print(f"\nbatch {B}, {S} steps per call, float32\n")
-    print("| objects | variant | collision pairs | ms / call | steps/s | µs / step (batch) | share of default | mean Δ obj pos vs default (m) |")
-    print("|---:|---|---:|---:|---:|---:|---:|---:|")
+    print("| objects | variant | collision pairs | contacts / step | ms / call | steps/s | µs / step (batch) | share of first | mean Δ obj pos vs first (m) |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     for n_obj in (int(s) for s in args.objects.split(",")):
         scene = random_scene(PRESET_FOR.get(n_obj, "ch5"), 0, n_objects=n_obj)
         bm = make_batch_model(scene)
@@ -67,24 +76,42 @@ def main() -> None:
         ctrl = jnp.asarray(to_ctrl(u[:, None])[:, 0], jnp.float32)
 
         def variant(name):
-            m = _copy(base)
+            tokens = name.split("+")
+            cap = next((t for t in tokens if t == "nocap" or t.startswith("mcp")), None)
+            fast = "fast" in tokens
+            shapes = Shapes(
+                walls="plane" if fast or "planes" in tokens else DEFAULT_SHAPES.walls,
+                cylinders="sphere" if fast or "spheres" in tokens else DEFAULT_SHAPES.cylinders,
+                gripper="capsule" if fast or "capgrip" in tokens else DEFAULT_SHAPES.gripper,
+            )
+            if cap is None and shapes == DEFAULT_SHAPES:
+                m = _copy(base)
+            else:
+                mc = MJX_MAX_CONTACTS if cap is None else None if cap == "nocap" else int(cap[3:])
+                m = build_model(scene, bm.layout, bm.timestep, max_contacts=mc, shapes=shapes)
             o = m.opt
-            if name.startswith("iter"):
-                o.iterations = o.ls_iterations = int(name[4:])
-            elif name == "cg8":
-                o.solver = mujoco.mjtSolver.mjSOL_CG
-            elif name == "no-sensor":
-                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
-            elif name == "no-contact":  # contact sensors need contacts: sensors off too
-                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_SENSOR
-            elif name == "no-constraint":
-                o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
+            for t in tokens:
+                if t.startswith("iter"):
+                    o.iterations = o.ls_iterations = int(t[4:])
+                elif t.startswith("ls"):
+                    o.ls_iterations = int(t[2:])
+                elif t == "cg":
+                    o.solver = mujoco.mjtSolver.mjSOL_CG
+                elif t == "no-sensor":
+                    o.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+                elif t == "no-contact":  # contact sensors need contacts: sensors off too
+                    o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_SENSOR
+                elif t == "no-constraint":
+                    o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
+                elif t not in ("default", "nocap", "fast", "planes", "spheres", "capgrip") and not t.startswith("mcp"):
+                    raise SystemExit(f"unknown variant token {t!r}")
             return m
 
         ref_pos = None
         base_time = None
         for name in args.variants.split(","):
             m = variant(name)
+            ncon = len(make_condim(m))
             mx = mjx.put_model(m)
 
             def run(ctrl, mx=mx):
@@ -105,22 +132,22 @@ def main() -> None:
             q = np.asarray(fn(ctrl))
             comp = time.perf_counter() - t
             times = []
-            for _ in range(5):
+            for _ in range(args.repeats):
                 t = time.perf_counter()
                 jax.block_until_ready(fn(ctrl))
                 times.append(time.perf_counter() - t)
             sec = float(np.median(times))
-            if name == "default":
+            if ref_pos is None:
                 ref_pos, base_time = q[:, bm.idx.obj_qpos][..., :2], sec
             err = float(np.abs(q[:, bm.idx.obj_qpos][..., :2] - ref_pos).max(axis=-1).mean())
             print(
-                f"| {n_obj} | {name} | {npair} | {sec*1e3:.1f} | {B*S/sec:,.0f} | {sec/S*1e6:.1f} | {sec/base_time:.2f} | {err:.2e} |"
+                f"| {n_obj} | {name} | {npair} | {ncon} | {sec*1e3:.1f} | {B*S/sec:,.0f} | {sec/S*1e6:.1f} | {sec/base_time:.2f} | {err:.2e} |"
                 f"  <!-- compile {comp:.1f} s -->",
                 flush=True,
             )
 
 
-VARIANTS = ("default", "iter4", "iter1", "cg8", "no-sensor", "no-contact", "no-constraint")
+VARIANTS = ("nocap", "default", "mcp24", "default+cg", "default+iter4", "no-contact", "no-constraint")
 
 
 def _copy(m):

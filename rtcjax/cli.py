@@ -457,9 +457,11 @@ def bench_rollout(
     repeats: int = typer.Option(3, help="timed repeats per config (median)"),
     max_seconds: float = typer.Option(30.0, help="skip configs predicted to take longer than this per call"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+    shapes: str = typer.Option("default", help="collision shapes of the planar model: default or fast"),
 ):
     """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
     from .bench import rollout as br
+    from .scene.build import SHAPES
 
     from .scene import SceneError
 
@@ -473,9 +475,11 @@ def bench_rollout(
     bad = [e for e in engs if e not in ("native", "mjx", "raw-batch", "raw-rollout")]
     if bad:
         _fail(f"unknown engine {bad[0]!r}")
+    if shapes not in SHAPES:
+        _fail(f"--shapes: expected one of {', '.join(SHAPES)}, got {shapes!r}")
     log = (lambda s: print(s, file=sys.stderr)) if as_json else print
     try:
-        rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log)
+        rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log, shapes=SHAPES[shapes])
     except SceneError as e:
         _fail(f"--objects: {str(e).removeprefix('n_objects: ')}")
     if as_json:

@@ -106,6 +106,7 @@ def run(
     max_seconds: float = 30.0,
     seed: int = 0,
     log=print,
+    shapes=None,
 ) -> list[Row]:
     """Measure every (objects, batch, engine); skip a config predicted to take > max_seconds."""
     import mujoco
@@ -116,12 +117,12 @@ def run(
     rng = np.random.default_rng(seed)
     for n_obj in objects:
         scene = random_scene(PRESET_FOR.get(n_obj, "ch5"), seed, n_objects=n_obj)
-        bm = make_batch_model(scene)
+        bm = make_batch_model(scene) if shapes is None else make_batch_model(scene, shapes=shapes)
         S = bm.steps_per_knot
         steps = knots * S
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "scene.xml")
-            export_xml(scene, path, timestep=bm.timestep)
+            export_xml(scene, path, timestep=bm.timestep, shapes=bm.shapes)
             raw_model = mujoco.MjModel.from_xml_path(path)
         x0 = bm.initial_state()[0]
         nthread = os.cpu_count() or 1

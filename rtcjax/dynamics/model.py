@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..scene.build import DEFAULT_TIMESTEP, Indices, Layout, build_model, indices, initial_qpos
+from ..scene.build import DEFAULT_SHAPES, DEFAULT_TIMESTEP, Indices, Layout, Shapes, build_model, indices, initial_qpos
 from ..scene.spec import Scene
 
 KNOT_DT = 0.375   # s each control is held (thesis ch. 4/5)
@@ -33,6 +33,7 @@ class BatchModel:
       mask: (R, N) bool, True where a slot holds a real object.
       goal_slot: (R,) int, slot of each robot's goal object.
       knot_dt: seconds each control is held; steps_per_knot engine steps.
+      shapes: the collision geoms the models were built with.
     """
 
     scenes: tuple[Scene, ...]
@@ -44,6 +45,7 @@ class BatchModel:
     goal_slot: np.ndarray
     knot_dt: float
     steps_per_knot: int
+    shapes: Shapes = DEFAULT_SHAPES
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -94,6 +96,7 @@ def make_batch_model(
     layout: Layout | None = None,
     timestep: float = DEFAULT_TIMESTEP,
     knot_dt: float = KNOT_DT,
+    shapes: Shapes = DEFAULT_SHAPES,
 ) -> BatchModel:
     """Compile ``scenes`` (one or a list, one per robot) into a `BatchModel`."""
     if isinstance(scenes, Scene):
@@ -105,7 +108,7 @@ def make_batch_model(
     steps = round(knot_dt / timestep)
     if steps < 1 or abs(steps * timestep - knot_dt) > 1e-9 * max(1.0, knot_dt):
         raise ValueError(f"knot_dt {knot_dt} s is not a whole number of {timestep} s steps")
-    models = tuple(build_model(s, layout, timestep) for s in scenes)
+    models = tuple(build_model(s, layout, timestep, shapes=shapes) for s in scenes)
     ref = models[0]
     for r, m in enumerate(models[1:], 1):
         if (m.nq, m.nv, m.nu, m.ngeom, m.nsensordata) != (ref.nq, ref.nv, ref.nu, ref.ngeom, ref.nsensordata):
@@ -125,4 +128,5 @@ def make_batch_model(
         goal_slot=goal,
         knot_dt=knot_dt,
         steps_per_knot=steps,
+        shapes=shapes,
     )

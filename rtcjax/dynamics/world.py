@@ -85,7 +85,7 @@ class World:
         self.layout: Layout = bm.layout
         self.slots = bm.slots[robot]
         if real == "planar":
-            self.model = build_model(scene, bm.layout, bm.timestep)
+            self.model = build_model(scene, bm.layout, bm.timestep, shapes=bm.shapes)
             self._pidx = indices(self.model, bm.N)
         else:
             self.model = build_model_3d(scene, timestep=bm.timestep)

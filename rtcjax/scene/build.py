@@ -49,6 +49,13 @@ PLANE_HALF = 0.03              # m, half height of the collision band around Z_C
 PARK_X, PARK_Y, PARK_SPACING = -3.0, -3.0, 0.3  # m, where unused slots wait
 CONTACT_MARGIN = 0.0
 LOW_FRICTION = 0.1             # walls, floor and gripper: contacts take the larger friction, the object's
+# MJX keeps a constraint row block for every *candidate* contact of every step
+# (201 for a 10-object shelf, 466 for 20), active or not; MuJoCo C only for the
+# touching ones. The model's ``max_contact_points`` numeric makes MJX keep the
+# closest this many (MuJoCo C ignores it). Clutter rollouts touch at most ~25 at
+# once (benchmarks/RESULTS.md); tests/dynamics/test_parity.py holds MJX to the
+# native engine with this cap.
+MJX_MAX_CONTACTS = 48
 
 # contype / conaffinity bits
 _BIT_STATIC, _BIT_OBJECT, _BIT_ROBOT = 1, 2, 4
@@ -101,6 +108,41 @@ class Layout:
 
 
 @dataclass(frozen=True)
+class Shapes:
+    """Which MuJoCo geom stands for each part in the planar model's collisions.
+
+    All choices are exact in the plane (every collision shape is centred on the
+    one mid-plane band); they differ in what MJX's collision code costs.
+
+    * ``walls``: ``"box"`` (the wall slabs) or ``"plane"`` (each wall's inner face
+      as a half-space; its line then also runs on beyond the open front).
+    * ``cylinders``: ``"capsule"`` (vertical) or ``"sphere"`` (at the mid-plane).
+    * ``gripper``: ``"box"`` or ``"capsule"`` (palm along y, fingers along x:
+      the same extents with rounded ends).
+    """
+
+    walls: str = "box"
+    cylinders: str = "capsule"
+    gripper: str = "box"
+
+    def __post_init__(self):
+        for field, value, ok in (("walls", self.walls, ("box", "plane")), ("cylinders", self.cylinders, ("capsule", "sphere")),
+                                 ("gripper", self.gripper, ("box", "capsule"))):
+            if value not in ok:
+                raise ValueError(f"Shapes.{field} must be one of {ok}, got {value!r}")
+
+
+DEFAULT_SHAPES = Shapes()
+FAST_SHAPES = Shapes(walls="plane", cylinders="sphere", gripper="capsule")
+SHAPES = {"default": DEFAULT_SHAPES, "fast": FAST_SHAPES}
+
+_Q_Z_TO_X = [math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0]     # geom z axis along +x
+_Q_Z_TO_Y = [math.sqrt(0.5), -math.sqrt(0.5), 0.0, 0.0]    # along +y
+_Q_Z_TO_MX = [math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0]   # along -x
+_Q_Z_TO_MY = [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]    # along -y
+
+
+@dataclass(frozen=True)
 class Indices:
     """Where things live in qpos/qvel/ctrl/sensordata of a built model."""
 
@@ -135,20 +177,24 @@ def _slot_objects(scene: Scene, layout: Layout) -> tuple[list[SceneObject], np.n
     return out, slots, mask
 
 
-def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool) -> list[str]:
+def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool, shapes: Shapes = DEFAULT_SHAPES) -> list[str]:
     s = scene.shelf
     names = []
+    collide = dict(contype=_BIT_STATIC, conaffinity=_BIT_OBJECT | _BIT_ROBOT, friction=[LOW_FRICTION, 0.005, 0.0001])
+    grey = [0.6, 0.6, 0.6, 1.0]
+    inner = {"wall_back": ([s.x_max, 0.0], _Q_Z_TO_MX), "wall_left": ([0.0, s.y_max], _Q_Z_TO_MY),
+             "wall_right": ([0.0, s.y_min], _Q_Z_TO_Y)}
     for name, r in s.walls().items():
-        spec.worldbody.add_geom(
-            name=name,
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            pos=[r.x, r.y, s.wall_height / 2.0],
-            size=[r.hx, r.hy, s.wall_height / 2.0],
-            contype=_BIT_STATIC,
-            conaffinity=_BIT_OBJECT | _BIT_ROBOT,
-            friction=[LOW_FRICTION, 0.005, 0.0001],
-            rgba=[0.6, 0.6, 0.6, 1.0],
-        )
+        box = dict(type=mujoco.mjtGeom.mjGEOM_BOX, pos=[r.x, r.y, s.wall_height / 2.0], size=[r.hx, r.hy, s.wall_height / 2.0])
+        if shapes.walls == "box":
+            spec.worldbody.add_geom(name=name, rgba=grey, **box, **collide)
+        else:
+            (px, py), quat = inner[name]
+            px = px if name == "wall_back" else r.x
+            py = py if name != "wall_back" else r.y
+            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[px, py, G.Z_CENTRE], quat=quat,
+                                    size=[1.0, 1.0, 0.05], rgba=[0.6, 0.6, 0.6, 0.0], **collide)
+            spec.worldbody.add_geom(name=f"{name}_visual", rgba=grey, contype=0, conaffinity=0, **box)
         names.append(name)
     if floor:
         spec.worldbody.add_geom(
@@ -163,7 +209,7 @@ def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool) -> list[str]:
     return names
 
 
-def _add_gripper(spec: mujoco.MjSpec, scene: Scene) -> list[str]:
+def _add_gripper(spec: mujoco.MjSpec, scene: Scene, shapes: Shapes = DEFAULT_SHAPES) -> list[str]:
     r = scene.robot
     body = spec.worldbody.add_body(name="gripper", pos=[0.0, 0.0, G.Z_CENTRE])
     joint_kw = dict(damping=0.0, armature=0.0)
@@ -171,13 +217,21 @@ def _add_gripper(spec: mujoco.MjSpec, scene: Scene) -> list[str]:
     body.add_joint(name="robot_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0], **joint_kw)
     body.add_joint(name="robot_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], **joint_kw)
     geom_kw = dict(
-        type=mujoco.mjtGeom.mjGEOM_BOX,
         contype=_BIT_ROBOT,
         conaffinity=_BIT_STATIC | _BIT_OBJECT,
         friction=[LOW_FRICTION, 0.005, 0.0001],
         rgba=[0.2, 0.3, 0.8, 1.0],
     )
-    body.add_geom(name="palm", pos=[G.PALM_X, 0, 0], size=list(G.PALM_HALF), mass=G.BASE_MASS, **geom_kw)
+
+    def part(half, long_axis):
+        """Box of half sizes ``half``, or the capsule spanning it along ``long_axis`` (0 = x, 1 = y)."""
+        if shapes.gripper == "box":
+            return dict(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half))
+        radius = half[1 - long_axis]
+        return dict(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, half[long_axis] - radius, 0.0],
+                    quat=_Q_Z_TO_X if long_axis == 0 else _Q_Z_TO_Y)
+
+    body.add_geom(name="palm", pos=[G.PALM_X, 0, 0], mass=G.BASE_MASS, **part(G.PALM_HALF, 1), **geom_kw)
     body.add_site(name="ee", pos=[G.EE_OFFSET, 0, 0], size=[0.005, 0.005, 0.005])
     names = ["palm"]
     for side, sign in (("left", 1.0), ("right", -1.0)):
@@ -190,7 +244,7 @@ def _add_gripper(spec: mujoco.MjSpec, scene: Scene) -> list[str]:
             limited=mujoco.mjtLimited.mjLIMITED_TRUE,
             damping=5.0,
         )
-        fb.add_geom(name=f"finger_{side}", size=list(G.FINGER_HALF), mass=G.FINGER_MASS, **geom_kw)
+        fb.add_geom(name=f"finger_{side}", mass=G.FINGER_MASS, **part(G.FINGER_HALF, 0), **geom_kw)
         names.append(f"finger_{side}")
     del r
     return names
@@ -243,7 +297,7 @@ def support_friction(o: SceneObject) -> tuple[float, float, float, float]:
     return a * f, c, a * f * r, c * r * r
 
 
-def _object_geom_kw(o: SceneObject, planar: bool) -> dict:
+def _object_geom_kw(o: SceneObject, planar: bool, shapes: Shapes = DEFAULT_SHAPES) -> dict:
     kw = dict(
         contype=_BIT_OBJECT,
         conaffinity=_BIT_STATIC | _BIT_OBJECT | _BIT_ROBOT,
@@ -253,7 +307,9 @@ def _object_geom_kw(o: SceneObject, planar: bool) -> dict:
     )
     if o.shape == "cylinder":
         r = o.size[0]
-        if planar:
+        if planar and shapes.cylinders == "sphere":
+            kw.update(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0.0, 0.0])
+        elif planar:
             kw.update(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r, PLANE_HALF, 0.0])
         else:
             kw.update(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, o.size[1], 0.0])
@@ -263,7 +319,7 @@ def _object_geom_kw(o: SceneObject, planar: bool) -> dict:
     return kw
 
 
-def _add_objects(spec: mujoco.MjSpec, objs: list[SceneObject], planar: bool) -> None:
+def _add_objects(spec: mujoco.MjSpec, objs: list[SceneObject], planar: bool, shapes: Shapes = DEFAULT_SHAPES) -> None:
     for i, o in enumerate(objs):
         if planar:
             body = spec.worldbody.add_body(name=f"obj{i}", pos=[0.0, 0.0, G.Z_CENTRE])
@@ -274,7 +330,7 @@ def _add_objects(spec: mujoco.MjSpec, objs: list[SceneObject], planar: bool) -> 
         else:
             body = spec.worldbody.add_body(name=f"obj{i}", pos=[o.x, o.y, o.half_height])
             body.add_freejoint(name=f"obj{i}_free")
-        body.add_geom(name=f"obj{i}", **_object_geom_kw(o, planar))
+        body.add_geom(name=f"obj{i}", **_object_geom_kw(o, planar, shapes))
 
 
 def _add_sensors(spec: mujoco.MjSpec, n: int, grip: list[str], walls: list[str]) -> None:
@@ -310,16 +366,30 @@ def _spec_common(timestep: float, planar: bool) -> mujoco.MjSpec:
     return spec
 
 
-def build_spec(scene: Scene, layout: Layout | None = None, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjSpec:
-    """MjSpec of the planar model of ``scene`` (objects in ``layout`` slots)."""
+def build_spec(
+    scene: Scene,
+    layout: Layout | None = None,
+    timestep: float = DEFAULT_TIMESTEP,
+    max_contacts: int | None = MJX_MAX_CONTACTS,
+    shapes: Shapes = DEFAULT_SHAPES,
+) -> mujoco.MjSpec:
+    """MjSpec of the planar model of ``scene`` (objects in ``layout`` slots).
+
+    ``max_contacts``: MJX's cap on contacts per step (None: every candidate).
+    ``shapes``: the collision geoms (see `Shapes`).
+    """
     layout = layout or Layout.of(scene)
     objs, _, _ = _slot_objects(scene, layout)
     spec = _spec_common(timestep, planar=True)
-    walls = _add_walls(spec, scene, floor=False)
-    grip = _add_gripper(spec, scene)
-    _add_objects(spec, objs, planar=True)
+    walls = _add_walls(spec, scene, floor=False, shapes=shapes)
+    grip = _add_gripper(spec, scene, shapes)
+    _add_objects(spec, objs, planar=True, shapes=shapes)
     _add_actuators(spec)
     _add_sensors(spec, layout.n, grip, walls)
+    if max_contacts is not None:
+        if max_contacts < 1:
+            raise ValueError(f"max_contacts must be positive, got {max_contacts}")
+        spec.add_numeric(name="max_contact_points", data=[float(max_contacts)])
     return spec
 
 
@@ -335,9 +405,15 @@ def initial_qpos(model: mujoco.MjModel, scene: Scene, layout: Layout | None = No
     return q
 
 
-def build_model(scene: Scene, layout: Layout | None = None, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjModel:
+def build_model(
+    scene: Scene,
+    layout: Layout | None = None,
+    timestep: float = DEFAULT_TIMESTEP,
+    max_contacts: int | None = MJX_MAX_CONTACTS,
+    shapes: Shapes = DEFAULT_SHAPES,
+) -> mujoco.MjModel:
     """Compiled planar model; the scene's initial state is its keyframe ``start``."""
-    spec = build_spec(scene, layout, timestep)
+    spec = build_spec(scene, layout, timestep, max_contacts, shapes)
     model = spec.compile()
     q = initial_qpos(model, scene, layout)
     spec.add_key(name="start", qpos=q.tolist())
@@ -359,9 +435,9 @@ def build_model_3d(scene: Scene, timestep: float = 0.002) -> mujoco.MjModel:
     return spec.compile()
 
 
-def export_xml(scene: Scene, path: str, timestep: float = DEFAULT_TIMESTEP) -> None:
+def export_xml(scene: Scene, path: str, timestep: float = DEFAULT_TIMESTEP, shapes: Shapes = DEFAULT_SHAPES) -> None:
     """Write the planar model as MJCF, loadable by ``mujoco.MjModel.from_xml_path``."""
-    spec = build_spec(scene, timestep=timestep)
+    spec = build_spec(scene, timestep=timestep, shapes=shapes)
     model = spec.compile()
     spec.add_key(name="start", qpos=initial_qpos(model, scene).tolist())
     from .mjcf import restore_precision
