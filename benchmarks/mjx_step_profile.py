@@ -10,8 +10,9 @@ mjx.step))`` under variants of the model, named by ``+``-joined tokens:
 * ``mcpK``             — keep the closest K contacts (the ``max_contact_points`` numeric),
 * ``iterN`` / ``lsN``  — N solver / line-search iterations (``iterN`` alone sets both),
 * ``cg``               — the CG solver instead of Newton,
-* ``planes`` / ``spheres`` / ``capgrip`` — collision geoms (see `Shapes`): walls as
-  planes, cylinders as spheres, the gripper as capsules; ``fast`` = all three,
+* ``planes`` / ``boxwalls`` / ``spheres`` / ``capgrip`` — collision geoms (see `Shapes`):
+  walls as planes or box slabs, cylinders as spheres, the gripper as capsules;
+  ``fast`` = planes + spheres + capsules,
 * ``no-sensor``        — sensors off (the per-object contact-force and wall sensors),
 * ``no-contact``       — contacts (and sensors) disabled: collision detection and
   contact constraints skipped; no-sensor − no-contact ≈ what contacts cost,
@@ -67,7 +68,6 @@ def main() -> None:
         scene = random_scene(PRESET_FOR.get(n_obj, "ch5"), 0, n_objects=n_obj)
         bm = make_batch_model(scene)
         base = bm.model
-        npair = _pair_count(base)
         x0 = bm.initial_state()[0]
         rng = np.random.default_rng(0)
         u = np.zeros((B, 4))
@@ -80,7 +80,7 @@ def main() -> None:
             cap = next((t for t in tokens if t == "nocap" or t.startswith("mcp")), None)
             fast = "fast" in tokens
             shapes = Shapes(
-                walls="plane" if fast or "planes" in tokens else DEFAULT_SHAPES.walls,
+                walls="box" if "boxwalls" in tokens else "plane" if fast or "planes" in tokens else DEFAULT_SHAPES.walls,
                 cylinders="sphere" if fast or "spheres" in tokens else DEFAULT_SHAPES.cylinders,
                 gripper="capsule" if fast or "capgrip" in tokens else DEFAULT_SHAPES.gripper,
             )
@@ -103,7 +103,7 @@ def main() -> None:
                     o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_SENSOR
                 elif t == "no-constraint":
                     o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
-                elif t not in ("default", "nocap", "fast", "planes", "spheres", "capgrip") and not t.startswith("mcp"):
+                elif t not in ("default", "nocap", "fast", "planes", "boxwalls", "spheres", "capgrip") and not t.startswith("mcp"):
                     raise SystemExit(f"unknown variant token {t!r}")
             return m
 
@@ -111,7 +111,7 @@ def main() -> None:
         base_time = None
         for name in args.variants.split(","):
             m = variant(name)
-            ncon = len(make_condim(m))
+            ncon, npair = len(make_condim(m)), _pair_count(m)
             mx = mjx.put_model(m)
 
             def run(ctrl, mx=mx):

@@ -7,8 +7,10 @@ Two models of the same scene exist:
   shelf's support friction is joint friction (Coulomb ``frictionloss`` plus a
   little viscous damping), gravity is off, and every collision shape is one
   that MJX's JAX collision code handles: vertical capsules for cylinders
-  (exactly a circle in the plane), boxes for boxes, gripper and walls.
+  (exactly a circle in the plane), boxes for boxes and the gripper, and each
+  wall's inner face as a plane (a half-space; the slabs stay as visual geoms).
   All collision geometry shares one mid-plane band, so contacts are planar.
+  MJX keeps only the closest ``MJX_MAX_CONTACTS`` candidate contacts a step.
 * the **3-D** model (``build_model_3d``): objects on free joints with true
   cylinder/box geoms standing on a floor under gravity (elliptic friction
   cones). Native engine only; a "real world" for sim-to-real gaps and the
@@ -46,7 +48,7 @@ COULOMB_FRACTION = 0.2         # share of mu*m*g held as per-axis Coulomb joint 
 SLIP_SPEED = 0.05              # m/s at which the viscous part supplies the rest of mu*m*g
 TORSION_FACTOR = 2.0 / 3.0     # torsional friction radius = factor * footprint radius
 PLANE_HALF = 0.03              # m, half height of the collision band around Z_CENTRE
-PARK_X, PARK_Y, PARK_SPACING = -3.0, -3.0, 0.3  # m, where unused slots wait
+PARK_X, PARK_Y, PARK_SPACING = -3.0, 0.0, 0.3  # m, where unused slots wait (between the wall lines)
 CONTACT_MARGIN = 0.0
 LOW_FRICTION = 0.1             # walls, floor and gripper: contacts take the larger friction, the object's
 # MJX keeps a constraint row block for every *candidate* contact of every step
@@ -132,7 +134,11 @@ class Shapes:
                 raise ValueError(f"Shapes.{field} must be one of {ok}, got {value!r}")
 
 
-DEFAULT_SHAPES = Shapes()
+# Wall planes: every wall contact an object or the gripper can make inside the
+# shelf is the same as with the slabs, and MJX's plane collisions are far
+# cheaper than its box ones (benchmarks/RESULTS.md). Spheres and a capsule
+# gripper are cheaper still but change the gripper's shape (rounded ends).
+DEFAULT_SHAPES = Shapes(walls="plane")
 FAST_SHAPES = Shapes(walls="plane", cylinders="sphere", gripper="capsule")
 SHAPES = {"default": DEFAULT_SHAPES, "fast": FAST_SHAPES}
 
@@ -423,7 +429,7 @@ def build_model(
 def build_model_3d(scene: Scene, timestep: float = 0.002) -> mujoco.MjModel:
     """Compiled 3-D model: free-jointed objects on a floor under gravity (native only)."""
     spec = _spec_common(timestep, planar=False)
-    _add_walls(spec, scene, floor=True)
+    _add_walls(spec, scene, floor=True, shapes=Shapes(walls="box"))   # the real slabs
     _add_gripper(spec, scene)
     _add_objects(spec, list(scene.objects), planar=False)
     _add_actuators(spec)

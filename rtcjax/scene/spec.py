@@ -295,6 +295,12 @@ def validate(scene: Scene) -> Scene:
         for wname, w in walls.items():
             if separation(part, w) < 0.0:
                 raise SceneError(f"robot: starts inside {wname}")
+        c = part.corners()
+        if c[:, 1].max() >= s.y_max or c[:, 1].min() <= s.y_min or c[:, 0].max() >= s.x_max:
+            raise SceneError(
+                f"robot: starts outside the lines of the shelf's walls (gripper must lie within "
+                f"{s.y_min} < y < {s.y_max} and x < {s.x_max}; the planar model's walls are half-planes)"
+            )
         for i, o in enumerate(scene.objects):
             if separation(part, o.footprint()) < 0.0:
                 raise SceneError(f"robot: starts inside objects[{i}] ({o.name})")

@@ -38,7 +38,7 @@ SCENE_B = from_dict({"version": 1, "shelf": SHELF, "robot": {"x": 0.0, "y": 0.0,
 
 K, N_KNOTS = 5, 3
 PUSH, WALL, IN_HAND, FREE, UNSTABLE = range(K)
-FAR = [(-1.0, 1.5), (-1.0, 1.8), (-1.0, 2.1)]   # parking spots used by the probes (m)
+FAR = [(-1.0, 0.2), (-1.3, 0.2), (-1.6, 0.2)]   # parking spots used by the probes (m), between the wall lines
 
 
 def probe_inputs(bm):

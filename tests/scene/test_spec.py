@@ -280,6 +280,17 @@ def test_robot_starts_inside(robot, text):
         from_dict(mutated(lambda d: d.update(robot=robot)))
 
 
+@pytest.mark.parametrize(
+    "robot",
+    [{"x": 0.0, "y": 0.60, "yaw": 0.0}, {"x": -0.1, "y": -0.40, "yaw": 0.0}],
+    ids=["beside-left-wall", "straddling-right-wall-line"],
+)
+def test_robot_starts_outside_the_wall_lines(robot):
+    """The planar model's walls are half-planes: a gripper beside the shelf would start inside one."""
+    with raises_field("robot: starts outside the lines of the shelf's walls"):
+        from_dict(mutated(lambda d: d.update(robot=robot)))
+
+
 # ---------------------------------------------------------------------------
 # Scenes built in code
 
