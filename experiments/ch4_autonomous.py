@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep import Sweep, ci95, hardware_line, run_grid, write_summary  # noqa: E402
+from sweep import Sweep, ci95, hardware_line, result_row, run_grid, write_summary  # noqa: E402
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "total_time_s",
           "iterations", "replanning_iterations", "restarts", "final_cost"]
@@ -83,12 +83,10 @@ def main() -> None:
     def one(scene, bm, planner, noise, seed):
         cfg = PlannerConfig(planner=planner, time_limit=args.time_limit, opt=OptConfig(update=args.update))
         r = solve(scene, cfg, backend=args.backend, seed=seed, world_noise=noise, bm=bm)
-        row = {"planner": planner, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
-               "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
-               "total_time_s": f"{r.total_time_s:.3f}", "iterations": r.iterations,
-               "replanning_iterations": r.replanning_iterations, "restarts": r.restarts,
-               "final_cost": f"{r.cost.get('total', float('nan')):.1f}"}
-        return row, f"{'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} plan {r.planning_time_s:6.2f} s  iters {r.iterations:4d}"
+        row, line = result_row(planner, noise, seed, r)
+        row.update(replanning_iterations=r.replanning_iterations, restarts=r.restarts,
+                   final_cost=f"{r.cost.get('total', float('nan')):.1f}")
+        return row, f"{line}  iters {r.iterations:4d}"
 
     sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
     run_grid(sweep, args.preset, args.scenes, args.noises, args.planners, one)

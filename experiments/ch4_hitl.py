@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep import Sweep, ci95, hardware_line, run_grid, write_summary  # noqa: E402
+from sweep import Sweep, ci95, hardware_line, result_row, run_grid, write_summary  # noqa: E402
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "human_time_s",
           "total_time_s", "human_inputs", "failed_inputs", "first_help_iteration", "iterations"]
@@ -87,14 +87,10 @@ def main() -> None:
         cfg = PlannerConfig(planner=name, time_limit=args.time_limit, help_after=float(z) if z else 20.0)
         op = SimulatedOperator({0: bm}, seed=seed) if name.startswith("or-hitl") else None
         r = solve(scene, cfg, backend="native", seed=seed, world_noise=noise, bm=bm, operator=op)
-        row = {"planner": spec, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
-               "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
-               "human_time_s": f"{r.human_time_s:.3f}", "total_time_s": f"{r.total_time_s:.3f}",
-               "human_inputs": r.human_inputs, "failed_inputs": r.failed_inputs,
-               "first_help_iteration": "" if r.first_help_iteration is None else r.first_help_iteration,
-               "iterations": r.iterations}
-        return row, (f"{'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} plan {r.planning_time_s:6.2f} s  "
-                     f"human {r.human_time_s:5.1f} s ({r.human_inputs})")
+        row, line = result_row(spec, noise, seed, r)
+        row.update(human_time_s=f"{r.human_time_s:.3f}", human_inputs=r.human_inputs, failed_inputs=r.failed_inputs,
+                   first_help_iteration="" if r.first_help_iteration is None else r.first_help_iteration)
+        return row, f"{line}  human {r.human_time_s:5.1f} s ({r.human_inputs})"
 
     sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
     run_grid(sweep, "ch4", args.scenes, args.noises, args.planners, one)

@@ -98,6 +98,14 @@ def run_grid(sweep: Sweep, preset: str, scenes: int, noises: str, planners: str,
                     print(f"seed {seed:3d} {planner:18s} noise {noise:<5g} {line}  ({time.perf_counter() - t:.1f} s wall)", flush=True)
 
 
+def result_row(planner: str, noise: float, seed: int, r) -> tuple[dict, str]:
+    """The CSV fields every sweep records of a `SolveResult`, and its progress-line start."""
+    row = {"planner": planner, "noise": noise, "seed": seed, "success": r.success, "failure": r.failure or "",
+           "planning_time_s": f"{r.planning_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
+           "total_time_s": f"{r.total_time_s:.3f}", "iterations": r.iterations}
+    return row, f"{'ok  ' if r.success else 'FAIL'} {r.failure or '':12s} plan {r.planning_time_s:6.2f} s"
+
+
 def write_summary(md: str, path: Path) -> None:
     import sys
 

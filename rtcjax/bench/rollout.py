@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..dynamics import make_batch_model, rollout
-from ..scene.build import export_xml
+from ..scene.build import DEFAULT_SHAPES, Shapes, export_xml
 from ..scene.random import random_scene
 
 PRESET_FOR = {10: "ch4", 20: "ch5"}
@@ -106,7 +106,7 @@ def run(
     max_seconds: float = 30.0,
     seed: int = 0,
     log=print,
-    shapes=None,
+    shapes: Shapes = DEFAULT_SHAPES,
 ) -> list[Row]:
     """Measure every (objects, batch, engine); skip a config predicted to take > max_seconds."""
     import mujoco
@@ -117,7 +117,7 @@ def run(
     rng = np.random.default_rng(seed)
     for n_obj in objects:
         scene = random_scene(PRESET_FOR.get(n_obj, "ch5"), seed, n_objects=n_obj)
-        bm = make_batch_model(scene) if shapes is None else make_batch_model(scene, shapes=shapes)
+        bm = make_batch_model(scene, shapes=shapes)
         S = bm.steps_per_knot
         steps = knots * S
         with tempfile.TemporaryDirectory() as tmp:

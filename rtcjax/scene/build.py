@@ -54,9 +54,9 @@ LOW_FRICTION = 0.1             # walls, floor and gripper: contacts take the lar
 # MJX keeps a constraint row block for every *candidate* contact of every step
 # (201 for a 10-object shelf, 466 for 20), active or not; MuJoCo C only for the
 # touching ones. The model's ``max_contact_points`` numeric makes MJX keep the
-# closest this many (MuJoCo C ignores it). Clutter rollouts touch at most ~25 at
-# once (benchmarks/RESULTS.md); tests/dynamics/test_parity.py holds MJX to the
-# native engine with this cap.
+# closest this many (MuJoCo C ignores it). Clutter rollouts touch at most ~21 at
+# once (tests/dynamics/test_contact_cap.py); tests/dynamics/test_backends.py holds
+# MJX to the native engine with the cap active.
 MJX_MAX_CONTACTS = 48
 
 # contype / conaffinity bits
@@ -116,14 +116,17 @@ class Shapes:
     All choices are exact in the plane (every collision shape is centred on the
     one mid-plane band); they differ in what MJX's collision code costs.
 
-    * ``walls``: ``"box"`` (the wall slabs) or ``"plane"`` (each wall's inner face
-      as a half-space; its line then also runs on beyond the open front).
+    * ``walls``: ``"plane"`` (each wall's inner face as a half-space; its line then
+      also runs on beyond the open front) or ``"box"`` (the wall slabs). Inside the
+      shelf both give the same contacts, and MJX's plane collisions are far cheaper
+      than its box ones (benchmarks/RESULTS.md).
     * ``cylinders``: ``"capsule"`` (vertical) or ``"sphere"`` (at the mid-plane).
     * ``gripper``: ``"box"`` or ``"capsule"`` (palm along y, fingers along x:
-      the same extents with rounded ends).
+      the same extents with rounded ends). Spheres and a capsule gripper are
+      cheaper still, but the rounded gripper behaves differently at walls.
     """
 
-    walls: str = "box"
+    walls: str = "plane"
     cylinders: str = "capsule"
     gripper: str = "box"
 
@@ -134,12 +137,8 @@ class Shapes:
                 raise ValueError(f"Shapes.{field} must be one of {ok}, got {value!r}")
 
 
-# Wall planes: every wall contact an object or the gripper can make inside the
-# shelf is the same as with the slabs, and MJX's plane collisions are far
-# cheaper than its box ones (benchmarks/RESULTS.md). Spheres and a capsule
-# gripper are cheaper still but change the gripper's shape (rounded ends).
-DEFAULT_SHAPES = Shapes(walls="plane")
-FAST_SHAPES = Shapes(walls="plane", cylinders="sphere", gripper="capsule")
+DEFAULT_SHAPES = Shapes()
+FAST_SHAPES = Shapes(cylinders="sphere", gripper="capsule")
 SHAPES = {"default": DEFAULT_SHAPES, "fast": FAST_SHAPES}
 
 _Q_Z_TO_X = [math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0]     # geom z axis along +x
@@ -188,17 +187,15 @@ def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool, shapes: Shapes = 
     names = []
     collide = dict(contype=_BIT_STATIC, conaffinity=_BIT_OBJECT | _BIT_ROBOT, friction=[LOW_FRICTION, 0.005, 0.0001])
     grey = [0.6, 0.6, 0.6, 1.0]
-    inner = {"wall_back": ([s.x_max, 0.0], _Q_Z_TO_MX), "wall_left": ([0.0, s.y_max], _Q_Z_TO_MY),
-             "wall_right": ([0.0, s.y_min], _Q_Z_TO_Y)}
     for name, r in s.walls().items():
         box = dict(type=mujoco.mjtGeom.mjGEOM_BOX, pos=[r.x, r.y, s.wall_height / 2.0], size=[r.hx, r.hy, s.wall_height / 2.0])
         if shapes.walls == "box":
             spec.worldbody.add_geom(name=name, rgba=grey, **box, **collide)
         else:
-            (px, py), quat = inner[name]
-            px = px if name == "wall_back" else r.x
-            py = py if name != "wall_back" else r.y
-            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[px, py, G.Z_CENTRE], quat=quat,
+            # the inner face, its normal pointing into the shelf
+            face, quat = {"wall_back": ((s.x_max, r.y), _Q_Z_TO_MX), "wall_left": ((r.x, s.y_max), _Q_Z_TO_MY),
+                          "wall_right": ((r.x, s.y_min), _Q_Z_TO_Y)}[name]
+            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[*face, G.Z_CENTRE], quat=quat,
                                     size=[1.0, 1.0, 0.05], rgba=[0.6, 0.6, 0.6, 0.0], **collide)
             spec.worldbody.add_geom(name=f"{name}_visual", rgba=grey, contype=0, conaffinity=0, **box)
         names.append(name)

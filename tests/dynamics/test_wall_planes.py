@@ -17,12 +17,14 @@ from .conftest import SHELF, cyl
 SLABS = Shapes(walls="box")
 
 
-def _both(scene, x0_edit, u):
+def _both(scene, u, x0_edit=None):
+    """Native rollouts of controls u (K, n, 4) on the plane-wall and the slab model."""
     out = []
     for shapes in (DEFAULT_SHAPES, SLABS):
         bm = make_batch_model(scene, shapes=shapes)
         x0 = bm.initial_state()
-        x0_edit(bm, x0)
+        if x0_edit is not None:
+            x0_edit(bm, x0)
         out.append(rollout(bm, np.repeat(x0[:, None], u.shape[0], 1), u[None], backend="native"))
     return out
 
@@ -37,7 +39,7 @@ def test_gripper_stops_at_a_side_wall_alike():
     u = np.zeros((2, 6, 4))
     u[0, :, 1] = 0.2                       # straight into the left wall
     u[1, :, 1], u[1, :, 2] = -0.2, 0.3     # into the right wall, turning
-    planes, slabs = _both(scene, lambda bm, x0: None, u)
+    planes, slabs = _both(scene, u)
     for r in (planes, slabs):
         assert r.robot_static_contact[0, :, -1].all()
         assert abs(r.robot[0, 0, -1, 1] - (SHELF["y_max"] - 0.065)) < 0.01   # palm half-width 0.065 m
@@ -51,7 +53,7 @@ def test_object_thrown_into_side_wall_alike():
     def throw(bm, x0):
         x0[0, bm.nq + bm.idx.obj_qvel[bm.slots[0][0], 1]] = 0.6     # goal at 0.6 m/s towards the left wall
 
-    planes, slabs = _both(scene, throw, np.zeros((1, 2, 4)))
+    planes, slabs = _both(scene, np.zeros((1, 2, 4)), throw)
     for r in (planes, slabs):
         assert r.contact_force[0, 0, 0, 0] > 1.0                                  # it hit the wall
         assert r.objects[0, 0, -1, 0, 1] <= SHELF["y_max"] - 0.03 + 1e-3          # and did not pass it
@@ -66,7 +68,7 @@ def test_clutter_pushes_alike(seed):
     u = np.zeros((6, 8, 4))
     u[..., 0] = 0.12
     u[..., :3] += rng.normal(0, 0.05, (6, 8, 3))
-    planes, slabs = _both(scene, lambda bm, x0: None, u)
+    planes, slabs = _both(scene, u)
     moved = np.abs(slabs.objects[..., -1, :, :2] - slabs.objects[..., 0, :, :2]).max()
     assert moved > 0.02
     err = np.abs(planes.objects[..., :2] - slabs.objects[..., :2])
