@@ -169,7 +169,7 @@ def _save_rollout(out: Path, r, bm) -> None:
 def rollout_cmd(
     path: Path = typer.Argument(..., help="scene JSON"),
     controls: Path = typer.Option(..., "--controls", help="controls .npy of shape (B, n, 4): vx, vy, omega, open"),
-    backend: str = typer.Option("auto", help="auto, native or mjx"),
+    backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     out: Path = typer.Option(..., "-o", "--out", help=".npz to write"),
 ):
     """Roll out B control sequences from the scene's start; write knot states to .npz."""
@@ -179,6 +179,7 @@ def rollout_cmd(
 
     if backend not in BACKENDS:
         _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    _require_warp(backend == "mjx-warp")
     scene = _load_scene(path)
     try:
         u = np.load(controls, allow_pickle=False)
@@ -209,7 +210,7 @@ def demo(
     preset: str = typer.Option("ch4", help="scene preset"),
     seed: int = typer.Option(0, help="scene and noise seed"),
     samples: int = typer.Option(120, help="noisy rollouts in the batch"),
-    backend: str = typer.Option("auto", help="auto, native or mjx"),
+    backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     out: Path = typer.Option(Path("out"), "-o", "--out", help="folder for scene.json, rollouts.png, best.gif, solve.json, solve.gif"),
     solve_too: bool = typer.Option(True, "--solve/--no-solve", help="also solve the scene with the autonomous planner"),
 ):
@@ -224,6 +225,7 @@ def demo(
 
     if backend not in BACKENDS:
         _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    _require_warp(backend == "mjx-warp")
     if samples < 1:
         _fail("--samples must be at least 1")
     backend = default_backend() if backend == "auto" else backend
@@ -293,7 +295,7 @@ def solve_cmd(
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
     port: int = typer.Option(8000, help="console operator: port on 127.0.0.1"),
-    backend: str = typer.Option("auto", help="auto, native or mjx"),
+    backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     seed: int = typer.Option(0, help="seed of the optimiser and the world noise"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s, thesis: 0.02); 0 = none"),
     time_limit: float = typer.Option(180.0, help="seconds: planning (wall) + execution (simulated)"),
@@ -314,6 +316,7 @@ def solve_cmd(
         _fail(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
     if backend not in BACKENDS:
         _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    _require_warp(backend == "mjx-warp")
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
     if not (world_noise >= 0 and world_noise < float("inf")):
@@ -444,6 +447,15 @@ def console_cmd(
             tmp.write_text(json.dumps({str(r): res.to_json() for r, res in sorted(results.items())}, indent=1))
 
 
+def _require_warp(needed: bool) -> None:
+    """Fail with one line when the mjx-warp backend is asked for without warp-lang."""
+    if needed:
+        from .dynamics.mjx_backend import warp_available
+
+        if not warp_available():
+            _fail("backend mjx-warp needs the warp-lang package: pip install 'rtcjax[warp]'")
+
+
 # ---------------------------------------------------------------------------
 # rtc bench rollout
 
@@ -452,7 +464,7 @@ def console_cmd(
 def bench_rollout(
     objects: str = typer.Option("10,20", help="object counts, comma separated"),
     batches: str = typer.Option("1,15,120,480,4096,16384", help="batch sizes, comma separated"),
-    engines: str = typer.Option("native,mjx,raw-batch,raw-rollout", help="engines, comma separated"),
+    engines: str = typer.Option("native,mjx,raw-batch,raw-rollout", help="engines, comma separated (also mjx-warp)"),
     knots: int = typer.Option(8, help="knots per rollout"),
     repeats: int = typer.Option(3, help="timed repeats per config (median)"),
     max_seconds: float = typer.Option(30.0, help="skip configs predicted to take longer than this per call"),
@@ -472,9 +484,10 @@ def bench_rollout(
     if repeats < 1:
         _fail(f"--repeats: expected a positive integer, got {repeats}")
     engs = tuple(e.strip() for e in engines.split(","))
-    bad = [e for e in engs if e not in ("native", "mjx", "raw-batch", "raw-rollout")]
+    bad = [e for e in engs if e not in ("native", "mjx", "mjx-warp", "raw-batch", "raw-rollout")]
     if bad:
         _fail(f"unknown engine {bad[0]!r}")
+    _require_warp("mjx-warp" in engs)
     if shapes not in SHAPES:
         _fail(f"--shapes: expected one of {', '.join(SHAPES)}, got {shapes!r}")
     log = (lambda s: print(s, file=sys.stderr)) if as_json else print

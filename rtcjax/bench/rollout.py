@@ -142,11 +142,11 @@ def run(
                     log(f"skip {eng:11s} N={n_obj:2d} B={B:6d}: predicted {est:.0f} s > {max_seconds:.0f} s")
                     continue
                 compile_s = None
-                if eng in ("native", "mjx"):
-                    fn = lambda: rollout(bm, x0, u[None], backend=eng)  # noqa: E731
+                if eng in ("native", "mjx", "mjx-warp"):
+                    fn = lambda eng=eng: rollout(bm, x0, u[None], backend=eng)  # noqa: E731
                     t = time.perf_counter()
                     out = fn()
-                    if eng == "mjx":
+                    if eng.startswith("mjx"):
                         np.asarray(out.robot)
                         compile_s = time.perf_counter() - t
                 elif eng == "raw-batch":

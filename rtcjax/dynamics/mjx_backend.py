@@ -5,6 +5,13 @@ between robots (sizes, masses, frictions, ...) gets a leading R axis and is
 vmapped; a field they share stays unbatched. Inside, a `lax.scan` over knots
 holds a `lax.scan` over engine steps that carries the running maxima of the
 per-object contact force and the gripper–wall contact flag.
+
+Two MJX implementations run the same pytree program: ``impl="jax"`` (MJX's
+XLA code, every device) and ``impl="warp"`` (MuJoCo Warp kernels called from
+JAX; needs the optional ``warp-lang`` package). Under warp the R × K vmaps are
+nested samples-outside, robots-inside, so world ``w = k·R + r`` and a model
+field that differs between robots (leading R axis) is read by Warp at
+``w mod R = r``.
 """
 
 from __future__ import annotations
@@ -16,8 +23,26 @@ from .model import BatchModel
 from .rollout import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
 
 
+IMPLS = ("jax", "warp")
+
+# Warp allocates contacts and constraint rows up front: per world at most
+# WARP_CONTACTS contacts (the JAX path keeps the closest MJX_MAX_CONTACTS = 48;
+# clutter touches at most ~21 at once, tests/dynamics/test_contact_cap.py) and
+# 4 pyramidal rows each plus one friction-loss row per dof.
+WARP_CONTACTS = 48
+
+
+def warp_available() -> bool:
+    """True when MJX can use its Warp implementation (``warp-lang`` importable)."""
+    try:
+        import warp  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
 def _quiet_import_mjx():
-    # MJX prints a line about the optional Warp backend at import; we never use it.
+    # MJX prints a line about the optional Warp backend at import when warp-lang is missing.
     import contextlib
     import io
 
@@ -93,23 +118,36 @@ def stack_models(mx_list):
 class MjxRollout:
     """Callable ``(x0, controls) -> Rollout`` on JAX's default device (GPU if any)."""
 
-    def __init__(self, bm: BatchModel, dtype: str = "float32", sequential: bool | None = None):
+    def __init__(self, bm: BatchModel, dtype: str = "float32", sequential: bool | None = None, impl: str = "jax"):
         import jax
 
+        if impl not in IMPLS:
+            raise ValueError(f"unknown MJX implementation {impl!r}; choose one of {', '.join(IMPLS)}")
+        if impl == "warp" and not warp_available():
+            raise RuntimeError("MJX impl 'warp' needs the warp-lang package: pip install 'rtcjax[warp]'")
+        if impl == "warp" and dtype != "float32":
+            raise ValueError("MJX impl 'warp' runs in float32 only")
         enable_compilation_cache()
         self.mjx = _quiet_import_mjx()
         self.bm = bm
         self.dtype = dtype
+        self.impl = impl
         # On a CPU, vmap buys nothing over a sequential map (XLA runs a batch on
         # one core either way) and the batched LAPACK Cholesky of the Newton
         # solver deadlocks jaxlib 0.10's intra-op pool once batch × nv³ passes
         # its parallel threshold (seen at 15 samples of a 10-object shelf on 2
         # cores). So on a CPU every (robot, sample) runs in a `lax.map`.
-        self.sequential = jax.default_backend() == "cpu" if sequential is None else sequential
-        mxs = [self.mjx.put_model(m) for m in bm.models]
+        # Warp batches worlds itself, on a CPU too.
+        self.sequential = (jax.default_backend() == "cpu" if sequential is None else sequential) and impl == "jax"
+        if impl == "warp":
+            mxs = [_warp_model(self.mjx, m) for m in bm.models]
+        else:
+            mxs = [self.mjx.put_model(m) for m in bm.models]
         self.mx, self.mx_axes = stack_models(mxs)
+        if impl == "warp":
+            _check_warp_batchable(self.mx_axes)
         treedef = jax.tree_util.tree_structure(self.mx)
-        key = (treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype, self.sequential,
+        key = (impl, treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype, self.sequential,
                bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
         if key not in _FN_CACHE:
             _FN_CACHE[key] = jax.jit(self._build())
@@ -130,8 +168,20 @@ class MjxRollout:
         S, nq = bm.steps_per_knot, bm.nq
         fs, ss = jnp.asarray(idx.sens_force), jnp.asarray(idx.sens_static)
 
-        def one(m, x0, ctrls):
-            d = mjx.make_data(m)
+        if self.impl == "warp":
+            nworld = None  # set per call shape below (naconmax is a pool over all worlds)
+            mj = bm.model
+            njmax = 4 * WARP_CONTACTS + mj.nv + 8
+
+            def new_data(m, nworld):
+                return mjx.make_data(mj, impl="warp", naconmax=WARP_CONTACTS * nworld, njmax=njmax)
+        else:
+
+            def new_data(m, nworld):
+                return mjx.make_data(m)
+
+        def one(m, x0, ctrls, nworld=1):
+            d = new_data(m, nworld)
             d = d.replace(qpos=x0[:nq], qvel=x0[nq:])
 
             def knot(d, u):
@@ -169,6 +219,15 @@ class MjxRollout:
                 return jax.tree_util.tree_map(lambda a: a.reshape(R, K, *a.shape[1:]), out)
 
             return flat
+        if self.impl == "warp":
+
+            def nested(mx, x0, ctrls):
+                R, K = x0.shape[:2]
+                fn = lambda m, x, u: one(m, x, u, nworld=R * K)  # noqa: E731
+                per_robot = jax.vmap(fn, in_axes=(self.mx_axes, 0, 0))  # inner: robots
+                return jax.vmap(per_robot, in_axes=(None, 1, 1), out_axes=1)(mx, x0, ctrls)  # outer: samples
+
+            return nested
         per_sample = jax.vmap(one, in_axes=(None, 0, 0))
         return jax.vmap(per_sample, in_axes=(self.mx_axes, 0, 0))
 
@@ -194,6 +253,43 @@ class MjxRollout:
         )
 
 
+def _warp_model(mjx, m):
+    """``mjx.put_model(m, impl="warp")`` with Warp's solver-iteration warnings off.
+
+    Overflow warnings (contact pool, constraint rows) stay on: they mean lost contacts.
+    """
+    import dataclasses
+
+    import warp
+
+    from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
+
+    warp.config.quiet = True  # no module-load lines on stdout (it may carry JSON)
+
+    mx = mjx.put_model(m, impl="warp")
+    quiet = int(OverflowType.ALL & ~(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS))
+    opt = mx.opt.replace(_impl=dataclasses.replace(mx.opt._impl, warn_overflow=quiet))
+    return mx.replace(opt=opt)
+
+
+def _check_warp_batchable(mx_axes) -> None:
+    """Raise if robots differ in a model field that MuJoCo Warp cannot batch per world."""
+    import jax
+    from mujoco.mjx.warp import types as wt
+
+    batchable = wt._BATCH_DIM["Model"]
+    bad = []
+    for path, ax in jax.tree_util.tree_flatten_with_path(mx_axes, is_leaf=lambda a: a is None)[0]:
+        if ax is None:
+            continue
+        name = ".".join(str(getattr(p, "name", p)) for p in path)
+        if not batchable.get(name.split(".")[-1], False):
+            bad.append(name)
+    if bad:
+        raise ValueError(f"MJX impl 'warp' cannot give robots different {', '.join(sorted(bad))}; "
+                         "use impl 'jax' or one robot per call")
+
+
 def device_summary() -> str:
     """One line naming JAX's default device(s)."""
     import jax
@@ -202,4 +298,4 @@ def device_summary() -> str:
     return f"{devs[0].platform}: {len(devs)} × {getattr(devs[0], 'device_kind', devs[0].platform)}"
 
 
-__all__ = ["MjxRollout", "stack_models", "device_summary"]
+__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available"]

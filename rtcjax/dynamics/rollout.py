@@ -15,7 +15,7 @@ from ..scene import gripper as G
 from ..scene.build import V_MAX, W_MAX
 from .model import BatchModel
 
-BACKENDS = ("auto", "native", "mjx")
+BACKENDS = ("auto", "native", "mjx", "mjx-warp")
 VEL_BLOWUP = 50.0     # m/s or rad/s: any joint faster than this is unstable
 POS_BLOWUP = 20.0     # m: any coordinate further than this is unstable
 
@@ -117,6 +117,10 @@ def default_backend() -> str:
 def rollout(bm: BatchModel, x0, controls, backend: str = "auto", **kw) -> Rollout:
     """Roll out every robot's K control sequences from x0; see `Rollout`.
 
+    backend: ``native`` (MuJoCo C on all cores), ``mjx`` (MJX's JAX code),
+    ``mjx-warp`` (MJX calling MuJoCo Warp kernels; needs ``warp-lang``) or
+    ``auto`` (``mjx`` when JAX sees a GPU, else ``native``).
+
     x0: (nx,), (R, nx) or (R, K, nx). controls: (R, K, n, 4) or, for R = 1,
     (K, n, 4) — then the outputs keep the leading R = 1 axis.
     """
@@ -130,4 +134,6 @@ def rollout(bm: BatchModel, x0, controls, backend: str = "auto", **kw) -> Rollou
         return NativeRollout.cached(bm, **kw)(x0, controls)
     from .mjx_backend import MjxRollout
 
+    if backend == "mjx-warp":
+        kw = {**kw, "impl": "warp"}
     return MjxRollout.cached(bm, **kw)(x0, controls)
