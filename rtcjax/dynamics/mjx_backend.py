@@ -46,6 +46,10 @@ def _quiet_import_mjx():
     import contextlib
     import io
 
+    if warp_available():
+        import warp
+
+        warp.config.log_level = warp.LOG_WARNING  # no init or module-load lines on stdout (it may carry JSON)
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         from mujoco import mjx
     return mjx
@@ -260,11 +264,7 @@ def _warp_model(mjx, m):
     """
     import dataclasses
 
-    import warp
-
     from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
-
-    warp.config.quiet = True  # no module-load lines on stdout (it may carry JSON)
 
     mx = mjx.put_model(m, impl="warp")
     quiet = int(OverflowType.ALL & ~(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS))
