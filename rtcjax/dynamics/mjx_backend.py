@@ -57,8 +57,10 @@ def _quiet_import_mjx():
 
 # Static (numpy) model fields that may differ between robots without changing
 # what the compiled step computes: keyframes are unused by a rollout and the
-# heightfield bound is read only for heightfield collisions (there are none).
-_UNUSED_STATIC = ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl", "_impl.geom_rbound_hfield")
+# heightfield bound is read only for heightfield collisions (there are none);
+# Warp reads its static dof_length only when sleeping is enabled (it is not).
+_UNUSED_STATIC = ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl", "_impl.geom_rbound_hfield",
+                  "_impl.dof_length")
 
 
 def _harmonize(mx_list):
@@ -273,7 +275,7 @@ def _warp_model(mjx, m):
 
 
 def _check_warp_batchable(mx_axes) -> None:
-    """Raise if robots differ in a model field that MuJoCo Warp cannot batch per world."""
+    """Raise if robots differ in a model field that MuJoCo Warp reads but cannot batch per world."""
     import jax
     from mujoco.mjx.warp import types as wt
 
@@ -283,7 +285,8 @@ def _check_warp_batchable(mx_axes) -> None:
         if ax is None:
             continue
         name = ".".join(str(getattr(p, "name", p)) for p in path)
-        if not batchable.get(name.split(".")[-1], False):
+        # Fields Warp never reads (MJX-only statistics, dof_M0) are absent from its map.
+        if batchable.get(name.split(".")[-1], True) is False:
             bad.append(name)
     if bad:
         raise ValueError(f"MJX impl 'warp' cannot give robots different {', '.join(sorted(bad))}; "

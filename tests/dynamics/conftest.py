@@ -14,6 +14,8 @@ objects through its own start state:
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -108,7 +110,24 @@ def mjx_probe(probe_model, probe_inputs_fx):
     return rollout(probe_model, x0, u, backend="mjx")
 
 
-@pytest.fixture(scope="session", params=["native", "mjx"])
+def require_warp():
+    """Skip without warp-lang, unless RTCJAX_REQUIRE_WARP=1 (CI installs it): then fail."""
+    from rtcjax.dynamics.mjx_backend import warp_available
+
+    if not warp_available():
+        if os.environ.get("RTCJAX_REQUIRE_WARP") == "1":
+            pytest.fail("warp-lang is required here (RTCJAX_REQUIRE_WARP=1) but cannot be imported")
+        pytest.skip("warp-lang is not installed (pip install 'rtcjax[warp]')")
+
+
+@pytest.fixture(scope="session")
+def mjx_warp_probe(probe_model, probe_inputs_fx):
+    require_warp()
+    x0, u = probe_inputs_fx
+    return rollout(probe_model, x0, u, backend="mjx-warp")
+
+
+@pytest.fixture(scope="session", params=["native", "mjx", "mjx_warp"])
 def probe(request):
-    """The probe rollout of each backend (the same assertions must hold on both)."""
+    """The probe rollout of each backend (the same assertions must hold on all)."""
     return request.param, request.getfixturevalue(f"{request.param}_probe")

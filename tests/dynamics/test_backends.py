@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rtcjax.scene import gripper as G
 
@@ -88,15 +89,19 @@ def test_unstable_rollout_is_flagged_not_raised(probe, probe_model):
     assert not r.unstable[:, :UNSTABLE].any(), "a diverged sample must not taint its neighbours"
 
 
-def test_backends_agree_at_every_knot(native_probe, mjx_probe, probe_model):
-    """Parity: same scenes and controls on mjx (float32) and native (float64).
+@pytest.mark.parametrize("impl", ["mjx", "mjx_warp"])
+def test_backends_agree_at_every_knot(native_probe, impl, probe_model, request):
+    """Parity: same scenes and controls on an MJX implementation (float32) and native (float64).
 
+    Two robots with different scenes (sizes, masses, frictions, a padded slot)
+    in one call, so a robot read with another robot's model fields would fail.
     Tolerances: 3 mm and 0.03 rad on poses at every knot, forces within
     15 % + 1 N, identical contact and in-hand flags.
     """
+    other = request.getfixturevalue(f"{impl}_probe")
     ok = ~native_probe.unstable
-    assert np.array_equal(ok, ~mjx_probe.unstable)
-    a, b = native_probe, mjx_probe
+    assert np.array_equal(ok, ~other.unstable)
+    a, b = native_probe, other
     np.testing.assert_allclose(a.robot[ok][..., :2], b.robot[ok][..., :2], atol=3e-3)
     np.testing.assert_allclose(a.robot[ok][..., 2], b.robot[ok][..., 2], atol=3e-2)
     np.testing.assert_allclose(a.objects[ok][..., :2], b.objects[ok][..., :2], atol=3e-3)
