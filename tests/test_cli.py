@@ -315,6 +315,41 @@ def test_rollout_mjx_matches_native(work, tmp_path):
     assert out["native"]["robot"][0, -1, 0] > 0.05  # it moved
 
 
+def test_rollout_mjx_warp_matches_native(work, tmp_path):
+    from tests.dynamics.conftest import require_warp
+
+    require_warp()
+    u = np.zeros((2, 2, 4))
+    u[0, :, 0] = 0.1
+    u[1, :, :3] = [0.08, 0.04, 0.3]
+    np.save(tmp_path / "c.npy", u)
+    out = {}
+    for backend in ("native", "mjx-warp"):
+        ok(rtc("rollout", work / "free.json", "--controls", "c.npy", "--backend", backend, "-o", f"{backend}.npz",
+               cwd=tmp_path, timeout=300))
+        with np.load(tmp_path / f"{backend}.npz") as z:
+            out[backend] = {k: z[k] for k in z.files}
+    for k in ("robot", "objects"):
+        np.testing.assert_allclose(out["mjx-warp"][k], out["native"][k], atol=3e-3, err_msg=k)
+    assert not out["mjx-warp"]["unstable"].any()
+
+
+def test_mjx_warp_without_warp_lang_is_a_one_line_error(bad, tmp_path):
+    """With warp-lang unimportable (a shadowing package that fails), asking for mjx-warp
+    fails with one line, exit 2, and writes nothing."""
+    shadow = tmp_path / "shadow" / "warp"
+    shadow.mkdir(parents=True)
+    (shadow / "__init__.py").write_text('raise ImportError("warp-lang hidden by the test")\n')
+    env = {**os.environ, "COLUMNS": "200", "PYTHONPATH": os.pathsep.join([str(shadow.parent), os.environ.get("PYTHONPATH", "")])}
+    for args in (["rollout", "s.json", "--controls", "good.npy", "--backend", "mjx-warp", "-o", "w.npz"],
+                 ["bench", "rollout", "--objects", "10", "--batches", "1", "--engines", "mjx-warp"]):
+        res = subprocess.run([sys.executable, "-m", "rtcjax.cli", *args], cwd=bad, capture_output=True, text=True,
+                             timeout=180, env=env)
+        user_error(res, "mjx-warp", "warp-lang")
+    assert not (bad / "w.npz").exists()
+    no_leftovers(bad)
+
+
 # ---------------------------------------------------------------------------
 # rtc demo, rtc bench rollout
 

@@ -25,11 +25,15 @@ from .rollout import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_
 
 IMPLS = ("jax", "warp")
 
-# Warp allocates contacts and constraint rows up front: per world at most
-# WARP_CONTACTS contacts (the JAX path keeps the closest MJX_MAX_CONTACTS = 48;
-# clutter touches at most ~21 at once, tests/dynamics/test_contact_cap.py) and
-# 4 pyramidal rows each plus one friction-loss row per dof.
+# Warp allocates contacts and constraint rows up front: a pool of
+# WARP_CONTACTS contacts per world (the JAX path keeps the closest
+# MJX_MAX_CONTACTS = 48; clutter touches at most ~21 at once,
+# tests/dynamics/test_contact_cap.py) and 4 pyramidal rows each plus one
+# friction-loss row per dof. A call that overflows them (Warp then drops
+# contacts) is run again with pools twice as large, up to WARP_CONTACTS_MAX;
+# past that its rollouts are flagged unstable.
 WARP_CONTACTS = 48
+WARP_CONTACTS_MAX = 1024
 
 
 def warp_available() -> bool:
@@ -124,7 +128,8 @@ def stack_models(mx_list):
 class MjxRollout:
     """Callable ``(x0, controls) -> Rollout`` on JAX's default device (GPU if any)."""
 
-    def __init__(self, bm: BatchModel, dtype: str = "float32", sequential: bool | None = None, impl: str = "jax"):
+    def __init__(self, bm: BatchModel, dtype: str = "float32", sequential: bool | None = None, impl: str = "jax",
+                 warp_contacts: int = WARP_CONTACTS):
         import jax
 
         if impl not in IMPLS:
@@ -133,11 +138,14 @@ class MjxRollout:
             raise RuntimeError("MJX impl 'warp' needs the warp-lang package: pip install 'rtcjax[warp]'")
         if impl == "warp" and dtype != "float32":
             raise ValueError("MJX impl 'warp' runs in float32 only")
+        if warp_contacts < 1:
+            raise ValueError(f"warp_contacts must be positive, got {warp_contacts}")
         enable_compilation_cache()
         self.mjx = _quiet_import_mjx()
         self.bm = bm
         self.dtype = dtype
         self.impl = impl
+        self.warp_contacts = int(warp_contacts)  # grows when a call overflows the pool
         # On a CPU, vmap buys nothing over a sequential map (XLA runs a batch on
         # one core either way) and the batched LAPACK Cholesky of the Newton
         # solver deadlocks jaxlib 0.10's intra-op pool once batch × nv³ passes
@@ -153,11 +161,17 @@ class MjxRollout:
         if impl == "warp":
             _check_warp_batchable(self.mx_axes)
         treedef = jax.tree_util.tree_structure(self.mx)
-        key = (impl, treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype, self.sequential,
-               bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
+        self._key = (impl, treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype,
+                     self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
+
+    def _fn(self):
+        """The compiled rollout for the current contact pool (shared through _FN_CACHE)."""
+        import jax
+
+        key = self._key + ((self.warp_contacts,) if self.impl == "warp" else ())
         if key not in _FN_CACHE:
-            _FN_CACHE[key] = jax.jit(self._build())
-        self._fn = _FN_CACHE[key]
+            _FN_CACHE[key] = jax.jit(self._build(self.warp_contacts))
+        return _FN_CACHE[key]
 
     @classmethod
     def cached(cls, bm: BatchModel, **kw) -> "MjxRollout":
@@ -166,7 +180,8 @@ class MjxRollout:
             bm._cache[key] = cls(bm, **kw)
         return bm._cache[key]
 
-    def _build(self):
+    def _build(self, contacts: int):
+        """``(mx, x0 (R, K, nx), ctrl (R, K, n, nu)) -> (qpos, qvel, fmax, static, overflow)``."""
         import jax
         import jax.numpy as jnp
 
@@ -175,16 +190,25 @@ class MjxRollout:
         fs, ss = jnp.asarray(idx.sens_force), jnp.asarray(idx.sens_static)
 
         if self.impl == "warp":
-            nworld = None  # set per call shape below (naconmax is a pool over all worlds)
+            from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType as O
+
             mj = bm.model
-            njmax = 4 * WARP_CONTACTS + mj.nv + 8
+            njmax = 4 * contacts + mj.nv + 8
+            lost = int(O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE)  # bits that mean dropped contacts/rows
 
             def new_data(m, nworld):
-                return mjx.make_data(mj, impl="warp", naconmax=WARP_CONTACTS * nworld, njmax=njmax)
+                # naconmax is one pool over all worlds of the call
+                return mjx.make_data(mj, impl="warp", naconmax=contacts * nworld, njmax=njmax)
+
+            def overflowed(d):
+                return (d._impl.overflow & lost) != 0
         else:
 
             def new_data(m, nworld):
                 return mjx.make_data(m)
+
+            def overflowed(d):
+                return jnp.zeros((), bool)
 
         def one(m, x0, ctrls, nworld=1):
             d = new_data(m, nworld)
@@ -206,7 +230,7 @@ class MjxRollout:
             d, (q, v, f, st) = jax.lax.scan(knot, d, ctrls)
             q = jnp.concatenate([x0[None, :nq], q], axis=0)
             v = jnp.concatenate([x0[None, nq:], v], axis=0)
-            return q, v, f, st
+            return q, v, f, st, overflowed(d)
 
         if self.sequential:
             axes = jax.tree_util.tree_structure(self.mx).flatten_up_to(self.mx_axes)
@@ -244,7 +268,13 @@ class MjxRollout:
         x, u = normalize_inputs(bm, x0, controls)
         R, K, n = u.shape[:3]
         dt = jnp.dtype(self.dtype)
-        q, v, f, st = self._fn(self.mx, jnp.asarray(x, dt), jnp.asarray(to_ctrl(u), dt))
+        xs, us = jnp.asarray(x, dt), jnp.asarray(to_ctrl(u), dt)
+        while True:
+            q, v, f, st, ovf = self._fn()(self.mx, xs, us)
+            ovf = np.asarray(ovf)
+            if not ovf.any() or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
+                break
+            self.warp_contacts *= 2
         q, v = np.asarray(q, np.float64), np.asarray(v, np.float64)
         robot, objects = q[..., idx.robot_qpos], q[..., idx.obj_qpos]
         return Rollout(
@@ -254,7 +284,7 @@ class MjxRollout:
             contact_force=np.asarray(f, np.float64),
             robot_static_contact=np.asarray(st),
             in_hand=in_hand(robot, objects),
-            unstable=diverged(q, v).any(axis=-1),
+            unstable=diverged(q, v).any(axis=-1) | ovf,
             final_state=np.concatenate([q[:, :, -1], v[:, :, -1]], axis=-1),
         )
 
@@ -279,13 +309,13 @@ def _check_warp_batchable(mx_axes) -> None:
     import jax
     from mujoco.mjx.warp import types as wt
 
-    batchable = wt._BATCH_DIM["Model"]
     bad = []
     for path, ax in jax.tree_util.tree_flatten_with_path(mx_axes, is_leaf=lambda a: a is None)[0]:
         if ax is None:
             continue
         name = ".".join(str(getattr(p, "name", p)) for p in path)
-        # Fields Warp never reads (MJX-only statistics, dof_M0) are absent from its map.
+        batchable = wt._BATCH_DIM["Option" if name.startswith("opt.") else "Model"]
+        # Fields Warp never reads (MJX-only statistics, dof_M0) are absent from its maps.
         if batchable.get(name.split(".")[-1], True) is False:
             bad.append(name)
     if bad:

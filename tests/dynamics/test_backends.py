@@ -119,3 +119,38 @@ def test_padded_slot_stays_parked(probe, probe_model):
     ok = ~r.unstable[1]
     np.testing.assert_allclose(p[ok], p[ok][:, :1].repeat(N_KNOTS + 1, axis=1), atol=1e-9)
     assert r.contact_force[1][ok][..., parked[0]].max() == 0.0
+
+
+def test_warp_contact_pool_overflow_grows_the_pool_and_loses_nothing(probe_model, probe_inputs_fx, mjx_warp_probe):
+    """A pool of one contact per world overflows on the probe's pushes; the call
+    must notice (Warp drops contacts silently otherwise), rerun with larger pools
+    and return what the default pool returns."""
+    from rtcjax.dynamics.mjx_backend import MjxRollout
+
+    x0, u = probe_inputs_fx
+    small = MjxRollout(probe_model, impl="warp", warp_contacts=1)
+    r = small(x0, u)
+    assert small.warp_contacts > 1
+    np.testing.assert_array_equal(r.unstable, mjx_warp_probe.unstable)
+    ok = ~r.unstable
+    np.testing.assert_allclose(r.objects[ok], mjx_warp_probe.objects[ok], atol=1e-4)
+    np.testing.assert_allclose(r.robot[ok], mjx_warp_probe.robot[ok], atol=1e-4)
+
+
+def test_warp_refuses_what_it_cannot_run(probe_model):
+    from rtcjax.dynamics.mjx_backend import MjxRollout, _check_warp_batchable
+
+    from .conftest import require_warp
+
+    require_warp()
+    with pytest.raises(ValueError, match="float32"):
+        MjxRollout(probe_model, impl="warp", dtype="float64")
+    with pytest.raises(ValueError, match="warp_contacts"):
+        MjxRollout(probe_model, impl="warp", warp_contacts=0)
+    with pytest.raises(ValueError, match="unknown MJX implementation"):
+        MjxRollout(probe_model, impl="cuda")
+    # robots that differ in a field Warp reads but cannot batch per world
+    m = MjxRollout.cached(probe_model, impl="warp")
+    axes = m.mx_axes.replace(hfield_data=0)
+    with pytest.raises(ValueError, match="hfield_data"):
+        _check_warp_batchable(axes)

@@ -10,6 +10,6 @@ def test_same_layout_shares_the_compiled_function_other_layouts_do_not():
     b = make_batch_model(random_scene("ch4", 1))
     assert a.layout.kinds == b.layout.kinds
     fa, fb = MjxRollout(a), MjxRollout(b)
-    assert fa._fn is fb._fn
+    assert fa._fn() is fb._fn()
     c = make_batch_model(random_scene("ch4", 0, n_objects=6))
-    assert MjxRollout(c)._fn is not fa._fn
+    assert MjxRollout(c)._fn() is not fa._fn()
