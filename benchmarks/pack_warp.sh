@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Pack warp-lang for the device machine, whose carry limit (64 MiB a call) is
+# below its wheel's 149 MB: download the cp312 wheel, drop its examples, tests
+# and CPU compiler (warp-clang.so; the GPU needs NVRTC only), xz the rest
+# (~79 MB) and split it into .wp1/part00 (55 MB) and .wp2/part01 (~24 MB),
+# both git-ignored through .git/info/exclude. About 4 minutes on 2 cores.
+#
+# Then, on the device, two calls back to back (the machine stays warm 30 s):
+#   run(carry=[".wp1"],         "mkdir -p /root/wst && cp .wp1/* /root/wst/")
+#   run(carry=[".wp2", ".whl"], "mkdir -p /root/wst && cp .wp2/* /root/wst/ && bash benchmarks/gpu_warp.sh")
+# (/root/wst lies outside the tree: each call replaces the tree, ignored folders too.)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+V=${WARP_VERSION:-1.18.0}
+tmp=$(mktemp -d)
+python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+  --platform manylinux_2_28_x86_64 --platform manylinux_2_34_x86_64 --platform manylinux_2_17_x86_64 \
+  -d "$tmp" "warp-lang==$V"
+mkdir "$tmp/x" && (cd "$tmp/x" && unzip -q "$tmp"/warp_lang-*.whl && rm -rf warp/examples warp/tests warp/bin/warp-clang.so)
+(cd "$tmp/x" && tar cf - . | xz -T0 -9 > "$tmp/warp.tar.xz")
+for d in .wp1 .wp2; do grep -qx "/$d/" .git/info/exclude || echo "/$d/" >> .git/info/exclude; rm -rf "$d"; mkdir "$d"; done
+split -b 55000000 -d "$tmp/warp.tar.xz" "$tmp/part"
+mv "$tmp/part00" .wp1/part00 && mv "$tmp/part01" .wp2/part01
+[ ! -e "$tmp/part02" ] || { echo "pack_warp: tarball over 110 MB, needs a third call" >&2; exit 1; }
+ls -l .wp1 .wp2
+rm -rf "$tmp"
