@@ -297,41 +297,27 @@ def test_rollout_writes_exactly_the_named_file(work, tmp_path):
 
 
 @pytest.mark.slow
-def test_rollout_mjx_matches_native(work, tmp_path):
+@pytest.mark.parametrize("backend", ["mjx", "mjx-warp"])
+def test_rollout_mjx_matches_native(work, tmp_path, backend):
+    if backend == "mjx-warp":
+        from tests.dynamics.conftest import require_warp
+
+        require_warp()
     u = np.zeros((2, 2, 4))
     u[0, :, 0] = 0.1
     u[1, :, :3] = [0.08, 0.04, 0.3]
     np.save(tmp_path / "c.npy", u)
     out = {}
-    for backend in ("native", "mjx"):
-        ok(rtc("rollout", work / "free.json", "--controls", "c.npy", "--backend", backend, "-o", f"{backend}.npz",
+    for be in ("native", backend):
+        ok(rtc("rollout", work / "free.json", "--controls", "c.npy", "--backend", be, "-o", f"{be}.npz",
                cwd=tmp_path, timeout=300))
-        with np.load(tmp_path / f"{backend}.npz") as z:
-            out[backend] = {k: z[k] for k in z.files}
+        with np.load(tmp_path / f"{be}.npz") as z:
+            out[be] = {k: z[k] for k in z.files}
     for k in ("robot", "objects"):
-        assert out["mjx"][k].shape == out["native"][k].shape
-        np.testing.assert_allclose(out["mjx"][k], out["native"][k], atol=3e-3, err_msg=k)
-    assert not out["mjx"]["unstable"].any()
+        assert out[backend][k].shape == out["native"][k].shape
+        np.testing.assert_allclose(out[backend][k], out["native"][k], atol=3e-3, err_msg=k)
+    assert not out[backend]["unstable"].any()
     assert out["native"]["robot"][0, -1, 0] > 0.05  # it moved
-
-
-def test_rollout_mjx_warp_matches_native(work, tmp_path):
-    from tests.dynamics.conftest import require_warp
-
-    require_warp()
-    u = np.zeros((2, 2, 4))
-    u[0, :, 0] = 0.1
-    u[1, :, :3] = [0.08, 0.04, 0.3]
-    np.save(tmp_path / "c.npy", u)
-    out = {}
-    for backend in ("native", "mjx-warp"):
-        ok(rtc("rollout", work / "free.json", "--controls", "c.npy", "--backend", backend, "-o", f"{backend}.npz",
-               cwd=tmp_path, timeout=300))
-        with np.load(tmp_path / f"{backend}.npz") as z:
-            out[backend] = {k: z[k] for k in z.files}
-    for k in ("robot", "objects"):
-        np.testing.assert_allclose(out["mjx-warp"][k], out["native"][k], atol=3e-3, err_msg=k)
-    assert not out["mjx-warp"]["unstable"].any()
 
 
 def test_mjx_warp_without_warp_lang_is_a_one_line_error(bad, tmp_path):
