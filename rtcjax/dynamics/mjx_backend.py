@@ -194,7 +194,9 @@ class MjxRollout:
 
             mj = bm.model
             njmax = 4 * contacts + mj.nv + 8
-            lost = int(O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE)  # bits that mean dropped contacts/rows
+            # bits that mean dropped contacts, rows or contact-sensor matches (Warp's default
+            # 64 matches a sensor exceed any pool below 64 contacts a world)
+            lost = int(O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE | O.CONTACT_MATCH)
 
             def new_data(m, nworld):
                 # naconmax is one pool over all worlds of the call
