@@ -18,6 +18,9 @@ mjx.step))`` under variants of the model, named by ``+``-joined tokens:
   contact constraints skipped; no-sensor − no-contact ≈ what contacts cost,
 * ``no-constraint``    — all constraints (and sensors) off: what is left is
   smooth dynamics and kinematics.
+* ``warp``             — MJX's Warp implementation (needs warp-lang), a pool of
+  ``WARP_CONTACTS`` contacts a world; ``xlagraph`` adds XLA's
+  ``xla_gpu_graph_min_graph_size=1`` (as MJX's own Warp speed test; GPU only).
 
 Also reports the collision-pair count after contype/affinity filtering and
 the candidate contacts MJX carries each step (each becomes 4 constraint rows
@@ -51,7 +54,7 @@ def main() -> None:
 
     from rtcjax.bench.rollout import PRESET_FOR, hardware
     from rtcjax.dynamics import make_batch_model
-    from rtcjax.dynamics.mjx_backend import _quiet_import_mjx
+    from rtcjax.dynamics.mjx_backend import WARP_CONTACTS, _quiet_import_mjx, _warp_model
     from rtcjax.dynamics.rollout import to_ctrl
     from rtcjax.scene.build import DEFAULT_SHAPES, MJX_MAX_CONTACTS, Shapes, build_model
     from rtcjax.scene.random import random_scene
@@ -103,7 +106,8 @@ def main() -> None:
                     o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_SENSOR
                 elif t == "no-constraint":
                     o.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
-                elif t not in ("default", "nocap", "fast", "planes", "boxwalls", "spheres", "capgrip") and not t.startswith("mcp"):
+                elif t not in ("default", "nocap", "fast", "planes", "boxwalls", "spheres", "capgrip", "warp", "xlagraph") \
+                        and not t.startswith("mcp"):
                     raise SystemExit(f"unknown variant token {t!r}")
             return m
 
@@ -111,12 +115,20 @@ def main() -> None:
         base_time = None
         for name in args.variants.split(","):
             m = variant(name)
+            warp = "warp" in name.split("+")
             ncon, npair = len(make_condim(m)), _pair_count(m)
-            mx = mjx.put_model(m)
+            mx = _warp_model(mjx, m) if warp else mjx.put_model(m)
+            if warp:
+                ncon = f"pool {WARP_CONTACTS}"
 
-            def run(ctrl, mx=mx):
+            def new_data(mx=mx, m=m, warp=warp):
+                if warp:
+                    return mjx.make_data(m, impl="warp", naconmax=WARP_CONTACTS * B, njmax=4 * WARP_CONTACTS + m.nv + 8)
+                return mjx.make_data(mx)
+
+            def run(ctrl, mx=mx, new_data=new_data):
                 def one(c):
-                    d = mjx.make_data(mx)
+                    d = new_data()
                     d = d.replace(qpos=jnp.asarray(x0[: bm.nq], jnp.float32), ctrl=c)
 
                     def body(d, _):
@@ -127,7 +139,8 @@ def main() -> None:
 
                 return jax.vmap(one)(ctrl)
 
-            fn = jax.jit(run)
+            opts = {"xla_gpu_graph_min_graph_size": 1} if "xlagraph" in name.split("+") else None
+            fn = jax.jit(run, compiler_options=opts)
             t = time.perf_counter()
             q = np.asarray(fn(ctrl))
             comp = time.perf_counter() - t
