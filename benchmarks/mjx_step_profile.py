@@ -54,7 +54,7 @@ def main() -> None:
 
     from rtcjax.bench.rollout import PRESET_FOR, hardware
     from rtcjax.dynamics import make_batch_model
-    from rtcjax.dynamics.mjx_backend import WARP_CONTACTS, _quiet_import_mjx, _warp_model
+    from rtcjax.dynamics.mjx_backend import WARP_CONTACTS, _quiet_import_mjx, _warp_model, warp_data
     from rtcjax.dynamics.rollout import to_ctrl
     from rtcjax.scene.build import DEFAULT_SHAPES, MJX_MAX_CONTACTS, Shapes, build_model
     from rtcjax.scene.random import random_scene
@@ -123,7 +123,7 @@ def main() -> None:
 
             def new_data(mx=mx, m=m, warp=warp):
                 if warp:
-                    return mjx.make_data(m, impl="warp", naconmax=WARP_CONTACTS * B, njmax=4 * WARP_CONTACTS + m.nv + 8)
+                    return warp_data(mjx, m, WARP_CONTACTS, B)
                 return mjx.make_data(mx)
 
             def run(ctrl, mx=mx, new_data=new_data):

@@ -175,11 +175,9 @@ def rollout_cmd(
     """Roll out B control sequences from the scene's start; write knot states to .npz."""
     import numpy as np
 
-    from .dynamics import BACKENDS, make_batch_model, rollout
+    from .dynamics import make_batch_model, rollout
 
-    if backend not in BACKENDS:
-        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    _require_warp(backend == "mjx-warp")
+    _check_backend(backend)
     scene = _load_scene(path)
     try:
         u = np.load(controls, allow_pickle=False)
@@ -218,14 +216,12 @@ def demo(
     import numpy as np
     from tqdm import tqdm
 
-    from .dynamics import BACKENDS, N_KNOTS, default_backend, make_batch_model, rollout
+    from .dynamics import N_KNOTS, default_backend, make_batch_model, rollout
     from .scene import SceneError, save
     from .scene.random import random_scene
     from .scene.render import render_frames_gif, render_scene
 
-    if backend not in BACKENDS:
-        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    _require_warp(backend == "mjx-warp")
+    _check_backend(backend)
     if samples < 1:
         _fail("--samples must be at least 1")
     backend = default_backend() if backend == "auto" else backend
@@ -307,16 +303,13 @@ def solve_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no per-iteration progress lines"),
 ):
     """Plan and execute a scene; print a progress line per iteration and a summary."""
-    from .dynamics import BACKENDS
     from .optim.costs import CostConfig
     from .optim.replan import PLANNERS, PlannerConfig, solve
     from .optim.trajopt import OptConfig
 
     if planner not in PLANNERS:
         _fail(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
-    if backend not in BACKENDS:
-        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    _require_warp(backend == "mjx-warp")
+    _check_backend(backend)
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
     if not (world_noise >= 0 and world_noise < float("inf")):
@@ -447,6 +440,15 @@ def console_cmd(
             tmp.write_text(json.dumps({str(r): res.to_json() for r, res in sorted(results.items())}, indent=1))
 
 
+def _check_backend(backend: str) -> None:
+    """Fail with one line on an unknown backend, or on mjx-warp without warp-lang."""
+    from .dynamics import BACKENDS
+
+    if backend not in BACKENDS:
+        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    _require_warp(backend == "mjx-warp")
+
+
 def _require_warp(needed: bool) -> None:
     """Fail with one line when the mjx-warp backend is asked for without warp-lang."""
     if needed:
@@ -484,7 +486,7 @@ def bench_rollout(
     if repeats < 1:
         _fail(f"--repeats: expected a positive integer, got {repeats}")
     engs = tuple(e.strip() for e in engines.split(","))
-    bad = [e for e in engs if e not in ("native", "mjx", "mjx-warp", "raw-batch", "raw-rollout")]
+    bad = [e for e in engs if e not in br.ENGINES]
     if bad:
         _fail(f"unknown engine {bad[0]!r}")
     _require_warp("mjx-warp" in engs)

@@ -26,15 +26,15 @@ KNOT_DT = 0.375
 SHELF = {"x_min": 0.20, "x_max": 0.595, "y_min": -0.405, "y_max": 0.405, "wall_thickness": 0.01, "wall_height": 0.31}
 
 
-def rtc(*args, cwd: Path, timeout: float = 180) -> subprocess.CompletedProcess:
-    """Run ``rtc ARGS`` in ``cwd``; returns the finished process (text stdout/stderr)."""
+def rtc(*args, cwd: Path, timeout: float = 180, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run ``rtc ARGS`` in ``cwd`` (``env``: extra variables); returns the finished process (text stdout/stderr)."""
     return subprocess.run(
         [sys.executable, "-m", "rtcjax.cli", *map(str, args)],
         cwd=cwd,
         capture_output=True,
         text=True,
         timeout=timeout,
-        env={**os.environ, "COLUMNS": "200"},
+        env={**os.environ, "COLUMNS": "200", **(env or {})},
     )
 
 
@@ -326,12 +326,10 @@ def test_mjx_warp_without_warp_lang_is_a_one_line_error(bad, tmp_path):
     shadow = tmp_path / "shadow" / "warp"
     shadow.mkdir(parents=True)
     (shadow / "__init__.py").write_text('raise ImportError("warp-lang hidden by the test")\n')
-    env = {**os.environ, "COLUMNS": "200", "PYTHONPATH": os.pathsep.join([str(shadow.parent), os.environ.get("PYTHONPATH", "")])}
+    env = {"PYTHONPATH": os.pathsep.join([str(shadow.parent), os.environ.get("PYTHONPATH", "")])}
     for args in (["rollout", "s.json", "--controls", "good.npy", "--backend", "mjx-warp", "-o", "w.npz"],
                  ["bench", "rollout", "--objects", "10", "--batches", "1", "--engines", "mjx-warp"]):
-        res = subprocess.run([sys.executable, "-m", "rtcjax.cli", *args], cwd=bad, capture_output=True, text=True,
-                             timeout=180, env=env)
-        user_error(res, "mjx-warp", "warp-lang")
+        user_error(rtc(*args, cwd=bad, env=env), "mjx-warp", "warp-lang")
     assert not (bad / "w.npz").exists()
     no_leftovers(bad)
 

@@ -26,12 +26,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..dynamics import make_batch_model, rollout
+from ..dynamics import BACKENDS, make_batch_model, rollout
 from ..scene.build import DEFAULT_SHAPES, Shapes, export_xml
 from ..scene.random import random_scene
 
 PRESET_FOR = {10: "ch4", 20: "ch5"}
 BATCHES = (1, 15, 120, 480, 4096, 16384)
+# rtcjax's backends (``rollout(backend=…)``) and the raw engine as their peer
+ENGINES = ("native", "mjx", "mjx-warp", "raw-batch", "raw-rollout")
 
 
 @dataclass
@@ -142,7 +144,7 @@ def run(
                     log(f"skip {eng:11s} N={n_obj:2d} B={B:6d}: predicted {est:.0f} s > {max_seconds:.0f} s")
                     continue
                 compile_s = None
-                if eng in ("native", "mjx", "mjx-warp"):
+                if eng in BACKENDS:
                     fn = lambda eng=eng: rollout(bm, x0, u[None], backend=eng)  # noqa: E731
                     t = time.perf_counter()
                     out = fn()

@@ -193,14 +193,12 @@ class MjxRollout:
             from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType as O
 
             mj = bm.model
-            njmax = 4 * contacts + mj.nv + 8
             # bits that mean dropped contacts, rows or contact-sensor matches (Warp's default
             # 64 matches a sensor exceed any pool below 64 contacts a world)
             lost = int(O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE | O.CONTACT_MATCH)
 
             def new_data(m, nworld):
-                # naconmax is one pool over all worlds of the call
-                return mjx.make_data(mj, impl="warp", naconmax=contacts * nworld, njmax=njmax)
+                return warp_data(mjx, mj, contacts, nworld)
 
             def overflowed(d):
                 return (d._impl.overflow & lost) != 0
@@ -291,6 +289,13 @@ class MjxRollout:
         )
 
 
+def warp_data(mjx, m, contacts: int, nworld: int):
+    """``mjx.make_data(m, impl="warp")`` for a call of ``nworld`` worlds with pools of
+    ``contacts`` contacts a world (naconmax is one pool over all worlds) and their
+    4 pyramidal rows each, plus one friction-loss row per dof."""
+    return mjx.make_data(m, impl="warp", naconmax=contacts * nworld, njmax=4 * contacts + m.nv + 8)
+
+
 def _warp_model(mjx, m):
     """``mjx.put_model(m, impl="warp")`` with Warp's solver-iteration warnings off.
 
@@ -333,4 +338,4 @@ def device_summary() -> str:
     return f"{devs[0].platform}: {len(devs)} × {getattr(devs[0], 'device_kind', devs[0].platform)}"
 
 
-__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available"]
+__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data"]
