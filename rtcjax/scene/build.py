@@ -416,11 +416,14 @@ def build_model(
     shapes: Shapes = DEFAULT_SHAPES,
 ) -> mujoco.MjModel:
     """Compiled planar model; the scene's initial state is its keyframe ``start``."""
+    return _spec_with_start(scene, layout, timestep, max_contacts, shapes).compile()
+
+
+def _spec_with_start(scene, layout, timestep, max_contacts, shapes) -> mujoco.MjSpec:
+    """`build_spec` plus the keyframe ``start`` holding the scene's initial qpos."""
     spec = build_spec(scene, layout, timestep, max_contacts, shapes)
-    model = spec.compile()
-    q = initial_qpos(model, scene, layout)
-    spec.add_key(name="start", qpos=q.tolist())
-    return spec.compile()
+    spec.add_key(name="start", qpos=initial_qpos(spec.compile(), scene, layout).tolist())
+    return spec
 
 
 def build_model_3d(scene: Scene, timestep: float = 0.002) -> mujoco.MjModel:
@@ -440,9 +443,7 @@ def build_model_3d(scene: Scene, timestep: float = 0.002) -> mujoco.MjModel:
 
 def export_xml(scene: Scene, path: str, timestep: float = DEFAULT_TIMESTEP, shapes: Shapes = DEFAULT_SHAPES) -> None:
     """Write the planar model as MJCF, loadable by ``mujoco.MjModel.from_xml_path``."""
-    spec = build_spec(scene, timestep=timestep, shapes=shapes)
-    model = spec.compile()
-    spec.add_key(name="start", qpos=initial_qpos(model, scene).tolist())
+    spec = _spec_with_start(scene, None, timestep, MJX_MAX_CONTACTS, shapes)
     from .mjcf import restore_precision
 
     with open(path, "w") as f:
