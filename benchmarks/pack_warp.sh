@@ -8,7 +8,7 @@
 # Then, on the device, two calls back to back (the machine stays warm 30 s):
 #   run(carry=[".wp1"],         "mkdir -p /root/wst && cp .wp1/* /root/wst/")
 #   run(carry=[".wp2", ".whl"], "mkdir -p /root/wst && cp .wp2/* /root/wst/ && bash benchmarks/gpu_warp.sh", timeout_s=600)
-# (gpu_warp.sh caps throughput at 300 s, parity at 90 s and the step profile at 150 s: TP_S, PARITY_S, PROF_S)
+# (gpu_warp.sh runs its stages under one 570 s deadline; caps TP_S, TPG_S, PARITY_S, PROF_S)
 # (/root/wst lies outside the tree: each call replaces the tree, ignored folders too.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
