@@ -34,6 +34,7 @@ push-into-clutter control.
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 
 import numpy as np
@@ -114,50 +115,55 @@ def main() -> None:
         ref_pos = None
         base_time = None
         for name in args.variants.split(","):
-            m = variant(name)
-            warp = "warp" in name.split("+")
-            ncon, npair = len(make_condim(m)), _pair_count(m)
-            mx = _warp_model(mjx, m) if warp else mjx.put_model(m)
-            if warp:
-                ncon = f"pool {WARP_CONTACTS}"
-
-            def new_data(mx=mx, m=m, warp=warp):
+            gc.collect()  # old Warp stream wrappers die here, not mid-capture (see mjx_backend._warp_stream_race)
+            try:
+                m = variant(name)
+                warp = "warp" in name.split("+")
+                ncon, npair = len(make_condim(m)), _pair_count(m)
+                mx = _warp_model(mjx, m) if warp else mjx.put_model(m)
                 if warp:
-                    return warp_data(mjx, m, WARP_CONTACTS, B)
-                return mjx.make_data(mx)
+                    ncon = f"pool {WARP_CONTACTS}"
 
-            def run(ctrl, mx=mx, new_data=new_data):
-                def one(c):
-                    d = new_data()
-                    d = d.replace(qpos=jnp.asarray(x0[: bm.nq], jnp.float32), ctrl=c)
+                def new_data(mx=mx, m=m, warp=warp):
+                    if warp:
+                        return warp_data(mjx, m, WARP_CONTACTS, B)
+                    return mjx.make_data(mx)
 
-                    def body(d, _):
-                        return mjx.step(mx, d), None
+                def run(ctrl, mx=mx, new_data=new_data):
+                    def one(c):
+                        d = new_data()
+                        d = d.replace(qpos=jnp.asarray(x0[: bm.nq], jnp.float32), ctrl=c)
 
-                    d, _ = jax.lax.scan(body, d, None, length=S)
-                    return d.qpos
+                        def body(d, _):
+                            return mjx.step(mx, d), None
 
-                return jax.vmap(one)(ctrl)
+                        d, _ = jax.lax.scan(body, d, None, length=S)
+                        return d.qpos
 
-            opts = {"xla_gpu_graph_min_graph_size": 1} if "xlagraph" in name.split("+") else None
-            fn = jax.jit(run, compiler_options=opts)
-            t = time.perf_counter()
-            q = np.asarray(fn(ctrl))
-            comp = time.perf_counter() - t
-            times = []
-            for _ in range(args.repeats):
+                    return jax.vmap(one)(ctrl)
+
+                opts = {"xla_gpu_graph_min_graph_size": 1} if "xlagraph" in name.split("+") else None
+                fn = jax.jit(run, compiler_options=opts)
                 t = time.perf_counter()
-                jax.block_until_ready(fn(ctrl))
-                times.append(time.perf_counter() - t)
-            sec = float(np.median(times))
-            if ref_pos is None:
-                ref_pos, base_time = q[:, bm.idx.obj_qpos][..., :2], sec
-            err = float(np.abs(q[:, bm.idx.obj_qpos][..., :2] - ref_pos).max(axis=-1).mean())
-            print(
-                f"| {n_obj} | {name} | {npair} | {ncon} | {sec*1e3:.1f} | {B*S/sec:,.0f} | {sec/S*1e6:.1f} | {sec/base_time:.2f} | {err:.2e} |"
-                f"  <!-- compile {comp:.1f} s -->",
-                flush=True,
-            )
+                q = np.asarray(fn(ctrl))
+                comp = time.perf_counter() - t
+                times = []
+                for _ in range(args.repeats):
+                    t = time.perf_counter()
+                    jax.block_until_ready(fn(ctrl))
+                    times.append(time.perf_counter() - t)
+                sec = float(np.median(times))
+                if ref_pos is None:
+                    ref_pos, base_time = q[:, bm.idx.obj_qpos][..., :2], sec
+                err = float(np.abs(q[:, bm.idx.obj_qpos][..., :2] - ref_pos).max(axis=-1).mean())
+                print(
+                    f"| {n_obj} | {name} | {npair} | {ncon} | {sec*1e3:.1f} | {B*S/sec:,.0f} | {sec/S*1e6:.1f} | {sec/base_time:.2f} | {err:.2e} |"
+                    f"  <!-- compile {comp:.1f} s -->",
+                    flush=True,
+                )
+            except Exception as e:  # one failed variant leaves the rest of the table
+                msg = str(e).strip().splitlines()[-1][:120] if str(e).strip() else type(e).__name__
+                print(f"| {n_obj} | {name} | failed: {msg} |", flush=True)
 
 
 VARIANTS = ("nocap", "default", "mcp24", "default+cg", "default+iter4", "no-contact", "no-constraint")

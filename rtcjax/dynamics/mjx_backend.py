@@ -16,6 +16,8 @@ field that differs between robots (leading R axis) is read by Warp at
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 
 from ..compile_cache import enable_compilation_cache
@@ -269,9 +271,17 @@ class MjxRollout:
         R, K, n = u.shape[:3]
         dt = jnp.dtype(self.dtype)
         xs, us = jnp.asarray(x, dt), jnp.asarray(to_ctrl(u), dt)
+        retried = False
         while True:
-            q, v, f, st, ovf = self._fn()(self.mx, xs, us)
-            ovf = np.asarray(ovf)
+            try:
+                q, v, f, st, ovf = self._fn()(self.mx, xs, us)
+                ovf = np.asarray(ovf)
+            except Exception as e:
+                if self.impl != "warp" or retried or not _warp_stream_race(e):
+                    raise
+                retried = True  # once: the jitted call is pure (nothing donated), so run it again
+                gc.collect()
+                continue
             if not ovf.any() or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
                 break
             self.warp_contacts *= 2
@@ -287,6 +297,18 @@ class MjxRollout:
             unstable=diverged(q, v).any(axis=-1) | ovf,
             final_state=np.concatenate([q[:, :, -1], v[:, :, -1]], axis=-1),
         )
+
+
+def _warp_stream_race(e: BaseException) -> bool:
+    """Warp 1.18's ``unknown stream`` at graph-capture start.
+
+    Warp keeps one registry entry per CUDA stream without a reference count: each
+    FFI call wraps XLA's stream in a new ``wp.Stream``, and when an old wrapper is
+    garbage-collected it unregisters the stream the current call is about to
+    capture on. Seen once on an H100 (``benchmarks/gpu_h100_warp_profile.md``).
+    The jitted rollout is pure, so `MjxRollout` runs it once more.
+    """
+    return "unknown stream" in str(e)
 
 
 def warp_data(mjx, m, contacts: int, nworld: int):

@@ -137,6 +137,38 @@ def test_warp_contact_pool_overflow_grows_the_pool_and_loses_nothing(probe_model
     np.testing.assert_allclose(r.robot[ok], mjx_warp_probe.robot[ok], atol=1e-4)
 
 
+def test_warp_stream_race_is_run_again_once_and_other_errors_surface(probe_model, probe_inputs_fx, mjx_warp_probe):
+    """Warp 1.18 can lose its registry entry for XLA's stream when an old wrapper is
+    garbage-collected (seen on an H100). That error must cost one rerun, not the
+    rollout; a second one in a row, or any other error, must reach the caller."""
+    from rtcjax.dynamics.mjx_backend import MjxRollout
+
+    x0, u = probe_inputs_fx
+    m = MjxRollout(probe_model, impl="warp")
+    real = m._fn()
+
+    errors = []  # what the next calls raise, in order
+
+    def fn(*a):
+        if errors:
+            raise RuntimeError(errors.pop(0))
+        return real(*a)
+
+    m._fn = lambda: fn
+    race = "FFI callback error: RuntimeError: Warp error: unknown stream [executable_name='jit_run']"
+    errors[:] = [race]
+    r = m(x0, u)
+    assert not errors
+    np.testing.assert_array_equal(r.unstable, mjx_warp_probe.unstable)
+    np.testing.assert_allclose(r.objects, mjx_warp_probe.objects, atol=1e-6)
+    errors[:] = [race, race]
+    with pytest.raises(RuntimeError, match="unknown stream"):
+        m(x0, u)
+    errors[:] = ["CUDA_ERROR_OUT_OF_MEMORY"]
+    with pytest.raises(RuntimeError, match="OUT_OF_MEMORY"):
+        m(x0, u)
+
+
 def test_warp_refuses_what_it_cannot_run(probe_model):
     from rtcjax.dynamics.mjx_backend import MjxRollout, _check_warp_batchable
 
@@ -154,3 +186,16 @@ def test_warp_refuses_what_it_cannot_run(probe_model):
     axes = m.mx_axes.replace(hfield_data=0)
     with pytest.raises(ValueError, match="hfield_data"):
         _check_warp_batchable(axes)
+
+
+def test_auto_picks_warp_on_a_gpu_with_warp_lang_and_native_without_a_gpu():
+    from rtcjax.dynamics import default_backend, pick_backend
+
+    assert pick_backend(gpu=True, warp=True) == "mjx-warp"
+    assert pick_backend(gpu=True, warp=False) == "mjx"
+    assert pick_backend(gpu=True, warp=True, dtype="float64") == "mjx"  # Warp runs float32 only
+    assert pick_backend(gpu=False, warp=True) == "native"
+    import jax
+
+    if not any(d.platform == "gpu" for d in jax.devices()):
+        assert default_backend() == "native"
