@@ -4,7 +4,8 @@
 #   tp_warp_graph.json / .log      mjx-warp again with XLA's CUDA-graph option (xla_gpu_graph_min_graph_size=1)
 #   parity_warp.md                 final object positions of mjx-warp against native (benchmarks/backend_parity.py)
 #   prof_warp.md                   bare step loop: MJX's JAX code vs Warp, with and without the graph option
-# Stages run in that order; each gets at most its cap (TP_S, TPG_S, PARITY_S, PROF_S seconds) and
+#   demo/, demo.log                `rtc demo` (backend auto, so mjx-warp): rollouts, solve, render
+# Stages run in that order; each gets at most its cap (TP_S, TPG_S, PARITY_S, PROF_S, DEMO_S seconds; 0 skips) and
 # none runs past DEADLINE_S (default 570 s) after the start, so one 600 s call keeps what it measured.
 # warp-lang's wheel (149 MB) is over the device's 64 MiB carry, so it travels
 # before this call as an xz tarball in parts (warp-clang.so, its CPU compiler, left out), stashed in $WSTASH
@@ -39,6 +40,9 @@ quiet "$OUT/tp_warp_graph.log"
 stage parity "${PARITY_S:-70}" python3 benchmarks/backend_parity.py --backends mjx-warp --samples 256 \
   > "$OUT/parity_warp.md" 2> "$OUT/parity_warp.log"
 cat "$OUT/parity_warp.md"
-stage profile "${PROF_S:-150}" python3 benchmarks/mjx_step_profile.py --batch 4096 --steps 50 --objects 10,20 \
+stage profile "${PROF_S:-150}" python3 benchmarks/mjx_step_profile.py --batch 4096 --steps 50 --objects "${PROF_OBJECTS:-10,20}" \
   --variants "${PROF:-default,warp,warp+xlagraph}" --repeats 3 > "$OUT/prof_warp.md" 2> "$OUT/prof_warp.log"
 cat "$OUT/prof_warp.md"
+# the README's main job on this machine: auto picks mjx-warp here; solve and render
+stage demo "${DEMO_S:-120}" python3 -m rtcjax.cli demo --samples "${DEMO_SAMPLES:-1024}" -o "$OUT/demo" > "$OUT/demo.log" 2>&1
+quiet "$OUT/demo.log" 12
