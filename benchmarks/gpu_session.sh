@@ -10,7 +10,7 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 { nvidia-smi --query-gpu=name,memory.total --format=csv; nproc; } > "$OUT/gpu.txt"
 timeout "${TP_S:-255}" python3 -m rtcjax.cli bench rollout --objects 10,20 --batches "${TP_BATCHES:-4096,16384}" \
-  --engines mjx,raw-batch --repeats 1 --max-seconds 60 --json > "$OUT/tp.json" 2> "$OUT/tp.log"
+  --engines mjx,raw-batch --repeats 1 --max-seconds 60 --out "$OUT/tp.json" > "$OUT/tp.log" 2>&1
 timeout "${PROF10_S:-235}" python3 benchmarks/mjx_step_profile.py --batch 4096 --steps 50 --objects 10 \
   --variants "${PROF10:-nocap+boxwalls,boxwalls,default,default+cg,fast,no-contact}" --repeats 3 \
   > "$OUT/prof10.md" 2> "$OUT/prof10.log"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # GPU session for MJX's Warp implementation, in one call (results under $OUT):
-#   tp_warp.json / tp_warp.log     rollout throughput: mjx-warp beside raw mujoco.batch on all host cores
+#   tp_warp.json / tp_warp.log     rollout throughput: mjx-warp beside raw mujoco.batch on all host cores (JSON rewritten after every row)
 #   tp_warp_graph.json / .log      mjx-warp again with XLA's CUDA-graph option (xla_gpu_graph_min_graph_size=1)
 #   parity_warp.md                 final object positions of mjx-warp against native (benchmarks/backend_parity.py)
 #   prof_warp.md                   bare step loop: MJX's JAX code vs Warp, with and without the graph option
@@ -30,12 +30,12 @@ python3 -c "import warp; warp.init(); print('warp', warp.__version__, warp.get_c
 cat "$OUT/gpu.txt"
 quiet() { grep -v "^Module\|^Warp\|^   " "$1" | tail -"${2:-20}"; }
 stage throughput "${TP_S:-280}" python3 -m rtcjax.cli bench rollout --objects "${TP_OBJECTS:-10,20}" \
-  --batches "${TP_BATCHES:-4096,16384,32768}" --engines "${TP_ENGINES:-mjx-warp,raw-batch}" --repeats 2 --max-seconds 60 --json \
-  > "$OUT/tp_warp.json" 2> "$OUT/tp_warp.log"
+  --batches "${TP_BATCHES:-4096,16384,32768}" --engines "${TP_ENGINES:-mjx-warp,raw-batch}" --repeats 2 --max-seconds 60 --out "$OUT/tp_warp.json" \
+  > "$OUT/tp_warp.log" 2>&1
 quiet "$OUT/tp_warp.log"
 XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_graph_min_graph_size=1" stage throughput-graph "${TPG_S:-100}" \
   python3 -m rtcjax.cli bench rollout --objects 10 --batches "${TPG_BATCHES:-4096,16384}" --engines mjx-warp \
-  --repeats 2 --max-seconds 60 --json > "$OUT/tp_warp_graph.json" 2> "$OUT/tp_warp_graph.log"
+  --repeats 2 --max-seconds 60 --out "$OUT/tp_warp_graph.json" > "$OUT/tp_warp_graph.log" 2>&1
 quiet "$OUT/tp_warp_graph.log"
 stage parity "${PARITY_S:-70}" python3 benchmarks/backend_parity.py --backends mjx-warp --samples 256 \
   > "$OUT/parity_warp.md" 2> "$OUT/parity_warp.log"

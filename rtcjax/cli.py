@@ -472,6 +472,7 @@ def bench_rollout(
     max_seconds: float = typer.Option(30.0, help="skip configs predicted to take longer than this per call"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
     shapes: str = typer.Option("default", help="collision shapes of the planar model: default or fast"),
+    out: Optional[Path] = typer.Option(None, "--out", help="also write the JSON here, rewritten after every row"),
 ):
     """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
     from .bench import rollout as br
@@ -492,15 +493,21 @@ def bench_rollout(
     _require_warp("mjx-warp" in engs)
     if shapes not in SHAPES:
         _fail(f"--shapes: expected one of {', '.join(SHAPES)}, got {shapes!r}")
+    if out is not None and not out.parent.is_dir():
+        _fail(f"--out: folder {str(out.parent)!r} does not exist")
     log = (lambda s: print(s, file=sys.stderr)) if as_json else print
+    hw = br.hardware()
+    on_row = None if out is None else (lambda rows: br.write_json(out, rows, hw))
     try:
-        rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log, shapes=SHAPES[shapes])
+        rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log,
+                      shapes=SHAPES[shapes], on_row=on_row)
     except SceneError as e:
         _fail(f"--objects: {str(e).removeprefix('n_objects: ')}")
+    if out is not None:
+        br.write_json(out, rows, hw)  # also when every config was skipped
     if as_json:
         typer.echo(json.dumps(br.as_json(rows), indent=1))
     else:
-        hw = br.hardware()
         typer.echo(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}\n")
         typer.echo(br.table(rows))
 

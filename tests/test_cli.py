@@ -226,6 +226,8 @@ BAD_CASES = {
                          ["--batches"], None),
     "bench-zero-repeats": (["bench", "rollout", "--objects", "10", "--batches", "1", "--repeats", "0"], ["--repeats"], None),
     "bench-unknown-engine": (["bench", "rollout", "--engines", "native,warp"], ["engine", "warp"], None),
+    "bench-out-missing-folder": (["bench", "rollout", "--objects", "10", "--batches", "1", "--engines", "native",
+                                  "--out", "nowhere/tp.json"], ["--out", "nowhere"], None),
 }
 
 
@@ -353,11 +355,35 @@ def test_demo_native(tmp_path):
 
 def test_bench_rollout_json(tmp_path):
     res = ok(rtc("bench", "rollout", "--objects", "10", "--batches", "1,4", "--engines", "native,raw-batch",
-                 "--knots", "2", "--repeats", "1", "--json", cwd=tmp_path))
+                 "--knots", "2", "--repeats", "1", "--json", "--out", "tp.json", cwd=tmp_path))
     d = json.loads(res.stdout)
+    assert json.loads((tmp_path / "tp.json").read_text())["rows"] == d["rows"]
     assert "hardware" in d and "rows" in d
     rows = d["rows"]
     assert {(r["engine"], r["batch"]) for r in rows} == {(e, b) for e in ("native", "raw-batch") for b in (1, 4)}
     for r in rows:
         assert r["steps_per_s"] > 0
         assert r["objects"] == 10
+
+
+def test_bench_rollout_killed_between_rows_keeps_the_finished_rows(tmp_path):
+    """--out is rewritten atomically after each row: SIGKILL after the first row
+    leaves a valid file holding the rows measured so far, not a partial one."""
+    import signal
+    import time
+
+    out = tmp_path / "tp.json"
+    p = subprocess.Popen([sys.executable, "-m", "rtcjax.cli", "bench", "rollout", "--objects", "10",
+                          "--batches", "1,64,512,2048", "--engines", "raw-batch", "--repeats", "3", "--out", str(out)],
+                         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        t0 = time.monotonic()
+        while not out.exists() and time.monotonic() - t0 < 120 and p.poll() is None:
+            time.sleep(0.02)
+        p.send_signal(signal.SIGKILL)
+    finally:
+        p.wait(30)
+    rows = json.loads(out.read_text())["rows"]
+    assert 1 <= len(rows) < 4, f"{len(rows)} rows: the kill came too late to test anything"
+    assert [r["batch"] for r in rows] == [1, 64, 512, 2048][: len(rows)]
+    assert all(r["steps_per_s"] > 0 for r in rows)

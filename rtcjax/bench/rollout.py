@@ -109,8 +109,12 @@ def run(
     seed: int = 0,
     log=print,
     shapes: Shapes = DEFAULT_SHAPES,
+    on_row=None,
 ) -> list[Row]:
-    """Measure every (objects, batch, engine); skip a config predicted to take > max_seconds."""
+    """Measure every (objects, batch, engine); skip a config predicted to take > max_seconds.
+
+    on_row(rows): called with the rows so far after each one is measured (see `write_json`).
+    """
     import mujoco
     from mujoco import rollout as mjrollout
     from mujoco import batch as mjbatch
@@ -170,6 +174,8 @@ def run(
                 per_rollout[eng] = sec / B
                 row = Row(n_obj, B, eng, sec, B * steps / sec, B / sec, sec / steps * 1e6, compile_s, reps)
                 rows.append(row)
+                if on_row is not None:
+                    on_row(rows)
                 log(
                     f"{eng:11s} N={n_obj:2d} B={B:6d}: {sec*1e3:10.1f} ms  {row.steps_per_s:12.0f} steps/s"
                     f"  {row.rollouts_per_s:10.1f} rollouts/s" + (f"  compile {compile_s:.1f} s" if compile_s else "")
@@ -197,3 +203,15 @@ def table(rows: list[Row]) -> str:
 
 def as_json(rows: list[Row]) -> dict:
     return {"hardware": hardware(), "rows": [asdict(r) for r in rows]}
+
+
+def write_json(path, rows: list[Row], hw: dict | None = None) -> None:
+    """Write `as_json` to ``path`` atomically (a temporary file, then a rename), so a
+    run killed between rows leaves every finished row in a valid file."""
+    import json
+
+    d = {"hardware": hw or hardware(), "rows": [asdict(r) for r in rows]}
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(d, f, indent=1)
+    os.replace(tmp, path)
