@@ -506,7 +506,7 @@ def bench_rollout(
     if out is not None:
         br.write_json(out, rows, hw)  # also when every config was skipped
     if as_json:
-        typer.echo(json.dumps(br.as_json(rows), indent=1))
+        typer.echo(json.dumps(br.as_json(rows, hw), indent=1))
     else:
         typer.echo(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}\n")
         typer.echo(br.table(rows))

@@ -201,8 +201,9 @@ def table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def as_json(rows: list[Row]) -> dict:
-    return {"hardware": hardware(), "rows": [asdict(r) for r in rows]}
+def as_json(rows: list[Row], hw: dict | None = None) -> dict:
+    """The rows and the hardware (``hw``, else measured now) as one JSON-ready dict."""
+    return {"hardware": hw or hardware(), "rows": [asdict(r) for r in rows]}
 
 
 def write_json(path, rows: list[Row], hw: dict | None = None) -> None:
@@ -210,8 +211,7 @@ def write_json(path, rows: list[Row], hw: dict | None = None) -> None:
     run killed between rows leaves every finished row in a valid file."""
     import json
 
-    d = {"hardware": hw or hardware(), "rows": [asdict(r) for r in rows]}
     tmp = f"{path}.tmp"
     with open(tmp, "w") as f:
-        json.dump(d, f, indent=1)
+        json.dump(as_json(rows, hw), f, indent=1)
     os.replace(tmp, path)

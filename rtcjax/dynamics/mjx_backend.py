@@ -16,6 +16,7 @@ field that differs between robots (leading R axis) is read by Warp at
 
 from __future__ import annotations
 
+import functools
 import gc
 
 import numpy as np
@@ -38,8 +39,11 @@ WARP_CONTACTS = 48
 WARP_CONTACTS_MAX = 1024
 
 
+@functools.cache
 def warp_available() -> bool:
-    """True when MJX can use its Warp implementation (``warp-lang`` importable)."""
+    """True when MJX can use its Warp implementation (``warp-lang`` importable).
+
+    Cached: ``auto`` asks on every GPU rollout, and a failed import is not."""
     try:
         import warp  # noqa: F401
     except Exception:

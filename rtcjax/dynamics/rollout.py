@@ -122,11 +122,9 @@ def default_backend(dtype: str = "float32") -> str:
         gpu = any(d.platform == "gpu" for d in jax.devices())
     except Exception:  # pragma: no cover - no usable JAX
         gpu = False
-    if not gpu:
-        return "native"
     from .mjx_backend import warp_available
 
-    return pick_backend(True, warp_available(), dtype)
+    return pick_backend(gpu, gpu and warp_available(), dtype)  # no warp import on a CPU
 
 
 def rollout(bm: BatchModel, x0, controls, backend: str = "auto", **kw) -> Rollout:
