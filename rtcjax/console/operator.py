@@ -19,7 +19,7 @@ from urllib.parse import quote
 import uvicorn
 
 from ..human.actions import HighLevelAction
-from ..human.operator import HelpRequest
+from ..human.operator import Answer, HelpRequest
 from ..scene.spec import Scene
 from .server import create_app
 from .state import ConsoleState
@@ -114,13 +114,15 @@ class ConsoleOperator:
         self.stop()
 
     # -- the Operator protocol ---------------------------------------------------
-    async def ask(self, request: HelpRequest) -> HighLevelAction:
-        """Wait (on the caller's loop) for a valid action for ``request`` from a page."""
+    async def ask(self, request: HelpRequest) -> Answer:
+        """Wait (on the caller's loop) for a valid action for ``request`` from a page; the wait is measured."""
         if not self.serving:
             raise RuntimeError("the operator console is not serving; call start() first")
         future = self.state.open_request(request)
+        t0 = time.monotonic()
         try:
-            return await asyncio.wrap_future(future)
+            action = await asyncio.wrap_future(future)
+            return Answer(action, time.monotonic() - t0, "person")
         finally:
             future.cancel()  # no-op once answered; withdraws the request if the caller gave up
 

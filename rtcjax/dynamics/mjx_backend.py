@@ -267,6 +267,47 @@ class MjxRollout:
         per_sample = jax.vmap(one, in_axes=(None, 0, 0))
         return jax.vmap(per_sample, in_axes=(self.mx_axes, 0, 0))
 
+    @property
+    def cache_key(self) -> tuple:
+        """What the compiled program depends on: the static model structure and the contact pool."""
+        return self._key + ((self.warp_contacts,) if self.impl == "warp" else ())
+
+    def traced(self):
+        """``(mx, x0 (R, K, nx), controls (R, K, n, 4)) -> (Rollout, overflow (R, K))`` of JAX arrays.
+
+        Pure and traceable inside a caller's ``jit`` (pass `mx` as an argument so
+        scenes of one layout share the compile); uses the current contact pool.
+        ``Rollout.unstable`` includes the overflow flags; a caller that sees any
+        overflow calls `grow_pool` and runs again.
+        """
+        import jax.numpy as jnp
+
+        fn, idx, dt = self._build(self.warp_contacts), self.bm.idx, jnp.dtype(self.dtype)
+
+        def run(mx, x0, controls):
+            q, v, f, st, ovf = fn(mx, jnp.asarray(x0, dt), to_ctrl(jnp.asarray(controls, dt), jnp))
+            robot, objects = q[..., idx.robot_qpos], q[..., jnp.asarray(idx.obj_qpos)]
+            ro = Rollout(
+                robot=robot,
+                objects=objects,
+                ee=ee_point(robot, jnp),
+                contact_force=f,
+                robot_static_contact=st,
+                in_hand=in_hand(robot, objects, jnp),
+                unstable=diverged(q, v, jnp).any(axis=-1) | ovf,
+                final_state=jnp.concatenate([q[:, :, -1], v[:, :, -1]], axis=-1),
+            )
+            return ro, ovf
+
+        return run
+
+    def grow_pool(self) -> bool:
+        """Double Warp's contact pool after an overflow; False when it is at its cap (or not Warp)."""
+        if self.impl != "warp" or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
+            return False
+        self.warp_contacts *= 2
+        return True
+
     def __call__(self, x0, controls) -> Rollout:
         import jax.numpy as jnp
 

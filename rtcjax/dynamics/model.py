@@ -76,6 +76,19 @@ class BatchModel:
     def timestep(self) -> float:
         return float(self.model.opt.timestep)
 
+    def robot(self, r: int) -> "BatchModel":
+        """Robot r alone: a one-robot `BatchModel` that shares robot r's compiled model (cached)."""
+        if self.R == 1 and r == 0:
+            return self
+        key = ("robot", r)
+        if key not in self._cache:
+            self._cache[key] = BatchModel(
+                scenes=(self.scenes[r],), layout=self.layout, models=(self.models[r],), idx=self.idx, slots=(self.slots[r],),
+                mask=self.mask[r : r + 1], goal_slot=self.goal_slot[r : r + 1], knot_dt=self.knot_dt,
+                steps_per_knot=self.steps_per_knot, shapes=self.shapes,
+            )
+        return self._cache[key]
+
     def initial_state(self) -> np.ndarray:
         """(R, nx) states of every robot's scene at rest."""
         x = np.zeros((self.R, self.nx))

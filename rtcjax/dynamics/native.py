@@ -17,6 +17,13 @@ from .rollout import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_
 CHUNK = 2048  # simulations per Batch.rollout call (bounds the sensordata buffer)
 
 
+class _Sub:
+    """The shape facts `normalize_inputs` reads, for a subset of a model's robots."""
+
+    def __init__(self, bm: BatchModel, R: int):
+        self.R, self.nx = R, bm.nx
+
+
 class NativeRollout:
     """Callable ``(x0, controls) -> Rollout`` over a `BatchModel`, on CPU threads."""
 
@@ -24,8 +31,7 @@ class NativeRollout:
         self.bm = bm
         self.nthread = nthread
         self.chunk = chunk
-        self._batch: mjbatch.Batch | None = None
-        self._B = -1
+        self._batches: dict[int, mjbatch.Batch] = {}
 
     @classmethod
     def cached(cls, bm: BatchModel, **kw) -> "NativeRollout":
@@ -35,50 +41,71 @@ class NativeRollout:
         return bm._cache[key]
 
     def _get_batch(self, R: int, K: int) -> mjbatch.Batch:
-        B = R * K
-        if self._batch is None or self._B != B:
-            b = mjbatch.Batch(self.bm.model, nsim=B, nthread=self.nthread)
+        """The engine's batch of R × K simulations (robot r's sample k is simulation r·K + k), one per K."""
+        if K not in self._batches:
+            b = mjbatch.Batch(self.bm.model, nsim=R * K, nthread=self.nthread)
             if self.bm.R > 1:
                 b.set_models([self.bm.models[r] for r in range(R) for _ in range(K)])
-            self._batch, self._B = b, B
-        return self._batch
+            self._batches[K] = b
+        return self._batches[K]
 
-    def __call__(self, x0, controls) -> Rollout:
+    def __call__(self, x0, controls, robots=None) -> Rollout:
+        """Roll out; ``robots`` (R_sub,) int picks a subset of the model's robots.
+
+        With ``robots``, x0 is (R_sub, nx) or (R_sub, K, nx) and controls
+        (R_sub, K, n, 4); only those robots' simulations run (the others' cost
+        nothing), each as it would in a call of all R robots.
+        """
         bm, idx = self.bm, self.bm.idx
-        x, u = normalize_inputs(bm, x0, controls)
+        if robots is None:
+            x, u = normalize_inputs(bm, x0, controls)
+            sel = np.arange(bm.R)
+        else:
+            sel = np.asarray(robots, np.int64)
+            if sel.ndim != 1 or len(sel) == 0 or sel.min() < 0 or sel.max() >= bm.R or len(np.unique(sel)) != len(sel):
+                raise ValueError(f"robots must be distinct ids below {bm.R}, got {robots!r}")
+            x, u = normalize_inputs(_Sub(bm, len(sel)), x0, controls)
+            if np.any(np.diff(sel) < 0):  # the engine takes sorted ids: run sorted, answer in the caller's order
+                order = np.argsort(sel)
+                ro = self(x[order], u[order], robots=sel[order])
+                back = np.argsort(order)
+                return Rollout(*(a[back] for a in ro))
         R, K, n = u.shape[:3]
         B, N, S = R * K, bm.N, bm.steps_per_knot
-        batch = self._get_batch(R, K)
+        batch = self._get_batch(bm.R, K)
+        ids_all = (sel[:, None] * K + np.arange(K)[None]).reshape(-1).astype(np.int32)
+        full = B == bm.R * K
+        qpos_all, qvel_all, ctrl_all = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
         batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
         xf = x.reshape(B, bm.nx)
-        qpos[:] = xf[:, : bm.nq]
-        qvel[:] = xf[:, bm.nq :]
-        warn0 = batch.warning[..., 1].sum(axis=-1).copy() if batch.warning.ndim == 3 else None
+        qpos_all[ids_all] = xf[:, : bm.nq]
+        qvel_all[ids_all] = xf[:, bm.nq :]
+        qpos, qvel = (lambda: qpos_all[ids_all]), (lambda: qvel_all[ids_all])
+        warn0 = batch.warning[ids_all, ..., 1].sum(axis=-1).copy() if batch.warning.ndim == 3 else None
         ctrls = to_ctrl(u).reshape(B, n, -1)
 
         knots_q = np.empty((B, n + 1, bm.nq))
         knots_v = np.empty((B, n + 1, bm.nv))
-        knots_q[:, 0], knots_v[:, 0] = qpos, qvel
+        knots_q[:, 0], knots_v[:, 0] = qpos(), qvel()
         force = np.zeros((B, n, N))
         static = np.zeros((B, n), bool)
         c = min(self.chunk, B)
         buf = np.empty((c, S, bm.model.nsensordata))
         fs, ss = idx.sens_force, idx.sens_static
         for k in range(n):
-            ctrl[:] = ctrls[:, k]
+            ctrl_all[ids_all] = ctrls[:, k]
             for lo in range(0, B, c):
                 hi = min(lo + c, B)
-                ids = None if (lo == 0 and hi == B) else np.arange(lo, hi, dtype=np.int32)
+                ids = None if (full and lo == 0 and hi == B) else ids_all[lo:hi]
                 out = buf[: hi - lo]
                 batch.rollout(nstep=S, record=("sensordata",), ids=ids, out={"sensordata": out})
                 force[lo:hi, k] = np.sqrt((out[:, :, fs] ** 2).sum(-1)).max(axis=1)
                 static[lo:hi, k] = out[:, :, ss].max(axis=(1, 2)) > 0.5
-            knots_q[:, k + 1], knots_v[:, k + 1] = qpos, qvel
+            knots_q[:, k + 1], knots_v[:, k + 1] = qpos(), qvel()
 
         unstable = diverged(knots_q, knots_v).any(axis=1)
         if warn0 is not None:
-            unstable |= batch.warning[..., 1].sum(axis=-1) > warn0
+            unstable |= batch.warning[ids_all, ..., 1].sum(axis=-1) > warn0
         robot = knots_q[:, :, idx.robot_qpos]
         objects = knots_q[:, :, idx.obj_qpos]
         shape = (R, K)

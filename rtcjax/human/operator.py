@@ -29,13 +29,34 @@ class HelpRequest:
     reason: str = "local-minimum"
     plan: tuple = field(default_factory=tuple)
     message: str | None = None
+    order: int = 0   # the problem's order id (a simulated operator seeds its answers for the problem with it)
+
+
+SOURCES = ("person", "simulated", "heuristic")
+
+
+@dataclass(frozen=True)
+class Answer:
+    """An operator's reply: the action, how long it took (s) and who gave it.
+
+    ``response_s`` is simulated for a simulated operator and measured (wall
+    time) for a person; ``source`` is one of `SOURCES`.
+    """
+
+    action: HighLevelAction
+    response_s: float
+    source: str
+
+    def __post_init__(self):
+        if self.source not in SOURCES:
+            raise ValueError(f"source: expected one of {', '.join(SOURCES)}, got {self.source!r}")
 
 
 @runtime_checkable
 class Operator(Protocol):
     simulated: bool
 
-    async def ask(self, request: HelpRequest) -> HighLevelAction:
+    async def ask(self, request: HelpRequest) -> Answer:
         """Answer a help request with an action (the goal object = reach now)."""
         ...
 
@@ -44,4 +65,4 @@ class Operator(Protocol):
         ...
 
 
-__all__ = ["HelpRequest", "Operator"]
+__all__ = ["Answer", "HelpRequest", "Operator", "SOURCES"]

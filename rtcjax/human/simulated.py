@@ -20,14 +20,19 @@ from ..optim import costs as C
 from ..optim import heuristic as H
 from ..optim import initial
 from .actions import ActionError, HighLevelAction, validate_action
-from .operator import HelpRequest
+from .operator import Answer, HelpRequest
 
 
 @dataclass
 class SimulatedOperator:
-    """Operator answering from a model of each robot; ``last_delay_s`` is its simulated response time."""
+    """Operator answering from a model of each request's scene; its response times are simulated.
 
-    bm_for: dict = field(default_factory=dict)     # robot id → BatchModel of its scene
+    Each problem (the request's ``order`` id) draws from its own generator
+    seeded with (seed, order), so answers do not depend on which other robots
+    asked first. ``bm_for`` may map robot ids to prebuilt one-scene models.
+    """
+
+    bm_for: dict = field(default_factory=dict)     # robot id → BatchModel of its scene (optional)
     seed: int = 0
     median_s: float = 2.5                          # median response time (s, simulated)
     sigma: float = 0.5                             # lognormal shape
@@ -35,32 +40,40 @@ class SimulatedOperator:
     candidates: int = 8
     backend: str = "native"
     simulated: bool = True
-    last_delay_s: float = 0.0
     log: list = field(default_factory=list)
 
     def __post_init__(self):
         if not 0.0 <= self.poor <= 1.0:
             raise ValueError("poor must be a fraction in [0, 1]")
-        self.rng = np.random.default_rng(self.seed)
+        self._rngs: dict[int, np.random.Generator] = {}
 
-    def delay(self) -> float:
-        return float(self.median_s * np.exp(self.sigma * self.rng.standard_normal()))
+    def _rng(self, order: int) -> np.random.Generator:
+        if order not in self._rngs:
+            self._rngs[order] = np.random.default_rng([self.seed, order])
+        return self._rngs[order]
 
-    async def ask(self, request: HelpRequest) -> HighLevelAction:
-        self.last_delay_s = self.delay()
-        return self.choose(request)
+    def delay(self, order: int = 0) -> float:
+        """A simulated response time (s) for problem ``order``."""
+        return float(self.median_s * np.exp(self.sigma * self._rng(order).standard_normal()))
+
+    async def ask(self, request: HelpRequest) -> Answer:
+        delay = self.delay(request.order)
+        return Answer(self.choose(request), delay, "simulated")
 
     def report(self, robot: int, action: HighLevelAction, outcome: str) -> None:
         self.log.append((robot, action, outcome))
 
     # -- choosing -------------------------------------------------------------
     def choose(self, request: HelpRequest) -> HighLevelAction:
+        from ..dynamics import make_batch_model
+
         scene = request.scene
-        bm = self.bm_for[request.robot]
+        rng = self._rng(request.order)
+        bm = self.bm_for.get(request.robot) or make_batch_model(scene)
         x0 = state_of(bm, scene)
-        if self.rng.random() < self.poor:
-            return self._poor(scene)
-        acts = H.candidate_actions(scene, bm, x0, self.rng, self.candidates, self.backend)
+        if rng.random() < self.poor:
+            return self._poor(scene, rng)
+        acts = H.candidate_actions(scene, bm, x0, rng, self.candidates, self.backend)
         if len(acts) == 1:
             return acts[0]
         return acts[int(np.argmin(self.score(bm, scene, x0, acts)))]
@@ -84,12 +97,12 @@ class SimulatedOperator:
         pushes = np.array([0.0 if a.is_reach(scene) else 1.0 for a in acts])
         return np.asarray(bd.total)[0] + 5.0 * pushes   # tie-break: fewer pushes
 
-    def _poor(self, scene) -> HighLevelAction:
+    def _poor(self, scene, rng) -> HighLevelAction:
         others = [o for o in scene.objects if o.name != scene.goal]
         s = scene.shelf
         for _ in range(200):
-            o = others[int(self.rng.integers(len(others)))]
-            a = HighLevelAction(o.name, float(self.rng.uniform(s.x_min, s.x_max)), float(self.rng.uniform(s.y_min, s.y_max)))
+            o = others[int(rng.integers(len(others)))]
+            a = HighLevelAction(o.name, float(rng.uniform(s.x_min, s.x_max)), float(rng.uniform(s.y_min, s.y_max)))
             try:
                 return validate_action(scene, a)
             except ActionError:

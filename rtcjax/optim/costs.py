@@ -1,9 +1,11 @@
 """Cost terms of the thesis (ch. 4, eqs. 4.1–4.3; ch. 5's blocker term), pure and jittable.
 
 Every function takes arrays shaped as in `rtcjax.dynamics.Rollout` — R robots,
-K samples, n knots, N object slots — and works on numpy or JAX arrays alike
-(``xp`` is ``numpy`` or ``jax.numpy``). Distances are metres, forces newtons,
-costs unitless.
+K samples, n knots, N object slots — numpy or JAX arrays, and computes with
+``jax.numpy`` (so it traces under ``jit``; eager calls return JAX arrays).
+Distances are metres, forces newtons, costs unitless. A per-robot ``horizon``
+h (R,) int judges costs and success at knot h (1 … n) instead of the last:
+the terms that count per knot count only knots up to h.
 
 A `Task` says, per robot, what the cost asks for: reach the goal slot, or push
 an object slot to a target point (a human's high-level action).
@@ -14,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
 
 from ..dynamics.rollout import ee_point
@@ -116,102 +119,119 @@ def with_reach(task: Task, robot: int) -> Task:
     return task._replace(push_slot=push)
 
 
-def _take(a, idx, xp):
+def _take(a, idx):
     """a (R, K, ..., N) → (R, K, ...) at per-robot slot idx (R,)."""
-    idx = xp.clip(idx, 0, a.shape[-1] - 1)
+    a = jnp.asarray(a)
+    idx = jnp.clip(jnp.asarray(idx), 0, a.shape[-1] - 1)
     shape = (a.shape[0],) + (1,) * (a.ndim - 1)
-    return xp.take_along_axis(a, xp.reshape(idx, shape), axis=-1)[..., 0]
+    return jnp.take_along_axis(a, jnp.reshape(idx, shape), axis=-1)[..., 0]
 
 
-def reach_distance(robot_final, goal_xy, cfg: CostConfig, xp=np):
+def at_knot(a, h):
+    """a (R, K, n+1, ...) → (R, K, ...) at per-robot knot h (R,) int."""
+    a = jnp.asarray(a)
+    idx = jnp.reshape(jnp.asarray(h), (a.shape[0], 1, 1) + (1,) * (a.ndim - 3))
+    return jnp.take_along_axis(a, idx, axis=2)[:, :, 0]
+
+
+def reach_distance(robot_final, goal_xy, cfg: CostConfig):
     """(…) reach distance d: ee → goal centre, plus w_heading · heading error while d ≥ reach_tol.
 
     robot_final (…, 3) base poses; goal_xy (…, 2).
     """
-    ee = ee_point(robot_final, xp)
-    d = xp.hypot(goal_xy[..., 0] - ee[..., 0], goal_xy[..., 1] - ee[..., 1])
-    bearing = xp.arctan2(goal_xy[..., 1] - robot_final[..., 1], goal_xy[..., 0] - robot_final[..., 0])
-    err = xp.abs(xp.arctan2(xp.sin(bearing - robot_final[..., 2]), xp.cos(bearing - robot_final[..., 2])))
-    return xp.where(d < cfg.reach_tol, d, d + cfg.w_heading * err)
+    ee = ee_point(robot_final, jnp)
+    d = jnp.hypot(goal_xy[..., 0] - ee[..., 0], goal_xy[..., 1] - ee[..., 1])
+    bearing = jnp.arctan2(goal_xy[..., 1] - robot_final[..., 1], goal_xy[..., 0] - robot_final[..., 0])
+    err = jnp.abs(wrap(bearing - robot_final[..., 2]))
+    return jnp.where(d < cfg.reach_tol, d, d + cfg.w_heading * err)
 
 
-def goal_reached(robot_final, objects_final, in_hand_final, goal_slot, cfg: CostConfig, xp=np):
+def wrap(a):
+    """Angles (rad) wrapped to (−π, π]."""
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def goal_reached(robot_final, objects_final, in_hand_final, goal_slot, cfg: CostConfig):
     """(R, K) bool: the goal object sits between the fingers, ee within reach_tol of it."""
-    gx = _take(objects_final[..., 0], goal_slot, xp)
-    gy = _take(objects_final[..., 1], goal_slot, xp)
-    ee = ee_point(robot_final, xp)
-    near = xp.hypot(gx - ee[..., 0], gy - ee[..., 1]) < cfg.reach_tol
-    return near & _take(in_hand_final, goal_slot, xp)
+    robot_final = jnp.asarray(robot_final)
+    gx = _take(objects_final[..., 0], goal_slot)
+    gy = _take(objects_final[..., 1], goal_slot)
+    ee = ee_point(robot_final, jnp)
+    near = jnp.hypot(gx - ee[..., 0], gy - ee[..., 1]) < cfg.reach_tol
+    return near & _take(in_hand_final, goal_slot)
 
 
-def push_distance(objects_final, task: Task, xp=np):
+def push_distance(objects_final, task: Task):
     """(R, K) distance (m) of each robot's push object to its target at the final knot."""
-    tgt = xp.asarray(task.target)
-    px = _take(objects_final[..., 0], task.push_slot, xp) - tgt[:, None, 0]
-    py = _take(objects_final[..., 1], task.push_slot, xp) - tgt[:, None, 1]
-    return xp.hypot(px, py)
+    tgt = jnp.asarray(task.target)
+    px = _take(objects_final[..., 0], task.push_slot) - tgt[:, None, 0]
+    py = _take(objects_final[..., 1], task.push_slot) - tgt[:, None, 1]
+    return jnp.hypot(px, py)
 
 
-def truncate(ro, h: int):
-    """The `Rollout` ``ro`` cut after knot ``h`` (1 … n): costs and success judged there."""
-    return ro._replace(
-        robot=ro.robot[:, :, : h + 1],
-        objects=ro.objects[:, :, : h + 1],
-        ee=ro.ee[:, :, : h + 1],
-        contact_force=ro.contact_force[:, :, :h],
-        robot_static_contact=ro.robot_static_contact[:, :, :h],
-        in_hand=ro.in_hand[:, :, : h + 1],
-    )
+def _finals(ro, horizon):
+    """(robot, objects, in_hand) at each robot's horizon knot (the last if None)."""
+    if horizon is None:
+        return jnp.asarray(ro.robot)[:, :, -1], jnp.asarray(ro.objects)[:, :, -1], jnp.asarray(ro.in_hand)[:, :, -1]
+    return at_knot(ro.robot, horizon), at_knot(ro.objects, horizon), at_knot(ro.in_hand, horizon)
 
 
-def breakdown(ro, task: Task, cfg: CostConfig, xp=np) -> Breakdown:
-    """Per-term costs of a batch of rollouts ``ro`` (a `Rollout`) under ``task``."""
-    objects, robot = ro.objects, ro.robot
-    mask = xp.asarray(task.mask)[:, None, None, :]  # (R, 1, 1, N)
-    fin_obj, fin_rob = objects[:, :, -1], robot[:, :, -1]
-    pushing = xp.asarray(task.push_slot) >= 0  # (R,)
+def breakdown(ro, task: Task, cfg: CostConfig, horizon=None) -> Breakdown:
+    """Per-term costs (R, K) of a batch of rollouts ``ro`` (a `Rollout`) under ``task``.
 
-    gxy = xp.stack([_take(fin_obj[..., 0], task.goal_slot, xp), _take(fin_obj[..., 1], task.goal_slot, xp)], -1)
-    reach = cfg.w_goal * reach_distance(fin_rob, gxy, cfg, xp)
+    horizon: None (judge at the last knot) or (R,) int knots 1 … n.
+    """
+    objects = jnp.asarray(ro.objects)
+    n = objects.shape[2] - 1
+    task_mask = jnp.asarray(task.mask)
+    mask = task_mask[:, None, None, :]  # (R, 1, 1, N)
+    fin_rob, fin_obj, fin_hand = _finals(ro, horizon)
+    pushing = jnp.asarray(task.push_slot) >= 0  # (R,)
+    # (R, 1, n) intervals 0 … n−1 that count: those before the horizon
+    h = jnp.full(objects.shape[0], n) if horizon is None else jnp.asarray(horizon)
+    counted = (jnp.arange(n)[None, :] < h[:, None])[:, None, :]
 
-    push = cfg.w_push * push_distance(fin_obj, task, xp)
+    gxy = jnp.stack([_take(fin_obj[..., 0], task.goal_slot), _take(fin_obj[..., 1], task.goal_slot)], -1)
+    reach = cfg.w_goal * reach_distance(fin_rob, gxy, cfg)
 
-    reg = xp.asarray(task.region)[:, None, None, None, :]
+    push = cfg.w_push * push_distance(fin_obj, task)
+
+    reg = jnp.asarray(task.region)[:, None, None, None, :]
     ox, oy = objects[:, :, 1:, :, 0], objects[:, :, 1:, :, 1]
     out = (ox < reg[..., 0]) | (ox > reg[..., 1]) | (oy < reg[..., 2]) | (oy > reg[..., 3])
-    outside = cfg.w_outside * xp.sum(out & mask, axis=(-1, -2))
+    outside = cfg.w_outside * jnp.sum(out & mask & counted[..., None], axis=(-1, -2))
 
-    hard = (ro.contact_force > cfg.force_threshold) & mask
-    force = cfg.w_force * xp.sum(hard, axis=(-1, -2))
+    hard = (jnp.asarray(ro.contact_force) > cfg.force_threshold) & mask & counted[..., None]
+    force = cfg.w_force * jnp.sum(hard, axis=(-1, -2))
 
-    static = cfg.w_static * xp.sum(ro.robot_static_contact, axis=-1)
+    static = cfg.w_static * jnp.sum(jnp.asarray(ro.robot_static_contact) & counted, axis=-1)
 
-    goal_onehot = xp.arange(objects.shape[-2])[None, :] == xp.asarray(task.goal_slot)[:, None]  # (R, N)
-    others = ro.in_hand[:, :, -1] & xp.asarray(task.mask)[:, None, :] & ~goal_onehot[:, None, :]
-    blocker = cfg.w_blocker * xp.sum(others, axis=-1)
+    goal_onehot = jnp.arange(objects.shape[-2])[None, :] == jnp.asarray(task.goal_slot)[:, None]  # (R, N)
+    others = fin_hand & task_mask[:, None, :] & ~goal_onehot[:, None, :]
+    blocker = cfg.w_blocker * jnp.sum(others, axis=-1)
 
-    reach = xp.where(pushing[:, None], 0.0, reach)
-    push = xp.where(pushing[:, None], push, 0.0)
+    reach = jnp.where(pushing[:, None], 0.0, reach)
+    push = jnp.where(pushing[:, None], push, 0.0)
     total = reach + push + outside + force + static + blocker
-    unstable = xp.asarray(ro.unstable)
-    total = xp.where(unstable | ~xp.isfinite(total), xp.inf, total)
+    unstable = jnp.asarray(ro.unstable)
+    total = jnp.where(unstable | ~jnp.isfinite(total), jnp.inf, total)
     return Breakdown(reach, push, outside * 1.0, force * 1.0, static * 1.0, blocker * 1.0, total)
 
 
-def success(ro, task: Task, bd: Breakdown, cfg: CostConfig, xp=np):
+def success(ro, task: Task, bd: Breakdown, cfg: CostConfig, horizon=None):
     """(R, K) bool: the trajectory is feasible and ends in its task's goal test.
 
     Reach: total ≤ success_threshold and the goal is in the hand.
     Push: the object ends within push_tol of the target and the shared
     penalties (outside, force, static, blocker) total ≤ success_threshold.
     """
-    fin_obj = ro.objects[:, :, -1]
-    reached = goal_reached(ro.robot[:, :, -1], fin_obj, ro.in_hand[:, :, -1], task.goal_slot, cfg, xp)
+    fin_rob, fin_obj, fin_hand = _finals(ro, horizon)
+    reached = goal_reached(fin_rob, fin_obj, fin_hand, task.goal_slot, cfg)
     ok_reach = (bd.total <= cfg.success_threshold) & reached
     penalties = bd.outside + bd.force + bd.static + bd.blocker
-    ok_push = (push_distance(fin_obj, task, xp) <= xp.asarray(task.push_tol)[:, None]) & (penalties <= cfg.success_threshold)
-    ok = xp.where(xp.asarray(task.push_slot)[:, None] >= 0, ok_push, ok_reach)
-    return ok & ~xp.asarray(ro.unstable)
+    ok_push = (push_distance(fin_obj, task) <= jnp.asarray(task.push_tol)[:, None]) & (penalties <= cfg.success_threshold)
+    ok = jnp.where(jnp.asarray(task.push_slot)[:, None] >= 0, ok_push, ok_reach)
+    return ok & ~jnp.asarray(ro.unstable)
 
 
 __all__ = [
@@ -227,6 +247,7 @@ __all__ = [
     "breakdown",
     "success",
     "shelf_region",
-    "truncate",
+    "at_knot",
     "push_distance",
+    "wrap",
 ]

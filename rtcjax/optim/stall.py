@@ -4,7 +4,8 @@
   for ``consecutive`` iterations in a row.
 * Fixed z: ``elapsed ≥ z`` seconds without success.
 
-A later issue asks a human when these fire; the autonomous planner restarts.
+Pure and jittable (``jax.numpy``); the planner step asks a human when these
+fire (OR-HITL), the autonomous planner restarts.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
+import jax.numpy as jnp
 
 
 @dataclass(frozen=True)
@@ -25,24 +26,35 @@ class StallConfig:
 class StallState(NamedTuple):
     """prev: (R,) cost at the previous iteration; count: (R,) flat/jump iterations in a row."""
 
-    prev: np.ndarray
-    count: np.ndarray
+    prev: jnp.ndarray
+    count: jnp.ndarray
 
 
-def stall_init(cost) -> StallState:
-    c = np.asarray(cost, float)
-    return StallState(c.copy(), np.zeros(c.shape, int))
+def stall_init(cost, robots=None, state: StallState | None = None) -> StallState:
+    """A fresh history at ``cost`` (R,); with ``robots`` (R,) bool only those restart, the others keep ``state``."""
+    c = jnp.asarray(cost, jnp.float32)
+    new = StallState(c, jnp.zeros(c.shape, jnp.int32))
+    if robots is None or state is None:
+        return new
+    m = jnp.asarray(robots)
+    return StallState(jnp.where(m, new.prev, state.prev), jnp.where(m, new.count, state.count))
 
 
-def stall_update(state: StallState, cost, cfg: StallConfig = StallConfig()) -> tuple[StallState, np.ndarray]:
-    """Feed this iteration's costs (R,); returns the new state and (R,) bool "at a local minimum"."""
-    c = np.asarray(cost, float)
-    both_inf = ~np.isfinite(c) & ~np.isfinite(state.prev)
-    with np.errstate(invalid="ignore"):
-        delta = np.where(both_inf, 0.0, c - state.prev)
-    stuck = (np.abs(delta) < cfg.flat) | (delta > cfg.jump)
-    count = np.where(stuck, state.count + 1, 0)
-    return StallState(c.copy(), count), count >= cfg.consecutive
+def stall_update(state: StallState, cost, cfg: StallConfig = StallConfig(), active=None) -> tuple[StallState, jnp.ndarray]:
+    """Feed this iteration's costs (R,); returns the new state and (R,) bool "at a local minimum".
+
+    Robots outside ``active`` (R,) bool keep their history and are never stuck.
+    """
+    c = jnp.asarray(cost, jnp.float32)
+    both_inf = ~jnp.isfinite(c) & ~jnp.isfinite(state.prev)
+    delta = jnp.where(both_inf, 0.0, c - jnp.where(both_inf, 0.0, state.prev))
+    stuck = (jnp.abs(delta) < cfg.flat) | (delta > cfg.jump)
+    count = jnp.where(stuck, state.count + 1, 0)
+    if active is not None:
+        a = jnp.asarray(active)
+        c, count = jnp.where(a, c, state.prev), jnp.where(a, count, state.count)
+        return StallState(c, count), a & (count >= cfg.consecutive)
+    return StallState(c, count), count >= cfg.consecutive
 
 
 def local_minimum(history, cfg: StallConfig = StallConfig()) -> bool:

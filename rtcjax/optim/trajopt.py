@@ -1,25 +1,30 @@
-"""Stochastic trajectory optimisation (thesis Algorithm 5), batched over R robots × K samples.
+"""Stochastic trajectory optimisation (thesis Algorithm 5) as pure ask/tell over R robots × K samples.
 
-State in, state out. `propose` (pure, `jax.random` key explicit) draws K noisy
-copies of every robot's current trajectory; the batched core rolls them out
-(the one side effect, in `iterate`); `select` (pure) keeps the best:
+In the style of evosax/optax: hyper-parameters (`OptConfig`) apart from the
+state (`OptState`, a pytree of (R, …) arrays), every function pure and
+jittable, randomness from one `jax.random` key per robot, passed explicitly.
 
-* ``greedy`` (the thesis's rule): the lowest-cost sample replaces the current
-  trajectory if it costs less.
-* ``mppi``: the mean moves to the cost-weighted average of the samples
-  (temperature ``lam`` in cost units); the best trajectory seen so far is kept
-  separately, so success is judged on a trajectory that was rolled out.
+* `ask` draws K noisy copies of every robot's current trajectory (the
+  current one kept as sample 0) and advances each robot's key;
+* the caller rolls them out in the batched core and prices them
+  (`rtcjax.optim.costs`);
+* `tell` keeps the best: ``greedy`` (the thesis's rule: the lowest-cost
+  sample replaces the current trajectory if it costs less) or ``mppi`` (the
+  mean moves to the cost-weighted average of the samples, temperature ``lam``
+  in cost units, the best rolled-out trajectory kept apart).
 
-``keep_current`` puts the current mean in as sample 0 (no noise), so an
-iteration never loses the trajectory it started from.
+An ``active`` (R,) mask says which robots take part: the others keep their
+state and their key, so a robot's sequence of random draws depends only on
+its own key, never on which other robots share the batch.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
-import numpy as np
+import jax
+import jax.numpy as jnp
 
 from ..scene.build import V_MAX, W_MAX
 from . import costs as C
@@ -42,6 +47,11 @@ class OptConfig:
         if self.k < 1:
             raise ValueError("k must be ≥ 1")
 
+    @property
+    def std(self):
+        """(4,) noise std of (vx, vy, ω, open); the gripper channel is never perturbed."""
+        return jnp.asarray([self.noise_lin, self.noise_lin, self.noise_ang, 0.0])
+
 
 class OptState(NamedTuple):
     """Per-robot optimiser state (arrays with a leading R axis).
@@ -56,133 +66,119 @@ class OptState(NamedTuple):
     iteration: (R,) int, iterations done.
     """
 
-    mean: np.ndarray
-    mean_cost: np.ndarray
-    best: np.ndarray
-    cost: np.ndarray
+    mean: jax.Array
+    mean_cost: jax.Array
+    best: jax.Array
+    cost: jax.Array
     breakdown: C.Breakdown
-    success: np.ndarray
-    iteration: np.ndarray
+    success: jax.Array
+    iteration: jax.Array
 
 
-def clamp(u, xp=np):
-    """Controls clipped to the velocity limits and the gripper range."""
-    lo = xp.asarray([-V_MAX, -V_MAX, -W_MAX, 0.0])
-    hi = xp.asarray([V_MAX, V_MAX, W_MAX, 1.0])
-    return xp.clip(u, lo, hi)
+def clamp(u):
+    """Controls (…, 4) clipped to the velocity limits and the gripper range."""
+    lo = jnp.asarray([-V_MAX, -V_MAX, -W_MAX, 0.0])
+    hi = jnp.asarray([V_MAX, V_MAX, W_MAX, 1.0])
+    return jnp.clip(jnp.asarray(u, jnp.float32), lo, hi)
 
 
-def propose(key, mean, cfg: OptConfig):
-    """(R, K, n, 4) noisy copies of ``mean`` (R, n, 4); the gripper channel is not perturbed."""
-    import jax
-    import jax.numpy as jnp
+def robot_keys(seed: int, order_ids) -> jax.Array:
+    """(R, 2) per-robot keys: the run seed's key folded with each robot's order id."""
+    base = jax.random.PRNGKey(seed)
+    return jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(order_ids, jnp.uint32))
 
-    R, n, _ = mean.shape
-    std = jnp.asarray([cfg.noise_lin, cfg.noise_lin, cfg.noise_ang, 0.0])
-    eps = jax.random.normal(key, (R, cfg.k, n, 4)) * std
+
+def split_keys(keys, active):
+    """(new keys, subkeys) (R, 2) each: robots in ``active`` advance their key, the others keep it."""
+    pair = jax.vmap(jax.random.split)(keys)
+    return jnp.where(jnp.asarray(active)[:, None], pair[:, 0], keys), pair[:, 1]
+
+
+def ask(keys, state: OptState, cfg: OptConfig, active):
+    """(candidates (R, K, n, 4), new keys): K noisy copies of each robot's mean."""
+    keys, sub = split_keys(keys, active)
+    n = state.mean.shape[1]
+    eps = jax.vmap(lambda k: jax.random.normal(k, (cfg.k, n, 4)))(sub) * cfg.std
     if cfg.keep_current:
         eps = eps.at[:, 0].set(0.0)
-    return clamp(np.asarray(mean, np.float64)[:, None] + np.asarray(eps, np.float64))
+    return clamp(state.mean[:, None] + eps), keys
+
+
+def start(controls, bd: C.Breakdown, ok, robots=None, state: OptState | None = None) -> OptState:
+    """The state of robots starting from ``controls`` (R, n, 4), rolled out once as (R, 1) with ``bd``, ``ok``.
+
+    ``robots`` (R,) bool picks who starts afresh; the others keep ``state``.
+    """
+    u = clamp(controls)
+    bd1 = C.Breakdown(*(jnp.asarray(t)[:, 0] for t in bd))
+    R = u.shape[0]
+    new = OptState(u, bd1.total, u, bd1.total, bd1, jnp.asarray(ok)[:, 0], jnp.zeros(R, jnp.int32))
+    if state is None or robots is None:
+        return new
+    return _where(jnp.asarray(robots), new, state)
+
+
+def _where(mask, a, b):
+    """Pytree select along the leading robot axis."""
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y), a, b)
 
 
 def _pick(bd: C.Breakdown, idx) -> C.Breakdown:
-    r = np.arange(len(idx))
-    return C.Breakdown(*(np.asarray(t)[r, idx] for t in bd))
+    r = jnp.arange(idx.shape[0])
+    return C.Breakdown(*(jnp.asarray(t)[r, idx] for t in bd))
 
 
-def select(state: OptState, cand, bd: C.Breakdown, ok, cfg: OptConfig, active=None) -> OptState:
-    """New state from candidates ``cand`` (R, K, n, 4) with costs ``bd`` and success ``ok`` (R, K).
-
-    ``active`` (R,) bool: robots to update (others keep their state).
-    """
-    R = cand.shape[0]
-    active = np.ones(R, bool) if active is None else np.asarray(active)
-    total = np.asarray(bd.total)
-    ok = np.asarray(ok)
-    r = np.arange(R)
-    i = np.argmin(total, axis=1)
+def tell(state: OptState, cand, bd: C.Breakdown, ok, cfg: OptConfig, active) -> OptState:
+    """New state from candidates ``cand`` (R, K, n, 4) with costs ``bd`` and success ``ok`` (R, K)."""
+    active = jnp.asarray(active)
+    total, ok = jnp.asarray(bd.total), jnp.asarray(ok)
+    r = jnp.arange(cand.shape[0])
+    i = jnp.argmin(total, axis=1)
     c_min = total[r, i]
     # best: prefer a successful sample, then the lowest cost
-    j = np.argmin(np.where(ok, total - 1e12, total), axis=1)
+    j = jnp.argmin(jnp.where(ok, total - 1e12, total), axis=1)
     c_j, ok_j = total[r, j], ok[r, j]
     better = active & ((ok_j & ~state.success) | ((ok_j == state.success) & (c_j < state.cost)))
-    best = np.where(better[:, None, None], cand[r, j], state.best)
-    cost = np.where(better, c_j, state.cost)
-    succ = np.where(better, ok_j, state.success)
-    picked = _pick(bd, j)
-    brk = C.Breakdown(*(np.where(better, p, s) for p, s in zip(picked, state.breakdown)))
+    best = jnp.where(better[:, None, None], cand[r, j], state.best)
+    cost = jnp.where(better, c_j, state.cost)
+    succ = jnp.where(better, ok_j, state.success)
+    brk = C.Breakdown(*(jnp.where(better, p, s) for p, s in zip(_pick(bd, j), state.breakdown)))
     if cfg.update == "greedy":
         move = active & (c_min < state.mean_cost)
-        mean = np.where(move[:, None, None], cand[r, i], state.mean)
-        mean_cost = np.where(move, c_min, state.mean_cost)
+        mean = jnp.where(move[:, None, None], cand[r, i], state.mean)
+        mean_cost = jnp.where(move, c_min, state.mean_cost)
     else:
-        finite = np.isfinite(total)
-        base = np.where(np.isfinite(c_min), c_min, 0.0)[:, None]
-        w = np.where(finite, np.exp(-(total - base) / cfg.lam), 0.0)
-        w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
-        avg = np.einsum("rk,rknd->rnd", w, cand)
-        mean = np.where(active[:, None, None], clamp(avg), state.mean)
-        mean_cost = np.where(active, total[:, 0] if cfg.keep_current else c_min, state.mean_cost)
-    it = state.iteration + active.astype(int)
+        finite = jnp.isfinite(total)
+        base = jnp.where(jnp.isfinite(c_min), c_min, 0.0)[:, None]
+        w = jnp.where(finite, jnp.exp(-(total - base) / cfg.lam), 0.0)
+        w = w / jnp.maximum(w.sum(axis=1, keepdims=True), 1e-30)
+        avg = jnp.einsum("rk,rknd->rnd", w, cand)
+        mean = jnp.where(active[:, None, None], clamp(avg), state.mean)
+        mean_cost = jnp.where(active, total[:, 0] if cfg.keep_current else c_min, state.mean_cost)
+    it = state.iteration + active.astype(jnp.int32)
     return OptState(mean, mean_cost, best, cost, brk, succ, it)
 
 
-Evaluator = Callable[[np.ndarray], tuple]
+def perturb(keys, controls, scale: float, cfg: OptConfig, robots):
+    """(controls (R, n, 4) perturbed with cfg's std × ``scale``, new keys): a restart's new means."""
+    keys, sub = split_keys(keys, robots)
+    eps = jax.vmap(lambda k: jax.random.normal(k, controls.shape[1:]))(sub) * cfg.std * scale
+    return clamp(controls + eps), keys
 
 
-def make_evaluator(bm, x0, task: C.Task, cost_cfg: C.CostConfig, backend: str = "auto", horizon: int | None = None) -> Evaluator:
-    """``controls (R, K, n, 4) -> (Rollout, Breakdown, success (R, K))`` from states x0 (R, nx).
+def restart(state: OptState, u, bd: C.Breakdown, ok, robots) -> OptState:
+    """Move the mean of ``robots`` (R,) bool to ``u`` (R, n, 4), rolled out as (R, 1) with ``bd``, ``ok``.
 
-    ``horizon`` h: judge costs and success at knot h instead of the last.
+    The best so far is kept, and replaced only if a restart beats it.
     """
-    from ..dynamics import rollout
-
-    def evaluate(u):
-        ro = rollout(bm, x0, u, backend=backend)
-        if horizon is not None:
-            ro = C.truncate(ro, horizon)
-        bd = C.breakdown(ro, task, cost_cfg)
-        return ro, bd, C.success(ro, task, bd, cost_cfg)
-
-    return evaluate
-
-
-def init(evaluate: Evaluator, controls) -> OptState:
-    """Roll out each robot's initial trajectory (R, n, 4) once; the state it starts from."""
-    u = clamp(np.asarray(controls, float))
-    ro, bd, ok = evaluate(u[:, None])
-    bd1 = C.Breakdown(*(np.asarray(t)[:, 0] for t in bd))
-    R = u.shape[0]
-    return OptState(u, bd1.total.copy(), u.copy(), bd1.total.copy(), bd1, np.asarray(ok)[:, 0].copy(), np.zeros(R, int))
-
-
-def iterate(state: OptState, key, evaluate: Evaluator, cfg: OptConfig, active=None) -> OptState:
-    """One iteration: propose around the mean, roll out all R × K samples in one call, select."""
-    cand = propose(key, state.mean, cfg)
-    _, bd, ok = evaluate(cand)
-    return select(state, cand, bd, ok, cfg, active)
-
-
-def restart(state: OptState, key, evaluate: Evaluator, controls, scale: float, robots, cfg: OptConfig = OptConfig()) -> OptState:
-    """Move the mean of ``robots`` (R,) bool to ``controls`` (R, n, 4) perturbed with cfg's std × scale.
-
-    The perturbed trajectories are rolled out (one call); the best so far is
-    kept, and replaced only if a restart beats it.
-    """
-    import jax
-
-    robots = np.asarray(robots)
-    std = np.array([cfg.noise_lin, cfg.noise_lin, cfg.noise_ang, 0.0]) * scale
-    u = clamp(np.asarray(controls) + np.asarray(jax.random.normal(key, np.shape(controls))) * std)
-    _, bd, ok = evaluate(u[:, None])
-    tot = np.asarray(bd.total)[:, 0]
-    mean = np.where(robots[:, None, None], u, state.mean)
-    mean_cost = np.where(robots, tot, state.mean_cost)
+    robots = jnp.asarray(robots)
+    tot = jnp.asarray(bd.total)[:, 0]
+    mean = jnp.where(robots[:, None, None], u, state.mean)
+    mean_cost = jnp.where(robots, tot, state.mean_cost)
     moved = state._replace(mean=mean, mean_cost=mean_cost)
-    # let the restart samples compete for "best" like any other sample
-    return select(moved, u[:, None], bd, ok, OptConfig(update="greedy"), active=robots)._replace(
-        mean=mean, mean_cost=mean_cost, iteration=state.iteration
-    )
+    # the restart samples compete for "best" like any other sample
+    sel = tell(moved, u[:, None], bd, ok, OptConfig(update="greedy"), robots)
+    return sel._replace(mean=mean, mean_cost=mean_cost, iteration=state.iteration)
 
 
-__all__ = ["OptConfig", "OptState", "clamp", "propose", "select", "make_evaluator", "init", "iterate", "restart"]
+__all__ = ["OptConfig", "OptState", "clamp", "robot_keys", "split_keys", "ask", "start", "tell", "perturb", "restart"]

@@ -25,11 +25,12 @@ class ScriptedOperator:
         self.answers = list(answers)
         self.asked = []
         self.reports = []
-        self.last_delay_s = 1.0
 
     async def ask(self, request):
+        from rtcjax.human import Answer
+
         self.asked.append(request)
-        return self.answers[min(len(self.asked), len(self.answers)) - 1]
+        return Answer(self.answers[min(len(self.asked), len(self.answers)) - 1], 1.0, "simulated")
 
     def report(self, robot, action, outcome):
         self.reports.append((action, outcome))

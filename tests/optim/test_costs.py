@@ -131,7 +131,7 @@ def test_unstable_rollout_costs_infinity():
     assert not C.success(ro, task(), bd, CFG)[0, 1]
 
 
-def test_costs_jit_and_match_numpy():
+def test_costs_jit_and_match_eager():
     import jax
     import jax.numpy as jnp
 
@@ -143,9 +143,31 @@ def test_costs_jit_and_match_numpy():
     ro = make([robot_at_goal(short=0.03), robot_at_goal(short=0.2)], [objs, out], force=f)
     t = task()
     ref = C.breakdown(ro, t, CFG)
-    got = jax.jit(lambda r, tk: C.breakdown(r, tk, CFG, xp=jnp))(jax.tree_util.tree_map(jnp.asarray, ro), jax.tree_util.tree_map(jnp.asarray, t))
+    got = jax.jit(lambda r, tk: C.breakdown(r, tk, CFG))(jax.tree_util.tree_map(jnp.asarray, ro), jax.tree_util.tree_map(jnp.asarray, t))
     for a, b in zip(ref, got):
-        np.testing.assert_allclose(np.asarray(b), a, rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-5)
+
+
+def test_horizon_judges_costs_at_that_knot_and_counts_only_earlier_knots():
+    """The robot is at the goal at knot 1 and walks off; a wall touch and a hard push come after knot 1."""
+    n = 3
+    objs = scene_objects(n=n)
+    at = robot_at_goal(n=n)[-1]
+    robot = np.array([[0.0, 0.0, 0.0], at, at - [0.2, 0.0, 0.0], at - [0.3, 0.0, 0.0]])
+    f = np.zeros((1, n, N))
+    f[0, 2, 1] = 90.0                      # interval 2 (knots 2→3): a hard contact
+    st = np.zeros((1, n), bool)
+    st[0, 1] = True                        # interval 1: the gripper touches a wall
+    ro = make([robot], [objs], force=f, static=st)
+    full = C.breakdown(ro, task(), CFG)
+    assert full.reach[0, 0] > 100.0 and full.static[0, 0] == 300.0 and full.force[0, 0] == 50.0
+    h1 = C.breakdown(ro, task(), CFG, horizon=np.array([1]))
+    assert float(h1.reach[0, 0]) == pytest.approx(0.0, abs=1e-6)
+    assert float(h1.static[0, 0]) == 0.0 and float(h1.force[0, 0]) == 0.0
+    assert bool(C.success(ro, task(), h1, CFG, horizon=np.array([1]))[0, 0])
+    assert not bool(C.success(ro, task(), full, CFG)[0, 0])
+    h2 = C.breakdown(ro, task(), CFG, horizon=np.array([2]))
+    assert float(h2.static[0, 0]) == 300.0 and float(h2.force[0, 0]) == 0.0
 
 
 def test_unknown_preset_is_an_error():

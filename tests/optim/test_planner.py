@@ -55,34 +55,47 @@ def test_free_path_is_solved_by_the_initial_trajectory_alone():
 
 @pytest.mark.parametrize("update", ["greedy", "mppi"])
 def test_optimiser_strictly_lowers_the_cost_with_one_blocker(update):
+    from rtcjax.optim.batch import Core
+    from rtcjax.optim.stall import stall_init
+
     bm = make_batch_model(BLOCKED)
     task = C.reach_task(bm)
     x0 = bm.initial_state()
-    ev = T.make_evaluator(bm, x0, task, C.CostConfig(), "native")
-    u0 = initial.reach(bm.robot_pose(x0[0]), bm.object_poses(x0[0])[bm.goal_slot[0], :2])
-    st = T.init(ev, u0[None])
+    cfg = T.OptConfig(update=update)
+    core = Core(bm, "native", C.CostConfig(), cfg)
+    u0 = initial.reach(bm.robot_pose(x0[0]), bm.object_poses(x0[0])[bm.goal_slot[0], :2])[None]
+    on, n = np.ones(1, bool), np.full(1, 8)
+    bd, ok = core.evaluate(x0, u0, on, task, n)
+    st = T.start(u0, bd, ok)
     assert not st.success[0] and st.cost[0] > 70.0        # the straight reach shoves the blocker into the goal
     c0 = float(st.cost[0])
-    key = jax.random.PRNGKey(0)
+    keys, stall = T.robot_keys(0, [0]), stall_init(st.mean_cost)
     history = [c0]
     for _ in range(8):
-        key, k = jax.random.split(key)
-        st = T.iterate(st, k, ev, T.OptConfig(update=update))
+        st, stall, _, keys = core.iterate(x0, st, stall, keys, on, task, n)
         history.append(float(st.cost[0]))
     assert all(b <= a for a, b in zip(history, history[1:]))  # the best never gets worse
     assert history[-1] < c0
+    assert int(st.iteration[0]) == 8
 
 
 def test_proposals_respect_limits_and_keep_the_current_trajectory():
     mean = np.zeros((2, 8, 4))
     mean[..., 0] = 0.249
     mean[..., 3] = 1.0
-    cand = T.propose(jax.random.PRNGKey(1), mean, T.OptConfig(k=15))
+    st = T.OptState(jax.numpy.asarray(mean, "float32"), *([None] * 6))
+    keys = T.robot_keys(1, [0, 1])
+    cand, new_keys = T.ask(keys, st, T.OptConfig(k=15), np.array([True, False]))
+    cand = np.asarray(cand)
     assert cand.shape == (2, 15, 8, 4)
-    assert np.abs(cand[..., :2]).max() <= 0.25 + 1e-12 and np.abs(cand[..., 2]).max() <= 1.0
-    np.testing.assert_array_equal(cand[:, 0], mean)
+    assert np.abs(cand[..., :2]).max() <= 0.25 + 1e-6 and np.abs(cand[..., 2]).max() <= 1.0
+    np.testing.assert_allclose(cand[:, 0], mean, atol=1e-7)
     np.testing.assert_array_equal(cand[..., 3], 1.0)             # the gripper channel is not perturbed
     assert np.std(cand[:, 1:, :, 1]) == pytest.approx(0.04, rel=0.2)
+    # only the active robot's key advances; each robot's draws come from its own key
+    assert not np.array_equal(new_keys[0], keys[0]) and np.array_equal(new_keys[1], keys[1])
+    alone, _ = T.ask(keys[1:], T.OptState(st.mean[1:], *([None] * 6)), T.OptConfig(k=15), np.array([True]))
+    np.testing.assert_array_equal(np.asarray(alone)[0], cand[1])
 
 
 def test_walled_in_goal_fails_with_timeout_inside_its_limit():

@@ -1,0 +1,184 @@
+"""The batched core of the planner: one optimiser iteration for every robot of a `BatchModel`.
+
+`Core.iterate` runs ask (noisy samples) → rollout → costs → tell (select,
+stall update) for the robots in ``active``; `Core.evaluate` rolls out one given
+trajectory per robot (the check of a shifted plan, a fresh start, a restart).
+
+* On the JAX backends (``mjx``, ``mjx-warp``) each is **one jit-compiled
+  call** over all R robots (the rollout traced inside, the models passed as
+  arguments, so new scenes of a known layout reuse the compile). Robots
+  outside ``active`` are rolled out too and ignored: one shape, one compile
+  per (R, k, layout).
+* On ``native`` the rollout is MuJoCo's threads on the host between a
+  jitted ask and a jitted tell; only the active robots' simulations run.
+
+Arrays in and out are JAX arrays (host numpy is converted at the edges).
+``horizon`` (R,) int: the knot at which each robot's costs are judged.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..dynamics.rollout import Rollout
+from . import costs as C
+from .stall import StallConfig, stall_update
+from .trajopt import OptConfig, ask, tell
+
+# How often each compiled program was traced (tests count compilations with it).
+TRACES: Counter = Counter()
+_JIT: dict = {}
+
+
+def _price(ro, task, horizon, cost: C.CostConfig):
+    bd = C.breakdown(ro, task, cost, horizon)
+    return bd, C.success(ro, task, bd, cost, horizon)
+
+
+def _tell_step(st, stall, cand, bd, ok, active, opt: OptConfig, stall_cfg: StallConfig):
+    st = tell(st, cand, bd, ok, opt, active)
+    stall, stuck = stall_update(stall, st.mean_cost, stall_cfg, active)
+    return st, stall, stuck
+
+
+def _jax_iterate(run, cost, opt, stall_cfg):
+    def iterate(mx, x0, st, stall, keys, active, task, horizon):
+        TRACES["iterate"] += 1
+        cand, keys = ask(keys, st, opt, active)
+        R, K = cand.shape[:2]
+        ro, ovf = run(mx, jnp.broadcast_to(x0[:, None], (R, K, x0.shape[-1])), cand)
+        bd, ok = _price(ro, task, horizon, cost)
+        st, stall, stuck = _tell_step(st, stall, cand, bd, ok, active, opt, stall_cfg)
+        return st, stall, stuck, keys, jnp.any(ovf & active[:, None])
+
+    return jax.jit(iterate)
+
+
+def _jax_evaluate(run, cost):
+    def evaluate(mx, x0, controls, task, horizon):
+        TRACES["evaluate"] += 1
+        ro, ovf = run(mx, x0[:, None], controls[:, None])
+        bd, ok = _price(ro, task, horizon, cost)
+        return bd, ok, jnp.any(ovf)
+
+    return jax.jit(evaluate)
+
+
+def _native_tell(cost, opt, stall_cfg):
+    def f(st, stall, cand, ro, task, horizon, active):
+        TRACES["native-tell"] += 1
+        bd, ok = _price(ro, task, horizon, cost)
+        return _tell_step(st, stall, cand, bd, ok, active, opt, stall_cfg)
+
+    return jax.jit(f)
+
+
+def _cached(key, make):
+    if key not in _JIT:
+        _JIT[key] = make()
+    return _JIT[key]
+
+
+def _empty(bm, R: int, K: int, n: int) -> Rollout:
+    """R × K rollouts of n knots that never count (all unstable)."""
+    N = bm.N
+    f, b = np.zeros, lambda *s: np.zeros(s, bool)
+    return Rollout(f((R, K, n + 1, 3)), f((R, K, n + 1, N, 3)), f((R, K, n + 1, 2)), f((R, K, n, N)), b(R, K, n),
+                   b(R, K, n + 1, N), np.ones((R, K), bool), f((R, K, bm.nx)))
+
+
+def _padded(ro: Rollout, rows: np.ndarray, R: int) -> Rollout:
+    """A rollout of ``rows`` of R robots as R robots' arrays; the missing rows unstable (never chosen)."""
+    def pad(a, fill):
+        out = np.full((R,) + a.shape[1:], fill, a.dtype)
+        out[rows] = a
+        return out
+
+    return Rollout(*(pad(a, True if name == "unstable" else 0) for name, a in zip(Rollout._fields, ro)))
+
+
+class Core:
+    """Iterate and evaluate R robots' trajectories on one backend (see the module docstring)."""
+
+    def __init__(self, bm, backend: str, cost: C.CostConfig, opt: OptConfig, stall: StallConfig = StallConfig()):
+        from ..dynamics.rollout import default_backend
+
+        self.bm = bm
+        self.backend = default_backend() if backend == "auto" else backend
+        self.cost, self.opt, self.stall = cost, opt, stall
+        if self.backend == "native":
+            from ..dynamics.native import NativeRollout
+
+            self._native = NativeRollout.cached(bm)
+            self._ask = _cached(("ask", opt), lambda: jax.jit(lambda k, s, a: ask(k, s, opt, a)))
+            self._tell = _cached(("native-tell", cost, opt, stall), lambda: _native_tell(cost, opt, stall))
+            self._price = _cached(("native-price", cost), lambda: jax.jit(lambda ro, t, h: _price(ro, t, h, cost)))
+        else:
+            from ..dynamics.mjx_backend import MjxRollout
+
+            self._mjx = MjxRollout.cached(bm, **({"impl": "warp"} if self.backend == "mjx-warp" else {}))
+
+    # -- JAX backends ---------------------------------------------------------
+    def _jax(self, kind: str):
+        rt = self._mjx
+        key = (kind, rt.cache_key, self.cost) + ((self.opt, self.stall) if kind == "iterate" else ())
+        if kind == "iterate":
+            return _cached(key, lambda: _jax_iterate(rt.traced(), self.cost, self.opt, self.stall))
+        return _cached(key, lambda: _jax_evaluate(rt.traced(), self.cost))
+
+    def _run_jax(self, kind: str, *args):
+        while True:
+            out = self._jax(kind)(self._mjx.mx, *args)
+            if not bool(out[-1]) or not self._mjx.grow_pool():
+                return out[:-1]
+
+    # -- the two calls --------------------------------------------------------
+    def iterate(self, x0, st, stall, keys, active, task: C.Task, horizon):
+        """One iteration for the robots in ``active`` (R,) bool: returns (st, stall, stuck (R,), keys)."""
+        active = np.asarray(active, bool)
+        x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
+        if self.backend != "native":
+            return self._run_jax("iterate", x0, st, stall, keys, jnp.asarray(active), task, horizon)
+        cand, keys = self._ask(keys, st, jnp.asarray(active))
+        ro = self._native_rollout(x0, np.asarray(cand, np.float64), active)
+        st, stall, stuck = self._tell(st, stall, cand, ro, task, horizon, jnp.asarray(active))
+        return st, stall, stuck, keys
+
+    def evaluate(self, x0, controls, active, task: C.Task, horizon):
+        """Roll out one trajectory (R, n, 4) per robot in ``active``: (Breakdown, ok) of (R, 1) arrays."""
+        active = np.asarray(active, bool)
+        x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
+        controls = jnp.asarray(controls, jnp.float32)
+        if self.backend != "native":
+            return self._run_jax("evaluate", x0, controls, task, horizon)
+        ro = self._native_rollout(x0, np.asarray(controls, np.float64)[:, None], active)
+        return self._price(ro, task, horizon)
+
+    def _native_rollout(self, x0, u, active) -> Rollout:
+        """The active robots' rollouts of ``u`` (R, K, n, 4) on the engine, padded to all R."""
+        rows = np.nonzero(active)[0]
+        R, K, n = u.shape[:3]
+        if len(rows) == 0:
+            return _empty(self.bm, R, K, n)
+        return _padded(self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows), rows, R)
+
+    def warm_up(self, x0, st, stall, keys, task: C.Task, n: int) -> None:
+        """Compile (or load from the cache) both calls for these shapes, outside any timed planning.
+
+        On the JAX backends this runs one iteration's rollouts; nothing changes state.
+        """
+        R = x0.shape[0]
+        none = np.zeros(R, bool)
+        self.iterate(x0, st, stall, keys, none, task, np.full(R, n))
+        self.evaluate(x0, st.mean, none, task, np.full(R, n))
+
+
+def _device(task: C.Task) -> C.Task:
+    return C.Task(*(jnp.asarray(a) for a in task))
+
+
+__all__ = ["Core", "TRACES"]

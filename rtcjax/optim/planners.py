@@ -1,0 +1,103 @@
+"""The planners, as policy values in one registry (in the style of mujoco_playground's ``load``).
+
+A planner is one `PlannerConfig` (hyper-parameters, validated) whose name
+picks a `Policy`: whether it replans online, when it asks for help, who
+answers, and whether it restarts at repeated local minima. Every caller (the
+CLI, experiments, tests, the fleet) builds planners with `load`.
+
+  ``autonomous``         optimise until feasible, execute the first control,
+                         drop it, pad with a goal-directed control, re-check
+                         the rest on the observed state, re-optimise if needed.
+  ``ol-autonomous``      optimise until feasible, execute the whole trajectory,
+                         re-optimise (from a fresh reach) only at its end.
+  ``or-hitl-adaptive``   online; at a local minimum ask the operator for a
+                         high-level action (thesis OR-HITL Adaptive).
+  ``or-hitl-fixed``      online; ask after ``help_after`` s of planning
+                         without success (Fixed z).
+  ``adaptive-heuristic`` as Adaptive, the straight-line heuristic answering.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from typing import Callable
+
+import numpy as np
+
+from . import costs as C
+from .stall import StallConfig
+from .trajopt import OptConfig
+
+
+@dataclass(frozen=True)
+class Policy:
+    """What distinguishes the planners: replanning, asking, answering, restarting."""
+
+    online: bool = True            # replan after every executed knot (False: execute whole plans)
+    ask: str | None = None         # None | "local-minimum" | "timeout": when to ask for help
+    answerer: str | None = None    # None | "operator" | "heuristic": who answers
+    restarts: bool = True          # restart from a perturbed best after repeated local minima
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    planner: str = "autonomous"
+    time_limit: float = 180.0          # s, planning (wall) + human + execution (simulated)
+    max_iterations: int | None = None  # optimiser iterations before failure = "optimisation"
+    cost: C.CostConfig = field(default_factory=C.CostConfig)
+    opt: OptConfig = field(default_factory=OptConfig)
+    stall: StallConfig = field(default_factory=StallConfig)
+    restart_scale: float = 3.0         # noise multiple for a restart after a local minimum
+    restart_patience: int = 4          # local minima in a row before a restart
+    help_after: float = 20.0           # s of planning without success before or-hitl-fixed asks (Fixed z)
+    ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
+    n_knots: int = 8                   # knots per trajectory (0.375 s each: 3 s)
+
+    def __post_init__(self):
+        if self.planner not in PLANNERS:
+            raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+        if not (self.time_limit > 0 and np.isfinite(self.time_limit)):
+            raise ValueError(f"time limit must be a positive number of seconds, got {self.time_limit}")
+        if self.max_iterations is not None and self.max_iterations < 0:
+            raise ValueError(f"max_iterations must be non-negative, got {self.max_iterations}")
+        if self.n_knots < 1:
+            raise ValueError(f"n_knots must be at least 1, got {self.n_knots}")
+
+    @property
+    def policy(self) -> Policy:
+        return PLANNERS[self.planner][0](self)
+
+
+def _policy(**kw) -> Callable[[PlannerConfig], Policy]:
+    return lambda cfg: Policy(**kw)
+
+
+# name -> (policy factory, default config overrides)
+PLANNERS: dict[str, tuple[Callable[[PlannerConfig], Policy], dict]] = {
+    "autonomous": (_policy(), {}),
+    "ol-autonomous": (_policy(online=False), {}),
+    "or-hitl-adaptive": (_policy(ask="local-minimum", answerer="operator", restarts=False), {}),
+    "or-hitl-fixed": (_policy(ask="timeout", answerer="operator", restarts=False), {}),
+    "adaptive-heuristic": (_policy(ask="local-minimum", answerer="heuristic", restarts=False), {}),
+}
+
+
+def default_config(name: str) -> PlannerConfig:
+    """The registered default configuration of planner ``name``."""
+    if name not in PLANNERS:
+        raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
+    return PlannerConfig(planner=name, **PLANNERS[name][1])
+
+
+def load(name: str, overrides: dict | None = None) -> PlannerConfig:
+    """Planner ``name`` with ``overrides`` of its default config (unknown keys are an error)."""
+    cfg = default_config(name)
+    overrides = dict(overrides or {})
+    known = {f.name for f in fields(PlannerConfig)} - {"planner"}
+    bad = sorted(set(overrides) - known)
+    if bad:
+        raise ValueError(f"planner {name}: unknown setting {bad[0]!r}; known: {', '.join(sorted(known))}")
+    return replace(cfg, **overrides)
+
+
+__all__ = ["Policy", "PlannerConfig", "PLANNERS", "default_config", "load"]

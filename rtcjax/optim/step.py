@@ -1,0 +1,502 @@
+"""One planning step for a whole fleet: R robots advance together (thesis Algorithm 4, batched).
+
+The per-robot planning state is a `FleetState` (host arrays of (R, …) for the
+phase machine, JAX arrays for the optimiser), and three functions advance it,
+state in, state out, returning *effects* for the edges instead of performing
+them:
+
+* `step` — every robot in `Phase.PLANNING` makes one planner iteration, all
+  of them in **one** batched rollout call (`rtcjax.optim.batch.Core`);
+  robots that start an optimisation episode first check their shifted plan
+  (one call for all of them); robots that hold a feasible plan emit the next
+  knot to execute (`Execute`); stuck robots whose policy asks emit `Ask`.
+* `observe` — feed the outcome of executed knots (`World.step` reports).
+* `answer` — feed an operator's (or the heuristic's) high-level action.
+
+Robots executing, waiting, backing off, done or failed never block the
+others. Time: each batched call's measured wall time is charged to every
+robot that took part in it (the robot waited that long for its plan), as its
+planning time; execution time is simulated (knots × knot duration) and human
+time is what the edge reports (simulated for a simulated operator, measured
+for a person). The time limit counts all three.
+
+A robot's random draws come from its own key (split only when it iterates
+or restarts), so its result does not depend on which robots share its batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..dynamics.rollout import ee_point, in_hand
+from . import costs as C
+from . import initial
+from .batch import Core
+from .phases import FAILURES, REASONS, Phase
+from .planners import PlannerConfig, Policy
+from .stall import StallState, stall_init
+from .trajopt import OptState, perturb, restart, robot_keys, start
+
+# The small state updates between batched calls, compiled once per shape (eager
+# jnp would compile every op anew and count it as planning time).
+_start = jax.jit(start)
+_restart = jax.jit(restart)
+_perturb = jax.jit(perturb, static_argnums=(2, 3))
+_stall_init = jax.jit(stall_init)
+
+
+# -- effects (what the edges must do) -------------------------------------------
+@dataclass(frozen=True)
+class Execute:
+    """Run ``control`` (4,) for one knot in robot ``robot``'s World, then `observe` the report."""
+
+    robot: int
+    control: np.ndarray
+
+
+@dataclass(frozen=True)
+class Ask:
+    """Robot ``robot`` waits for a high-level action; ``plan`` (n+1, 2) ee points of its best plan (m)."""
+
+    robot: int
+    reason: str
+    message: str | None
+    plan: np.ndarray
+    iteration: int
+
+
+@dataclass(frozen=True)
+class Report:
+    """Tell whoever gave ``action`` what became of it ("done", "failed: …")."""
+
+    robot: int
+    action: object
+    outcome: str
+
+
+@dataclass(frozen=True)
+class Iterated:
+    """Robot ``robot`` made optimiser iteration ``iteration`` (for logs and event files)."""
+
+    robot: int
+    iteration: int
+    mean_cost: float
+    cost: float
+    breakdown: dict
+    stuck: bool
+    planning_s: float
+
+
+@dataclass(frozen=True)
+class Finished:
+    robot: int
+    success: bool
+    failure: str | None
+
+
+# -- state ------------------------------------------------------------------------
+class Robots(NamedTuple):
+    """Host-side per-robot arrays (leading axis R). Times in seconds.
+
+    phase: `Phase` values; fresh: planning robots that start an optimisation
+    episode at the next step; x: (R, nx) last observed world state;
+    traj: (R, n, 4) the plan to start from, or being executed; deadline: the
+    knot by which the plan promised its goal (−1: none); cursor/end: the
+    knots of ``traj`` being executed; iterations, replans, restarts: totals;
+    spent: iterations of this episode; phase_iters: iterations since the task
+    last changed; minima: local minima in a row; knots: knots executed;
+    planning_s (wall), exec_s (simulated), human_s; since_help_s: planning
+    since the last help or success; feasible_executed: part of a plan ran;
+    failure / reason: indices into `FAILURES` / `REASONS`; inputs,
+    failed_inputs: human inputs given and rejected or failed;
+    first_help: the iteration of the first request (−1: none).
+    """
+
+    phase: np.ndarray
+    fresh: np.ndarray
+    x: np.ndarray
+    traj: np.ndarray
+    deadline: np.ndarray
+    cursor: np.ndarray
+    end: np.ndarray
+    iterations: np.ndarray
+    replans: np.ndarray
+    restarts: np.ndarray
+    spent: np.ndarray
+    phase_iters: np.ndarray
+    minima: np.ndarray
+    knots: np.ndarray
+    planning_s: np.ndarray
+    exec_s: np.ndarray
+    human_s: np.ndarray
+    since_help_s: np.ndarray
+    feasible_executed: np.ndarray
+    failure: np.ndarray
+    reason: np.ndarray
+    inputs: np.ndarray
+    failed_inputs: np.ndarray
+    first_help: np.ndarray
+
+    def copy(self) -> "Robots":
+        return Robots(*(a.copy() for a in self))
+
+    def elapsed(self) -> np.ndarray:
+        """(R,) s counted against the time limit: planning + execution + human."""
+        return self.planning_s + self.exec_s + self.human_s
+
+
+class FleetState(NamedTuple):
+    """Everything that changes while R robots plan: see `Robots`; task (numpy `Task`), opt and stall
+    (JAX, (R, …)), keys (R, 2); actions: per robot the push being carried out (or None);
+    messages: feedback for the robot's next help request."""
+
+    robots: Robots
+    task: C.Task
+    opt: OptState
+    stall: StallState
+    keys: jax.Array
+    actions: tuple
+    messages: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class Fleet:
+    """What does not change while the robots plan: the batch model, the core, the planner."""
+
+    bm: object
+    core: Core
+    cfg: PlannerConfig
+
+    @staticmethod
+    def make(bm, cfg: PlannerConfig, backend: str = "auto") -> "Fleet":
+        return Fleet(bm, Core(bm, backend, cfg.cost, cfg.opt, cfg.stall), cfg)
+
+    @property
+    def policy(self) -> Policy:
+        return self.cfg.policy
+
+    @property
+    def n(self) -> int:
+        return self.cfg.n_knots
+
+    @property
+    def dt(self) -> float:
+        return self.bm.knot_dt
+
+
+def init(fleet: Fleet, x0, order_ids, seed: int) -> FleetState:
+    """Every robot planning its straight reach from its observed state ``x0`` (R, nx).
+
+    ``order_ids`` (R,) int: each robot's order id; with ``seed`` they give its key.
+    """
+    bm, n, R = fleet.bm, fleet.n, fleet.bm.R
+    x0 = np.asarray(x0, np.float64)
+    traj = np.stack([initial.reach(bm.robot_pose(x0[r]), bm.object_poses(x0[r])[bm.goal_slot[r], :2], n, fleet.dt) for r in range(R)])
+    zi, zf = np.zeros(R, np.int64), np.zeros(R)
+    robots = Robots(
+        phase=np.full(R, int(Phase.PLANNING), np.int8), fresh=np.ones(R, bool), x=x0.copy(), traj=traj,
+        deadline=np.full(R, -1, np.int64), cursor=zi.copy(), end=zi.copy(), iterations=zi.copy(), replans=zi.copy(),
+        restarts=zi.copy(), spent=zi.copy(), phase_iters=zi.copy(), minima=zi.copy(), knots=zi.copy(),
+        planning_s=zf.copy(), exec_s=zf.copy(), human_s=zf.copy(), since_help_s=zf.copy(),
+        feasible_executed=np.zeros(R, bool), failure=np.zeros(R, np.int8), reason=np.zeros(R, np.int8),
+        inputs=zi.copy(), failed_inputs=zi.copy(), first_help=np.full(R, -1, np.int64),
+    )
+    task = C.reach_task(bm, fleet.cfg.cost)
+    f32 = lambda v: jnp.full(R, v, jnp.float32)  # noqa: E731  (typed: a weak type would compile anew)
+    zero_bd = C.Breakdown(*(f32(0.0) for _ in C.Breakdown._fields))
+    u = jnp.asarray(traj, jnp.float32)
+    opt = OptState(u, f32(jnp.inf), u, f32(jnp.inf), zero_bd, jnp.zeros(R, bool), jnp.zeros(R, jnp.int32))
+    return FleetState(robots, task, opt, stall_init(f32(jnp.inf)), robot_keys(seed, order_ids),
+                      (None,) * R, (None,) * R)
+
+
+# -- helpers (pure) ---------------------------------------------------------------
+def _set(t: tuple, r: int, v) -> tuple:
+    return t[:r] + (v,) + t[r + 1:]
+
+
+def ee_path(bm, x, traj, dt: float) -> np.ndarray:
+    """(n+1, 2) kinematic end-effector points of ``traj`` (n, 4) from state x (for display)."""
+    p = [bm.robot_pose(x)]
+    for u in np.asarray(traj):
+        p.append(initial.integrate(p[-1], [u], dt))
+    return ee_point(np.asarray(p))
+
+
+def breakdown_of(opt: OptState, r: int) -> dict:
+    """The cost terms of robot r's best trajectory."""
+    return {name: float(np.asarray(getattr(opt.breakdown, name))[r]) for name in C.Breakdown._fields}
+
+
+def _fail(rb: Robots, r: int, why: str, effects: list) -> None:
+    rb.phase[r], rb.failure[r] = int(Phase.FAILED), FAILURES.index(why)
+    effects.append(Finished(r, False, why))
+
+
+def _done(rb: Robots, r: int, effects: list) -> None:
+    rb.phase[r] = int(Phase.DONE)
+    effects.append(Finished(r, True, None))
+
+
+def _time_failure(rb: Robots, r: int) -> str:
+    return "execution" if rb.feasible_executed[r] else "timeout"
+
+
+def _take(fleet: Fleet, fs: FleetState, rb: Robots, r: int, action) -> FleetState:
+    """Robot r starts a fresh optimisation of ``action`` (a push, or None / the goal: reach)."""
+    bm, cfg, n = fleet.bm, fleet.cfg, fleet.n
+    x, scene = rb.x[r], bm.scenes[r]
+    pose = bm.robot_pose(x)
+    if action is None or action.is_reach(scene):
+        task = C.with_reach(fs.task, r)
+        rb.traj[r] = initial.reach(pose, bm.object_poses(x)[bm.goal_slot[r], :2], n, fleet.dt)
+        action = None
+    else:
+        i = scene.names.index(action.object)
+        slot = int(bm.slots[r][i])
+        tol = cfg.cost.push_tol_cylinder if scene.objects[i].shape == "cylinder" else cfg.cost.push_tol_box
+        task = C.with_push(fs.task, r, slot, (action.x, action.y), tol)
+        rb.traj[r] = initial.push(pose, bm.object_poses(x)[slot, :2], (action.x, action.y), n, fleet.dt)
+    rb.phase[r], rb.fresh[r], rb.deadline[r], rb.phase_iters[r] = int(Phase.PLANNING), True, -1, 0
+    return fs._replace(task=task, actions=_set(fs.actions, r, action))
+
+
+@jax.jit
+def _world_checks(robot, objects, goal_slot, push_slot, target, push_tol, reach_tol):
+    """(goal reached (R,), push done (R,)) for observed poses robot (R, 3), objects (R, N, 3)."""
+    cfg = C.CostConfig(reach_tol=reach_tol)
+    hand = in_hand(robot, objects, jnp)
+    goal = C.goal_reached(robot[:, None], objects[:, None], hand[:, None], goal_slot, cfg)[:, 0]
+    pushed = C.push_distance(objects[:, None], C.Task(goal_slot, push_slot, target, push_tol, None, None))[:, 0]
+    return goal, (push_slot >= 0) & (pushed <= push_tol)
+
+
+def world_checks(fleet: Fleet, fs: FleetState, x) -> tuple[np.ndarray, np.ndarray]:
+    """(R,) bool each: the goal is in the hand; the push object is within tolerance of its target."""
+    bm, t = fleet.bm, fs.task
+    g, p = _world_checks(jnp.asarray(bm.robot_pose(x), jnp.float32), jnp.asarray(bm.object_poses(x), jnp.float32),
+                         jnp.asarray(t.goal_slot), jnp.asarray(t.push_slot), jnp.asarray(t.target, jnp.float32),
+                         jnp.asarray(t.push_tol, jnp.float32), fleet.cfg.cost.reach_tol)
+    return np.asarray(g), np.asarray(p)
+
+
+# -- the step -----------------------------------------------------------------------
+def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[FleetState, list]:
+    """Advance every planning robot by one planner iteration (one batched call); see the module docstring.
+
+    ``clock()`` reads wall seconds (the only side effect: planning time is measured).
+    """
+    cfg, pol, core, n = fleet.cfg, fleet.policy, fleet.core, fleet.n
+    rb, effects = fs.robots.copy(), []
+    opt, stall, keys = fs.opt, fs.stall, fs.keys
+    R = rb.phase.shape[0]
+    planning = rb.phase == Phase.PLANNING
+
+    def charge(mask, t0):
+        dt = clock() - t0
+        rb.planning_s[mask] += dt
+        rb.since_help_s[mask] += dt
+
+    # 1. episode starts: the time limit, then check the shifted plan against its deadline
+    fresh = planning & rb.fresh
+    for r in np.nonzero(fresh & (rb.elapsed() >= cfg.time_limit))[0]:
+        _fail(rb, r, _time_failure(rb, r), effects)
+    fresh &= rb.phase == Phase.PLANNING
+    if fresh.any():
+        t0 = clock()
+        check = fresh & (rb.deadline >= 1)
+        passed = np.zeros(R, bool)
+        if check.any():
+            bd, ok = core.evaluate(rb.x, rb.traj, check, fs.task, np.where(check, rb.deadline, n))
+            opt = _start(rb.traj, bd, ok, check, opt)
+            passed = check & np.asarray(ok)[:, 0]
+        full = fresh & ~passed
+        if full.any():
+            bd, ok = core.evaluate(rb.x, rb.traj, full, fs.task, np.full(R, n))
+            opt = _start(rb.traj, bd, ok, full, opt)
+            rb.deadline[full] = n
+        stall = _stall_init(opt.mean_cost, fresh, stall)
+        rb.minima[fresh], rb.spent[fresh], rb.fresh[fresh] = 0, 0, False
+        charge(fresh, t0)
+
+    # 2. one iteration for every planning robot without a feasible plan
+    planning = rb.phase == Phase.PLANNING
+    succ = np.asarray(opt.success)
+    going = planning & ~succ
+    for r in np.nonzero(going)[0]:
+        if cfg.max_iterations is not None and rb.iterations[r] >= cfg.max_iterations:
+            _fail(rb, r, "optimisation", effects)
+        elif rb.elapsed()[r] >= cfg.time_limit:
+            _fail(rb, r, _time_failure(rb, r), effects)
+    going &= rb.phase == Phase.PLANNING
+    if going.any():
+        t0 = clock()
+        opt, stall, stuck, keys = core.iterate(rb.x, opt, stall, keys, going, fs.task, np.full(R, n))
+        stuck = np.asarray(stuck)
+        charge(going, t0)
+        rb.iterations[going] += 1
+        rb.spent[going] += 1
+        rb.phase_iters[going] += 1
+        rb.minima[going] = np.where(stuck[going], rb.minima[going] + 1, 0)
+        mc, cost, succ = np.asarray(opt.mean_cost), np.asarray(opt.cost), np.asarray(opt.success)
+        for r in np.nonzero(going)[0]:
+            effects.append(Iterated(int(r), int(rb.iterations[r]), float(mc[r]), float(cost[r]), breakdown_of(opt, r),
+                                    bool(stuck[r]), float(rb.planning_s[r])))
+        asks, restarts = np.zeros(R, bool), np.zeros(R, bool)
+        for r in np.nonzero(going & ~succ)[0]:
+            if pol.ask == "local-minimum" and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
+                asks[r], rb.reason[r] = True, REASONS.index("local-minimum")
+            elif pol.ask == "timeout" and rb.since_help_s[r] >= cfg.help_after:
+                asks[r], rb.reason[r] = True, REASONS.index("timeout")
+            elif pol.restarts and rb.minima[r] >= cfg.restart_patience:
+                restarts[r] = True
+        if restarts.any():
+            t0 = clock()
+            u, keys = _perturb(keys, opt.best, cfg.restart_scale, cfg.opt, restarts)
+            bd, ok = core.evaluate(rb.x, u, restarts, fs.task, np.full(R, n))
+            opt = _restart(opt, u, bd, ok, restarts)
+            stall = _stall_init(opt.mean_cost, restarts, stall)
+            rb.minima[restarts] = 0
+            rb.restarts[restarts] += 1
+            charge(restarts, t0)
+        fs = fs._replace(opt=opt)
+        for r in np.nonzero(asks)[0]:
+            fs = _ask(fleet, fs, rb, r, effects)
+        succ = np.asarray(opt.success)
+
+    # 3. a feasible plan is executed
+    best = None
+    for r in np.nonzero((rb.phase == Phase.PLANNING) & succ)[0]:
+        best = np.asarray(opt.best) if best is None else best
+        rb.since_help_s[r] = 0.0
+        if rb.spent[r] and rb.knots[r]:
+            rb.replans[r] += 1
+        rb.traj[r] = best[r]
+        rb.phase[r], rb.cursor[r], rb.end[r] = int(Phase.EXECUTING), 0, (1 if pol.online else n)
+
+    # 4. the next knot of every executing robot (or its back-off)
+    for r in np.nonzero(rb.phase == Phase.EXECUTING)[0]:
+        if rb.elapsed()[r] >= cfg.time_limit:
+            _fail(rb, r, "execution", effects)
+        else:
+            effects.append(Execute(int(r), rb.traj[r, rb.cursor[r]].copy()))
+    for r in np.nonzero(rb.phase == Phase.BACKING_OFF)[0]:
+        effects.append(Execute(int(r), initial.back_off(fleet.bm.robot_pose(rb.x[r]), fleet.dt)[0]))
+    return fs._replace(robots=rb, opt=opt, stall=stall, keys=keys), effects
+
+
+def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> FleetState:
+    """Robot r asks for help (stuck while pushing: that push failed)."""
+    message = fs.messages[r]
+    action = fs.actions[r]
+    if action is not None:
+        effects.append(Report(int(r), action, "failed: the push could not be planned"))
+        rb.failed_inputs[r] += 1
+        message = f"push of {action.object} failed"
+    if rb.first_help[r] < 0:
+        rb.first_help[r] = rb.iterations[r]
+    rb.phase[r] = int(Phase.WAITING)
+    plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
+    effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r])))
+    return fs._replace(messages=_set(fs.messages, r, None))
+
+
+def observe(fleet: Fleet, fs: FleetState, reports: dict) -> tuple[FleetState, list]:
+    """Feed ``reports`` {robot: `World.step` report} of the knots executed after `step`."""
+    if not reports:
+        return fs, []
+    bm, n, dt, pol = fleet.bm, fleet.n, fleet.dt, fleet.policy
+    rb, effects = fs.robots.copy(), []
+    for r, rep in reports.items():
+        rb.x[r] = rep.x
+        rb.exec_s[r] += dt
+        rb.knots[r] += 1
+    goal, pushed = world_checks(fleet, fs, rb.x)
+    for r, rep in sorted(reports.items()):
+        if rb.phase[r] == Phase.BACKING_OFF:
+            if rep.unstable:
+                _fail(rb, r, "unstable", effects)
+            else:
+                fs = _take(fleet, fs, rb, r, None)
+            continue
+        rb.deadline[r] -= 1
+        rb.cursor[r] += 1
+        if rep.unstable:
+            _fail(rb, r, "unstable", effects)
+        elif fs.actions[r] is not None and pushed[r]:
+            rb.feasible_executed[r] = True
+            effects.append(Report(int(r), fs.actions[r], "done"))
+            rb.phase[r] = int(Phase.BACKING_OFF)
+        elif goal[r]:
+            _done(rb, r, effects)
+        elif rb.cursor[r] >= rb.end[r]:
+            rb.feasible_executed[r] = True
+            if pol.online:
+                x = rb.x[r]
+                pad = (initial.goal_pad(bm.robot_pose(x), rb.traj[r, 1:], bm.object_poses(x)[bm.goal_slot[r], :2], dt)
+                       if fs.actions[r] is None else np.zeros(4))
+                rb.traj[r] = initial.shift(rb.traj[r], pad)
+                rb.phase[r], rb.fresh[r] = int(Phase.PLANNING), True
+            else:  # open loop: a fresh plan of the same phase
+                fs = _take(fleet, fs, rb, r, fs.actions[r])
+    return fs._replace(robots=rb), effects
+
+
+def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, inputs: int = 0, failed: int = 0,
+           message: str | None = None) -> tuple[FleetState, list]:
+    """Robot r's help request is answered with ``action`` (None: no valid answer in time → it fails).
+
+    ``human_s``: the time the answer took (simulated or measured); ``inputs``/``failed``:
+    answers given and rejected on the way; ``message``: feedback for a later request.
+    """
+    rb, effects = fs.robots.copy(), []
+    rb.human_s[r] += human_s
+    rb.inputs[r] += inputs
+    rb.failed_inputs[r] += failed
+    rb.since_help_s[r] = 0.0
+    if rb.phase[r] != Phase.WAITING:
+        return fs._replace(robots=rb), effects
+    if action is None:
+        _fail(rb, r, "timeout", effects)
+        return fs._replace(robots=rb), effects
+    fs = _take(fleet, fs._replace(messages=_set(fs.messages, r, message)), rb, r, action)
+    return fs._replace(robots=rb), effects
+
+
+def warm_up(fleet: Fleet, fs: FleetState) -> None:
+    """Compile (or load from JAX's cache) every call `step` makes, for these shapes, changing nothing.
+
+    Drivers call it before their clock runs, so compiling is never planning time.
+    """
+    rb, n, R = fs.robots, fleet.n, fs.robots.phase.shape[0]
+    none = np.zeros(R, bool)
+    fleet.core.warm_up(rb.x, fs.opt, fs.stall, fs.keys, fs.task, n)
+    bd, ok = fleet.core.evaluate(rb.x, rb.traj, none, fs.task, np.full(R, n))
+    _start(rb.traj, bd, ok, none, fs.opt)
+    u, _ = _perturb(fs.keys, fs.opt.best, fleet.cfg.restart_scale, fleet.cfg.opt, none)
+    _restart(fs.opt, u, bd, ok, none)
+    _stall_init(fs.opt.mean_cost, none, fs.stall)
+    world_checks(fleet, fs, rb.x)
+
+
+def initial_checks(fleet: Fleet, fs: FleetState) -> tuple[FleetState, list]:
+    """Robots whose goal is already in the hand at the start are done."""
+    goal, _ = world_checks(fleet, fs, fs.robots.x)
+    rb, effects = fs.robots.copy(), []
+    for r in np.nonzero(goal & (rb.phase == Phase.PLANNING))[0]:
+        _done(rb, r, effects)
+    return fs._replace(robots=rb), effects
+
+
+def active(fs: FleetState) -> np.ndarray:
+    """(R,) bool: robots not yet done or failed."""
+    return fs.robots.phase < Phase.DONE
+
+
+__all__ = ["Execute", "Ask", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
+           "answer", "initial_checks", "warm_up", "active", "ee_path", "breakdown_of", "world_checks"]
