@@ -1,0 +1,5 @@
+"""`python -m rtcjax.cli`: the `rtc` command."""
+
+from . import main
+
+main()

@@ -1,0 +1,64 @@
+"""`rtc bench …`: benchmarks (numbers, not tests)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .common import _fail, _positive_ints, _require_warp
+
+app = typer.Typer(no_args_is_help=True, help="Benchmarks (numbers, not tests).")
+
+
+@app.command("rollout")
+def bench_rollout(
+    objects: str = typer.Option("10,20", help="object counts, comma separated"),
+    batches: str = typer.Option("1,15,120,480,4096,16384", help="batch sizes, comma separated"),
+    engines: str = typer.Option("native,mjx,raw-batch,raw-rollout", help="engines, comma separated (also mjx-warp)"),
+    knots: int = typer.Option(8, help="knots per rollout"),
+    repeats: int = typer.Option(3, help="timed repeats per config (median)"),
+    max_seconds: float = typer.Option(30.0, help="skip configs predicted to take longer than this per call"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+    shapes: str = typer.Option("default", help="collision shapes of the planar model: default or fast"),
+    out: Optional[Path] = typer.Option(None, "--out", help="also write the JSON here, rewritten after every row"),
+):
+    """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
+    from ..bench import rollout as br
+    from ..scene.build import SHAPES
+
+    from ..scene import SceneError
+
+    objs = _positive_ints(objects, "--objects")
+    bs = _positive_ints(batches, "--batches")
+    if knots < 1:
+        _fail(f"--knots: expected a positive integer, got {knots}")
+    if repeats < 1:
+        _fail(f"--repeats: expected a positive integer, got {repeats}")
+    engs = tuple(e.strip() for e in engines.split(","))
+    bad = [e for e in engs if e not in br.ENGINES]
+    if bad:
+        _fail(f"unknown engine {bad[0]!r}")
+    _require_warp("mjx-warp" in engs)
+    if shapes not in SHAPES:
+        _fail(f"--shapes: expected one of {', '.join(SHAPES)}, got {shapes!r}")
+    if out is not None and not out.parent.is_dir():
+        _fail(f"--out: folder {str(out.parent)!r} does not exist")
+    log = (lambda s: print(s, file=sys.stderr)) if as_json else print
+    hw = br.hardware()
+    on_row = None if out is None else (lambda rows: br.write_json(out, rows, hw))
+    try:
+        rows = br.run(objs, bs, engs, knots=knots, repeats=repeats, max_seconds=max_seconds, log=log,
+                      shapes=SHAPES[shapes], on_row=on_row)
+    except SceneError as e:
+        _fail(f"--objects: {str(e).removeprefix('n_objects: ')}")
+    if out is not None:
+        br.write_json(out, rows, hw)  # also when every config was skipped
+    if as_json:
+        typer.echo(json.dumps(br.as_json(rows, hw), indent=1))
+    else:
+        typer.echo(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}\n")
+        typer.echo(br.table(rows))

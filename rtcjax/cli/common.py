@@ -1,0 +1,82 @@
+"""Helpers shared by the `rtc` sub-commands: one-line user errors (exit 2), atomic outputs, argument checks."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import typer
+
+
+class UserError(Exception):
+    """Bad input from the user: reported in one line, exit status 2."""
+
+
+def _fail(msg: str) -> None:
+    typer.echo(f"rtc: error: {msg}", err=True)
+    raise typer.Exit(2)
+
+
+@contextlib.contextmanager
+def _output(out: Path):
+    """Yield a scratch path (same name, in a fresh folder beside ``out``); on success move it to ``out``.
+
+    A failed command leaves no half-written ``out``; a folder that does not
+    exist or cannot be written is a user error, not a traceback.
+    """
+    out = Path(out)
+    try:
+        tmpdir = tempfile.mkdtemp(prefix=".rtc-", dir=out.parent)
+    except OSError as e:
+        _fail(f"{out}: cannot write ({e.strerror or e})")
+    try:
+        tmp = Path(tmpdir) / out.name
+        try:
+            yield tmp
+            os.replace(tmp, out)
+        except OSError as e:
+            _fail(f"{out}: cannot write ({e.strerror or e})")
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _positive_ints(value: str, option: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(v) for v in value.split(","))
+    except ValueError:
+        _fail(f"{option}: expected comma-separated integers, got {value!r}")
+    if any(v < 1 for v in vals):
+        _fail(f"{option}: expected positive integers, got {value!r}")
+    return vals
+
+
+def _load_scene(path: Path):
+    from ..scene import SceneError, load
+
+    try:
+        return load(path)
+    except SceneError as e:
+        _fail(str(e))
+
+
+
+def _check_backend(backend: str) -> None:
+    """Fail with one line on an unknown backend, or on mjx-warp without warp-lang."""
+    from ..dynamics import BACKENDS
+
+    if backend not in BACKENDS:
+        _fail(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    _require_warp(backend == "mjx-warp")
+
+
+def _require_warp(needed: bool) -> None:
+    """Fail with one line when the mjx-warp backend is asked for without warp-lang."""
+    if needed:
+        from ..dynamics.mjx_backend import warp_available
+
+        if not warp_available():
+            _fail("backend mjx-warp needs the warp-lang package: pip install 'rtcjax[warp]'")
+

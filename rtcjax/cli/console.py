@@ -1,0 +1,71 @@
+"""`rtc console`: run scenes as robots a person guides from a browser page."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .common import _fail, _load_scene, _output
+
+
+def console_cmd(
+    paths: list[Path] = typer.Argument(..., help="scene JSON files, one robot each"),
+    planner: str = typer.Option("or-hitl-adaptive", help="or-hitl-adaptive or or-hitl-fixed"),
+    port: int = typer.Option(8000, help="port of the console page"),
+    host: str = typer.Option("127.0.0.1", help="address to serve on; another than loopback needs --token"),
+    token: Optional[str] = typer.Option(None, help="access token (required off loopback)"),
+    help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds without success before asking"),
+    time_limit: float = typer.Option(180.0, help="per robot: planning + human + execution seconds"),
+    seed: int = typer.Option(0, help="optimiser and world seed"),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="write every robot's result as JSON here"),
+):
+    """Run each scene as a robot and let a person guide them from a browser page."""
+    import threading
+
+    from ..optim.replan import PlannerConfig, solve
+
+    if planner not in ("or-hitl-adaptive", "or-hitl-fixed"):
+        _fail(f"--planner must be or-hitl-adaptive or or-hitl-fixed for the console, got {planner!r}")
+    if not (time_limit > 0 and time_limit < float("inf")):
+        _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
+    scenes = [_load_scene(p) for p in paths]
+    from ..console import ConsoleOperator
+
+    try:
+        op = ConsoleOperator(host=host, port=port, token=token)
+    except ValueError as e:
+        _fail(str(e))
+    results: dict[int, object] = {}
+    cfg = PlannerConfig(planner=planner, time_limit=time_limit, help_after=help_after)
+
+    def run(r: int) -> None:
+        res = solve(scenes[r], cfg, backend="native", seed=seed + r, operator=op, robot=r,
+                    on_update=lambda phase, scene, plan, r=r: op.update(r, phase, scene, plan))
+        results[r] = res
+        typer.echo(f"robot {r} ({paths[r].name}): {'success' if res.success else 'failure (' + str(res.failure) + ')'}, "
+                   f"human {res.human_time_s:.1f} s (a person), {res.human_inputs} inputs")
+
+    try:
+        op.start()
+    except OSError as e:
+        _fail(f"cannot serve on {host}:{port} ({e.strerror or e})")
+    try:
+        for r, s in enumerate(scenes):
+            op.update(r, "planning", s)
+        typer.echo(f"console: {op.url}  ({len(scenes)} robots, planner {planner}; Ctrl-C to stop)")
+        threads = [threading.Thread(target=run, args=(r,), daemon=True) for r in range(len(scenes))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.5)
+    except KeyboardInterrupt:
+        typer.echo("stopped")
+    finally:
+        op.stop()
+    if json_out is not None:
+        with _output(json_out) as tmp:
+            tmp.write_text(json.dumps({str(r): res.to_json() for r, res in sorted(results.items())}, indent=1))
