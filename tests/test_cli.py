@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from rtcjax.dynamics.rollout import to_ctrl
+from rtcjax.dynamics.types import to_ctrl
 from rtcjax.scene import load
 from rtcjax.scene.build import build_model
 

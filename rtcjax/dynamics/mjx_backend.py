@@ -23,7 +23,7 @@ import numpy as np
 
 from ..compile_cache import enable_compilation_cache
 from .model import BatchModel
-from .rollout import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
+from .types import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
 
 
 IMPLS = ("jax", "warp")

@@ -12,7 +12,7 @@ import mujoco
 from mujoco import batch as mjbatch
 
 from .model import BatchModel
-from .rollout import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
+from .types import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
 
 CHUNK = 2048  # simulations per Batch.rollout call (bounds the sensordata buffer)
 

@@ -23,7 +23,7 @@ import numpy as np
 from ..scene.build import THESIS_TIMESTEP, Layout, build_model, build_model_3d, indices
 from ..scene.spec import Scene
 from .model import BatchModel
-from .rollout import diverged, in_hand, to_ctrl
+from .types import diverged, in_hand, to_ctrl
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..dynamics.rollout import ee_point
+from ..dynamics.types import ee_point
 
 
 @dataclass(frozen=True)

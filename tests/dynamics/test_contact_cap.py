@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from rtcjax.dynamics.rollout import to_ctrl
+from rtcjax.dynamics.types import to_ctrl
 from rtcjax.scene import build
 from rtcjax.scene.random import random_scene
 

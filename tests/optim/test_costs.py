@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rtcjax.dynamics.rollout import Rollout, ee_point, in_hand
+from rtcjax.dynamics.types import Rollout, ee_point, in_hand
 from rtcjax.optim import costs as C
 from rtcjax.scene import gripper as G
 
