@@ -18,7 +18,7 @@ from urllib.parse import quote
 
 import uvicorn
 
-from ..human.actions import HighLevelAction
+from ..optim.subgoal import HighLevelAction
 from ..human.operator import HelpRequest
 from ..scene.spec import Scene
 from .server import create_app

@@ -22,7 +22,7 @@ from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, PlainTextResponse, Response
 from fastapi.staticfiles import StaticFiles
 
-from ..human.actions import ActionError
+from ..optim.subgoal import ActionError
 from .state import ConsoleState
 
 STATIC = Path(__file__).parent / "static"

@@ -1,6 +1,6 @@
 """Human input: high-level actions, who gives them (operators), and how they are checked."""
 
-from .actions import ActionError, HighLevelAction, validate_action
+from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from .operator import HelpRequest, Operator
 
 __all__ = ["ActionError", "HighLevelAction", "validate_action", "HelpRequest", "Operator"]

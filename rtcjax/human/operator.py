@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 from ..scene.spec import Scene
-from .actions import HighLevelAction
+from ..optim.subgoal import HighLevelAction
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import numpy as np
 from ..optim import costs as C
 from ..optim import heuristic as H
 from ..optim import initial
-from .actions import ActionError, HighLevelAction, validate_action
+from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from .operator import HelpRequest
 
 

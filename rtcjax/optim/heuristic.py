@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..human.actions import ActionError, HighLevelAction, validate_action
+from .subgoal import ActionError, HighLevelAction, validate_action
 from ..scene import gripper as G
 from ..scene.geometry import Rect, overlaps
 from ..scene.spec import Scene
