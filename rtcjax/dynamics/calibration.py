@@ -15,11 +15,16 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..scene import build, gripper as G
+from ..scene import build, catalog, gripper as G
+from ..scene.se2 import quat_yaw
 from ..scene.spec import RobotPose, Scene, SceneObject, Shelf
 
-CYLINDER = SceneObject("goal", "cylinder", (0.03, 0.05), 1.0, 0.3, 0.40, 0.0)
-BOX = SceneObject("goal", "box", (0.04, 0.07, 0.05), 2.0, 0.5, 0.40, 0.0)
+
+def _goal(kind: catalog.Kind) -> SceneObject:
+    return SceneObject("goal", kind.shape, kind.size, kind.mass, kind.friction, 0.40, 0.0)
+
+
+CYLINDER, BOX = _goal(catalog.CYLINDER), _goal(catalog.BOX)
 
 
 @dataclass(frozen=True)
@@ -67,7 +72,7 @@ def compare_push(case: PushCase, timestep: float = build.DEFAULT_TIMESTEP) -> tu
     d3 = _run(m3, r0, ctrl, case)
     j = m3.jnt_qposadr[m3.joint("obj0_free").id]
     q = d3.qpos[j : j + 7]
-    yaw = np.arctan2(2 * (q[3] * q[6] + q[4] * q[5]), 1 - 2 * (q[5] ** 2 + q[6] ** 2))
+    yaw = quat_yaw(q[3:7])
     return planar, np.array([q[0], q[1], yaw])
 
 

@@ -22,8 +22,9 @@ import gc
 import numpy as np
 
 from ..compile_cache import enable_compilation_cache
+from ..scene.gripper import ee_point
 from .model import BatchModel
-from .types import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
+from .types import Rollout, diverged, in_hand, normalize_inputs, to_ctrl
 
 
 IMPLS = ("jax", "warp")

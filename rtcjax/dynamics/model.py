@@ -14,10 +14,9 @@ import mujoco
 import numpy as np
 
 from ..scene.build import DEFAULT_SHAPES, DEFAULT_TIMESTEP, Indices, Layout, Shapes, build_model, indices, initial_qpos
+from ..scene.controls import KNOT_DT
 from ..scene.spec import Scene
 
-KNOT_DT = 0.375   # s each control is held (thesis ch. 4/5)
-N_KNOTS = 8
 
 
 @dataclass(frozen=True, eq=False)

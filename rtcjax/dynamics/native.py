@@ -11,8 +11,9 @@ import numpy as np
 import mujoco
 from mujoco import batch as mjbatch
 
+from ..scene.gripper import ee_point
 from .model import BatchModel
-from .types import Rollout, diverged, ee_point, in_hand, normalize_inputs, to_ctrl
+from .types import Rollout, diverged, in_hand, normalize_inputs, to_ctrl
 
 CHUNK = 2048  # simulations per Batch.rollout call (bounds the sensordata buffer)
 

@@ -5,9 +5,10 @@ Shapes and the `Rollout` result: `rtcjax.dynamics.types`.
 
 from __future__ import annotations
 
+from ..scene.gripper import ee_point  # noqa: F401  (optim/replan.py imports it from here until its rewrite lands)
 from .model import BatchModel
 from .types import Rollout
-from .types import ee_point, in_hand  # noqa: F401  (imported from here by optim/replan.py until its rewrite lands)
+from .types import in_hand  # noqa: F401  (likewise, for optim/replan.py)
 
 BACKENDS = ("auto", "native", "mjx", "mjx-warp")
 

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..scene import gripper as G
-from ..scene.build import V_MAX, W_MAX
+from ..scene.controls import clip_controls
 from .model import BatchModel
 
 VEL_BLOWUP = 50.0     # m/s or rad/s: any joint faster than this is unstable
@@ -46,10 +46,8 @@ class Rollout(NamedTuple):
 
 def to_ctrl(controls, xp=np):
     """Map (…, 4) controls to the model's (…, 5) actuator inputs, clipped to limits."""
-    lin = xp.clip(controls[..., 0:2], -V_MAX, V_MAX)
-    ang = xp.clip(controls[..., 2:3], -W_MAX, W_MAX)
-    grip = xp.clip(controls[..., 3:4], 0.0, 1.0)
-    return xp.concatenate([lin, ang, grip, grip], axis=-1)
+    u = clip_controls(controls, xp)
+    return xp.concatenate([u, u[..., 3:4]], axis=-1)
 
 
 def in_hand(robot, objects, xp=np):
@@ -62,13 +60,6 @@ def in_hand(robot, objects, xp=np):
     c, s = xp.cos(robot[..., None, 2]), xp.sin(robot[..., None, 2])
     lx, ly = c * dx + s * dy, -s * dx + c * dy
     return (lx > G.HAND_X_MIN) & (lx < G.HAND_X_MAX) & (xp.abs(ly) < G.OPEN_GAP / 2.0)
-
-
-def ee_point(robot, xp=np):
-    """(…, 2) end-effector point of base poses (…, 3)."""
-    return xp.stack(
-        [robot[..., 0] + G.EE_OFFSET * xp.cos(robot[..., 2]), robot[..., 1] + G.EE_OFFSET * xp.sin(robot[..., 2])], axis=-1
-    )
 
 
 def diverged(qpos, qvel, xp=np):

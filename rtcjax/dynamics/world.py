@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from ..scene.build import THESIS_TIMESTEP, Layout, build_model, build_model_3d, indices
+from ..scene.se2 import quat_yaw
 from ..scene.spec import Scene
 from .model import BatchModel
 from .types import diverged, in_hand, to_ctrl
@@ -130,7 +131,7 @@ class World:
             jq = self.model.jnt_qposadr[self.model.joint(f"obj{i}_free").id]
             jv = self.model.jnt_dofadr[self.model.joint(f"obj{i}_free").id]
             p, quat = d.qpos[jq : jq + 3], d.qpos[jq + 3 : jq + 7]
-            yaw = np.arctan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]), 1 - 2 * (quat[2] ** 2 + quat[3] ** 2))
+            yaw = quat_yaw(quat)
             x[idx.obj_qpos[s]] = [p[0], p[1], yaw]
             x[nq + idx.obj_qvel[s]] = [d.qvel[jv], d.qvel[jv + 1], d.qvel[jv + 5]]
         return x

@@ -20,6 +20,7 @@ from ..optim import costs as C
 from ..optim import heuristic as H
 from ..optim import initial
 from ..optim.subgoal import ActionError, HighLevelAction, validate_action
+from ..scene.controls import N_KNOTS
 from .operator import HelpRequest
 
 
@@ -78,7 +79,7 @@ class SimulatedOperator:
                 s = int(bm.slots[0][names.index(a.object)])
                 x[bm.idx.obj_qpos[s][:2]] = [a.x, a.y]
             xs.append(x)
-            us.append(initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], 8, bm.knot_dt))
+            us.append(initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], N_KNOTS, bm.knot_dt))
         ro = rollout(bm, np.asarray(xs)[None], np.asarray(us)[None], backend=self.backend)
         bd = C.breakdown(ro, C.reach_task(bm), C.CostConfig())
         pushes = np.array([0.0 if a.is_reach(scene) else 1.0 for a in acts])

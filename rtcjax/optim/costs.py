@@ -16,7 +16,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..dynamics.types import ee_point
+from ..scene.gripper import ee_point
+from ..scene.se2 import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ def reach_distance(robot_final, goal_xy, cfg: CostConfig, xp=np):
     ee = ee_point(robot_final, xp)
     d = xp.hypot(goal_xy[..., 0] - ee[..., 0], goal_xy[..., 1] - ee[..., 1])
     bearing = xp.arctan2(goal_xy[..., 1] - robot_final[..., 1], goal_xy[..., 0] - robot_final[..., 0])
-    err = xp.abs(xp.arctan2(xp.sin(bearing - robot_final[..., 2]), xp.cos(bearing - robot_final[..., 2])))
+    err = xp.abs(wrap_angle(bearing - robot_final[..., 2], xp))
     return xp.where(d < cfg.reach_tol, d, d + cfg.w_heading * err)
 
 

@@ -14,7 +14,9 @@ import numpy as np
 
 from .subgoal import ActionError, HighLevelAction, validate_action
 from ..scene import gripper as G
+from ..scene.controls import N_KNOTS
 from ..scene.geometry import Rect, overlaps
+from ..scene.se2 import wrap_angle
 from ..scene.spec import Scene
 from . import initial
 
@@ -28,7 +30,7 @@ def swept_volume(scene: Scene, pose, goal_xy, samples: int = 24) -> list[Rect]:
     end = initial.reach_goal_pose(pose, goal_xy)
     out = []
     for t in np.linspace(0.0, 1.0, samples):
-        yaw = pose[2] + t * math.atan2(math.sin(end[2] - pose[2]), math.cos(end[2] - pose[2]))
+        yaw = pose[2] + t * wrap_angle(end[2] - pose[2], math)
         x = pose[0] + t * (end[0] - pose[0])
         y = pose[1] + t * (end[1] - pose[1])
         out += G.footprint(x, y, yaw, opening=1.0 if t >= 0.5 else 0.0)
@@ -41,7 +43,7 @@ def first_blocker(bm, x0, backend: str = "native") -> int | None:
 
     goal = int(bm.goal_slot[0])
     pose = bm.robot_pose(x0)
-    u = initial.reach(pose, bm.object_poses(x0)[goal, :2], 8, bm.knot_dt)
+    u = initial.reach(pose, bm.object_poses(x0)[goal, :2], N_KNOTS, bm.knot_dt)
     ro = rollout(bm, x0, u[None], backend=backend)
     objs = ro.objects[0, 0]                                    # (n+1, N, 3)
     disp = np.hypot(*(objs[:, :, :2] - objs[0:1, :, :2]).transpose(2, 0, 1))  # (n+1, N)

@@ -11,21 +11,14 @@ import math
 import numpy as np
 
 from ..scene import gripper as G
-from ..scene.build import V_MAX, W_MAX
+from ..scene.controls import KNOT_DT, N_KNOTS, V_MAX, clip_velocity
+from ..scene.se2 import wrap_angle
 
 STOP_SHORT = 0.015   # m: the reach ends with the ee this far short of the goal centre
 OPEN_NEAR = 0.15     # m: fingers open from the start when the ee is already this close
 PRE_PUSH = 0.07      # m: ee behind the object on the object → target line before a push
 PUSH_SHORT = 0.05    # m: the push ends with the ee this far short of the target
 BACK_OFF = 0.07      # m: retreat after a push
-
-
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-def _ee(pose) -> np.ndarray:
-    return np.array([pose[0] + G.EE_OFFSET * math.cos(pose[2]), pose[1] + G.EE_OFFSET * math.sin(pose[2])])
 
 
 def base_for_ee(ee_xy, yaw: float) -> np.ndarray:
@@ -36,9 +29,7 @@ def base_for_ee(ee_xy, yaw: float) -> np.ndarray:
 def _segment(start, end, knots: int, dt: float) -> np.ndarray:
     """(knots, 3) constant velocities that move ``start`` to ``end`` (poses) in knots·dt s, clipped."""
     T = knots * dt
-    v = np.array([(end[0] - start[0]) / T, (end[1] - start[1]) / T, _wrap(end[2] - start[2]) / T])
-    v[:2] = np.clip(v[:2], -V_MAX, V_MAX)
-    v[2] = np.clip(v[2], -W_MAX, W_MAX)
+    v = clip_velocity(np.array([(end[0] - start[0]) / T, (end[1] - start[1]) / T, wrap_angle(end[2] - start[2], math) / T]))
     return np.repeat(v[None], knots, axis=0)
 
 
@@ -49,17 +40,17 @@ def reach_goal_pose(pose, goal_xy, stop_short: float = STOP_SHORT) -> np.ndarray
     return base_for_ee(np.asarray(goal_xy) - stop_short * d, yaw)
 
 
-def reach(pose, goal_xy, n: int = 8, dt: float = 0.375, stop_short: float = STOP_SHORT) -> np.ndarray:
+def reach(pose, goal_xy, n: int = N_KNOTS, dt: float = KNOT_DT, stop_short: float = STOP_SHORT) -> np.ndarray:
     """(n, 4) straight line from the current pose to the reach pose; closed, then open for the second half."""
     end = reach_goal_pose(pose, goal_xy, stop_short)
     u = np.zeros((n, 4))
     u[:, :3] = _segment(pose, end, n, dt)
-    near = np.hypot(*(_ee(pose) - np.asarray(goal_xy))) < OPEN_NEAR
+    near = np.hypot(*(G.ee_point(np.asarray(pose, float)) - np.asarray(goal_xy))) < OPEN_NEAR
     u[:, 3] = 1.0 if near else (np.arange(n) >= n // 2).astype(float)
     return u
 
 
-def push(pose, obj_xy, target_xy, n: int = 8, dt: float = 0.375, pre: float = PRE_PUSH, short: float = PUSH_SHORT) -> np.ndarray:
+def push(pose, obj_xy, target_xy, n: int = N_KNOTS, dt: float = KNOT_DT, pre: float = PRE_PUSH, short: float = PUSH_SHORT) -> np.ndarray:
     """(n, 4): half the knots to the pre-push pose behind the object, half pushing it toward the target; closed."""
     obj, tgt = np.asarray(obj_xy, float), np.asarray(target_xy, float)
     line = tgt - obj
@@ -75,23 +66,24 @@ def push(pose, obj_xy, target_xy, n: int = 8, dt: float = 0.375, pre: float = PR
     return u
 
 
-def back_off(pose, dt: float = 0.375, distance: float = BACK_OFF) -> np.ndarray:
+def back_off(pose, dt: float = KNOT_DT, distance: float = BACK_OFF) -> np.ndarray:
     """(1, 4) one knot retreating ``distance`` along −heading, fingers closed."""
     v = -distance / dt * np.array([math.cos(pose[2]), math.sin(pose[2])])
     return np.array([[*np.clip(v, -V_MAX, V_MAX), 0.0, 0.0]])
 
 
-def integrate(pose, controls, dt: float = 0.375) -> np.ndarray:
+def integrate(pose, controls, dt: float = KNOT_DT) -> np.ndarray:
     """Kinematic end pose (3,) of ``controls`` from ``pose`` (free space, no contacts)."""
     u = np.asarray(controls)
     p = np.asarray(pose, float).copy()
-    p[0] += np.clip(u[:, 0], -V_MAX, V_MAX).sum() * dt
-    p[1] += np.clip(u[:, 1], -V_MAX, V_MAX).sum() * dt
-    p[2] += np.clip(u[:, 2], -W_MAX, W_MAX).sum() * dt
+    v = clip_velocity(u[:, :3])
+    p[0] += v[:, 0].sum() * dt
+    p[1] += v[:, 1].sum() * dt
+    p[2] += v[:, 2].sum() * dt
     return p
 
 
-def goal_pad(pose, remaining, goal_xy, dt: float = 0.375, stop_short: float = STOP_SHORT) -> np.ndarray:
+def goal_pad(pose, remaining, goal_xy, dt: float = KNOT_DT, stop_short: float = STOP_SHORT) -> np.ndarray:
     """(4,) the control appended after a shift: from where ``remaining`` ends, one knot toward the reach pose.
 
     Fingers open: the pad is the end of a reach.

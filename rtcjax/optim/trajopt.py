@@ -67,9 +67,9 @@ class OptState(NamedTuple):
 
 def clamp(u, xp=np):
     """Controls clipped to the velocity limits and the gripper range."""
-    lo = xp.asarray([-V_MAX, -V_MAX, -W_MAX, 0.0])
-    hi = xp.asarray([V_MAX, V_MAX, W_MAX, 1.0])
-    return xp.clip(u, lo, hi)
+    from ..scene.controls import clip_controls
+
+    return clip_controls(u, xp)
 
 
 def propose(key, mean, cfg: OptConfig):

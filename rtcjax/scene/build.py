@@ -30,13 +30,13 @@ import mujoco
 import numpy as np
 
 from . import gripper as G
+from .catalog import DEFAULT, KINDS
+from .controls import V_MAX, W_MAX
 from .spec import Scene, SceneError, SceneObject
 
 GRAVITY = 9.81
 DEFAULT_TIMESTEP = 0.0075      # s (50 steps a knot); see tests/dynamics/test_timestep.py
 THESIS_TIMESTEP = 0.0015       # s
-V_MAX = 0.25                   # m/s, actuator ctrlrange of vx, vy
-W_MAX = 1.0                    # rad/s, actuator ctrlrange of omega
 ROBOT_KV = 600.0               # N per (m/s) velocity-servo gain, x and y
 ROBOT_KV_YAW = 60.0            # N m per (rad/s)
 ROBOT_FORCE = 250.0            # N, actuator force limit (a wall stops the gripper)
@@ -66,11 +66,7 @@ _BIT_STATIC, _BIT_OBJECT, _BIT_ROBOT = 1, 2, 4
 _FOUND, _FORCE = 1, 2
 _REDUCE_MAXFORCE = 2
 
-KINDS = ("cylinder", "box")
-PARKED = {
-    "cylinder": SceneObject("parked", "cylinder", (0.03, 0.05), 1.0, 0.3, 0.0, 0.0),
-    "box": SceneObject("parked", "box", (0.04, 0.07, 0.05), 2.0, 0.5, 0.0, 0.0),
-}
+PARKED = {k: SceneObject("parked", kind.shape, kind.size, kind.mass, kind.friction, 0.0, 0.0) for k, kind in DEFAULT.items()}
 
 
 @dataclass(frozen=True)

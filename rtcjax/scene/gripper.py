@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .geometry import Rect
 
 EE_OFFSET = 0.18          # end-effector point ahead of the base (m)
@@ -49,3 +51,10 @@ def footprint(x: float, y: float, yaw: float, opening: float = 0.0) -> list[Rect
         place(FINGER_X, fy, FINGER_HALF[0], FINGER_HALF[1]),
         place(FINGER_X, -fy, FINGER_HALF[0], FINGER_HALF[1]),
     ]
+
+
+def ee_point(robot, xp=np):
+    """(…, 2) world end-effector point (m) of base poses ``robot`` (…, 3) (x, y, yaw)."""
+    return xp.stack(
+        [robot[..., 0] + EE_OFFSET * xp.cos(robot[..., 2]), robot[..., 1] + EE_OFFSET * xp.sin(robot[..., 2])], axis=-1
+    )

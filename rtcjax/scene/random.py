@@ -25,6 +25,7 @@ from typing import Callable
 import numpy as np
 
 from . import gripper
+from .catalog import BOX, CYLINDER, HEAVY_CYLINDER, Kind
 from .geometry import Circle, Footprint, Rect, bounds, separation
 from .spec import RobotPose, Scene, SceneError, SceneObject, Shelf, validate
 
@@ -34,18 +35,6 @@ RESTART_AFTER = 1000  # failed draws for one object before the whole scene is re
 
 PRESETS = ("ch4", "ch4-boxes", "ch5", "ch3")
 
-
-@dataclass(frozen=True)
-class _Kind:
-    shape: str
-    size: tuple[float, ...]
-    mass: float
-    friction: float
-
-
-CYLINDER = _Kind("cylinder", (0.03, 0.05), 1.0, 0.3)
-BOX = _Kind("box", (0.04, 0.07, 0.05), 2.0, 0.5)
-HEAVY_CYLINDER = _Kind("cylinder", (0.03, 0.05), 10.0, 0.3)
 
 CH3_SHELF = Shelf(x_min=1.19, x_max=1.79, y_min=-0.40, y_max=0.40, wall_thickness=0.01, wall_height=0.31)
 
@@ -58,8 +47,8 @@ class _Preset:
     shelf: Shelf
     robot: RobotPose
     n_objects: int
-    goal_kind: _Kind
-    other_kind: _Kind
+    goal_kind: Kind
+    other_kind: Kind
     goal_region: Callable[[Shelf], _Region]
     near_goal: float | None = None  # others' centres within this distance of the goal's (m)
     n_boxes: int = 0
@@ -78,7 +67,7 @@ _PRESETS: dict[str, _Preset] = {
 assert tuple(_PRESETS) == PRESETS
 
 
-def _half_extent(kind: _Kind, yaw: float) -> tuple[float, float]:
+def _half_extent(kind: Kind, yaw: float) -> tuple[float, float]:
     """Half sizes of the axis-aligned bounding box of the footprint (m)."""
     if kind.shape == "cylinder":
         return kind.size[0], kind.size[0]
@@ -87,7 +76,7 @@ def _half_extent(kind: _Kind, yaw: float) -> tuple[float, float]:
     return c * hx + s * hy, s * hx + c * hy
 
 
-def _footprint(kind: _Kind, x: float, y: float, yaw: float) -> Footprint:
+def _footprint(kind: Kind, x: float, y: float, yaw: float) -> Footprint:
     if kind.shape == "cylinder":
         return Circle(x, y, kind.size[0])
     return Rect(x, y, kind.size[0], kind.size[1], yaw)
@@ -108,7 +97,7 @@ class _Sampler:
         for opening in (0.0, 1.0):
             self.obstacles += gripper.footprint(r.x, r.y, r.yaw, opening=opening)
 
-    def place(self, kind: _Kind, region: _Region, placed: list[Footprint], goal_xy: tuple[float, float] | None):
+    def place(self, kind: Kind, region: _Region, placed: list[Footprint], goal_xy: tuple[float, float] | None):
         """Draw poses until one fits; None when this object is given up (restart or budget spent)."""
         s, rng = self.p.shelf, self.rng
         for _ in range(RESTART_AFTER):

@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from . import gripper
+from .catalog import KINDS
 from .geometry import Circle, Footprint, Rect, bounds, separation
 
 VERSION = 1
-SHAPES = ("cylinder", "box")
 
 
 class SceneError(ValueError):
@@ -169,8 +169,8 @@ def _parse_object(d: Any, i: int) -> SceneObject:
     if "shape" not in d:
         raise SceneError(f"{where}.shape: missing")
     shape = d["shape"]
-    if not isinstance(shape, str) or shape not in SHAPES:
-        raise SceneError(f"{where}.shape: unknown shape {shape!r} (expected one of {', '.join(SHAPES)})")
+    if not isinstance(shape, str) or shape not in KINDS:
+        raise SceneError(f"{where}.shape: unknown shape {shape!r} (expected one of {', '.join(KINDS)})")
     common = {"name", "shape", "mass", "friction", "x", "y"}
     if shape == "cylinder":
         _keys(d, where, common | {"radius", "half_height"}, {"yaw"})
@@ -249,8 +249,8 @@ def _check_values(scene: Scene) -> None:
         raise SceneError("objects: expected a non-empty list")
     for i, o in enumerate(scene.objects):
         where = f"objects[{i}]"
-        if o.shape not in SHAPES:
-            raise SceneError(f"{where}.shape: unknown shape {o.shape!r} (expected one of {', '.join(SHAPES)})")
+        if o.shape not in KINDS:
+            raise SceneError(f"{where}.shape: unknown shape {o.shape!r} (expected one of {', '.join(KINDS)})")
         if o.shape == "cylinder":
             fields = ("radius", "half_height")
         else:

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rtcjax.dynamics.types import Rollout, ee_point, in_hand
+from rtcjax.dynamics.types import Rollout, in_hand
 from rtcjax.optim import costs as C
 from rtcjax.scene import gripper as G
+from rtcjax.scene.gripper import ee_point
 
 N = 3              # slots: 0 goal, 1 blocker, 2 parked padding
 CFG = C.CostConfig()
