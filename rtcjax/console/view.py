@@ -7,8 +7,6 @@ the gripper geometry; boxes and walls are sent as their four corners.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..scene import gripper
@@ -55,7 +53,7 @@ def scene_view(scene: Scene, plan=(), opening: float = 1.0) -> dict:
         boxes.append(bounds(fp))
     parts = gripper.footprint(r.x, r.y, r.yaw, opening=float(opening))
     boxes += [bounds(p) for p in parts]
-    ee = [r.x + gripper.EE_OFFSET * math.cos(r.yaw), r.y + gripper.EE_OFFSET * math.sin(r.yaw)]
+    ee = gripper.ee_point(np.array([r.x, r.y, r.yaw], float)).tolist()
     pts = as_plan(plan)
     xs = [b[0] for b in boxes] + [b[1] for b in boxes] + [ee[0]] + [p[0] for p in pts]
     ys = [b[2] for b in boxes] + [b[3] for b in boxes] + [ee[1]] + [p[1] for p in pts]

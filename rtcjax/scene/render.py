@@ -6,7 +6,6 @@ picture is the scene seen from above with equal aspect, in metres.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +51,7 @@ def _extent(scene: Scene, robot: tuple[float, float, float], opening: float, tra
     boxes += [bounds(f) for f in gripper.footprint(*robot, opening=opening)]
     x, y, yaw = robot
     boxes.append((x, x, y, y))
-    ee = (x + gripper.EE_OFFSET * math.cos(yaw), y + gripper.EE_OFFSET * math.sin(yaw))
+    ee = gripper.ee_point(np.array([x, y, yaw], float))
     boxes.append((ee[0], ee[0], ee[1], ee[1]))
     if trail is not None and len(trail):
         t = np.asarray(trail, float)
@@ -141,7 +140,7 @@ def render_scene(
     for part in gripper.footprint(x, y, yaw, opening=opening):
         ax.add_patch(_rect_polygon(part, facecolor=GRIPPER_COLOR, edgecolor="black", linewidth=0.6, alpha=0.85,
                                    zorder=7))
-    ee_x, ee_y = x + gripper.EE_OFFSET * math.cos(yaw), y + gripper.EE_OFFSET * math.sin(yaw)
+    ee_x, ee_y = gripper.ee_point(np.array([x, y, yaw], float))
     ax.plot([x, ee_x], [y, ee_y], color=GRIPPER_COLOR, linewidth=0.8, zorder=7)
     ax.plot([x], [y], marker="s", markersize=4, color=GRIPPER_COLOR, zorder=8)
     ax.plot([ee_x], [ee_y], marker="o", markersize=5, color=EE_COLOR, zorder=8)
