@@ -57,7 +57,8 @@ def main() -> None:
     from rtcjax.dynamics import make_batch_model
     from rtcjax.dynamics.mjx_backend import WARP_CONTACTS, _quiet_import_mjx, _warp_model, warp_data
     from rtcjax.dynamics.types import to_ctrl
-    from rtcjax.scene.build import DEFAULT_SHAPES, MJX_MAX_CONTACTS, Shapes, build_model
+    from rtcjax.scene.build import MJX_MAX_CONTACTS, build_model
+    from rtcjax.scene.shapes import DEFAULT_SHAPES, Shapes
     from rtcjax.scene.random import random_scene
     from mujoco.mjx._src.collision_driver import make_condim
 

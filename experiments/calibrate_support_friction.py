@@ -11,15 +11,15 @@ import itertools
 import numpy as np
 
 from rtcjax.dynamics.calibration import compare_push, push_cases
-from rtcjax.scene import build
+from rtcjax.scene import physics
 
 
 def main():
     print("| coulomb fraction | slip speed m/s | torsion factor | cylinder mean / max (m) | box mean / max (m) |")
     print("|---:|---:|---:|---:|---:|")
-    default = (build.COULOMB_FRACTION, build.SLIP_SPEED, build.TORSION_FACTOR)
+    default = (physics.COULOMB_FRACTION, physics.SLIP_SPEED, physics.TORSION_FACTOR)
     for a, v, t in itertools.product((0.0, 0.2, 0.4, 1.0), (0.03, 0.05, 0.1), (0.67, 1.0)):
-        build.COULOMB_FRACTION, build.SLIP_SPEED, build.TORSION_FACTOR = a, v, t
+        physics.COULOMB_FRACTION, physics.SLIP_SPEED, physics.TORSION_FACTOR = a, v, t
         err = {"cylinder": [], "box": []}
         for c in push_cases():
             p, r = compare_push(c)
@@ -27,7 +27,7 @@ def main():
         mark = " (default)" if (a, v, t) == default else ""
         print(f"| {a}{mark} | {v} | {t} | {np.mean(err['cylinder']):.4f} / {np.max(err['cylinder']):.4f} "
               f"| {np.mean(err['box']):.4f} / {np.max(err['box']):.4f} |")
-    build.COULOMB_FRACTION, build.SLIP_SPEED, build.TORSION_FACTOR = default
+    physics.COULOMB_FRACTION, physics.SLIP_SPEED, physics.TORSION_FACTOR = default
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..dynamics import BACKENDS, make_batch_model, rollout
-from ..scene.build import DEFAULT_SHAPES, Shapes, export_xml
+from ..scene.build import export_xml
+from ..scene.shapes import DEFAULT_SHAPES, Shapes
 from ..scene.random import random_scene
 
 PRESET_FOR = {10: "ch4", 20: "ch5"}

@@ -28,7 +28,7 @@ def bench_rollout(
 ):
     """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
     from ..bench import rollout as br
-    from ..scene.build import SHAPES
+    from ..scene.shapes import SHAPES
 
     from ..scene import SceneError
 

@@ -65,7 +65,8 @@ def scene_export(
     timestep: Optional[float] = typer.Option(None, help="engine timestep (s); default the library's"),
 ):
     """Write the planar MuJoCo model the engine runs (loadable by mujoco.MjModel.from_xml_path)."""
-    from ..scene.build import DEFAULT_TIMESTEP, export_xml
+    from ..scene.build import export_xml
+    from ..scene.physics import DEFAULT_TIMESTEP
 
     scene = _load_scene(path)
     ts = DEFAULT_TIMESTEP if timestep is None else timestep

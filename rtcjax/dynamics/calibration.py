@@ -4,7 +4,7 @@
 several directions); `compare_push` runs one on the planar model and on the
 free-jointed object standing on a floor under gravity, both in the native
 engine, and returns the final object poses. The support-friction constants of
-`rtcjax.scene.build` were chosen from this comparison
+`rtcjax.scene.physics` were chosen from this comparison
 (experiments/calibrate_support_friction.py prints the grid).
 """
 
@@ -15,7 +15,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..scene import build, catalog, gripper as G
+from ..scene import catalog, gripper as G
+from ..scene.build import build_model, build_model_3d
+from ..scene.indices import indices
+from ..scene.physics import DEFAULT_TIMESTEP
 from ..scene.se2 import quat_yaw
 from ..scene.spec import RobotPose, Scene, SceneObject, Shelf
 
@@ -62,13 +65,13 @@ def _run(model: mujoco.MjModel, r0, ctrl, case: PushCase) -> mujoco.MjData:
     return data
 
 
-def compare_push(case: PushCase, timestep: float = build.DEFAULT_TIMESTEP) -> tuple[np.ndarray, np.ndarray]:
+def compare_push(case: PushCase, timestep: float = DEFAULT_TIMESTEP) -> tuple[np.ndarray, np.ndarray]:
     """Final object pose (x, y, yaw) after the push: (planar, 3-D)."""
     scene, r0, ctrl = _setup(case)
-    mp = build.build_model(scene, timestep=timestep)
+    mp = build_model(scene, timestep=timestep)
     dp = _run(mp, r0, ctrl, case)
-    planar = dp.qpos[build.indices(mp, 1).obj_qpos[0]].copy()
-    m3 = build.build_model_3d(scene)
+    planar = dp.qpos[indices(mp, 1).obj_qpos[0]].copy()
+    m3 = build_model_3d(scene)
     d3 = _run(m3, r0, ctrl, case)
     j = m3.jnt_qposadr[m3.joint("obj0_free").id]
     q = d3.qpos[j : j + 7]
@@ -79,5 +82,5 @@ def compare_push(case: PushCase, timestep: float = build.DEFAULT_TIMESTEP) -> tu
 def planar_push(case: PushCase, timestep: float) -> np.ndarray:
     """Final object pose of the push on the planar model at ``timestep``."""
     scene, r0, ctrl = _setup(case)
-    mp = build.build_model(scene, timestep=timestep)
-    return _run(mp, r0, ctrl, case).qpos[build.indices(mp, 1).obj_qpos[0]].copy()
+    mp = build_model(scene, timestep=timestep)
+    return _run(mp, r0, ctrl, case).qpos[indices(mp, 1).obj_qpos[0]].copy()

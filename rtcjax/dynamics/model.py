@@ -13,10 +13,13 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..scene.build import DEFAULT_SHAPES, DEFAULT_TIMESTEP, Indices, Layout, Shapes, build_model, indices, initial_qpos
+from ..scene.build import build_model
 from ..scene.controls import KNOT_DT
+from ..scene.indices import Indices, indices, initial_qpos
+from ..scene.layout import Layout
+from ..scene.physics import DEFAULT_TIMESTEP
+from ..scene.shapes import DEFAULT_SHAPES, Shapes
 from ..scene.spec import Scene
-
 
 
 @dataclass(frozen=True, eq=False)

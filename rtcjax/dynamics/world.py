@@ -20,7 +20,10 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from ..scene.build import THESIS_TIMESTEP, Layout, build_model, build_model_3d, indices
+from ..scene.build import build_model, build_model_3d
+from ..scene.indices import indices
+from ..scene.layout import Layout
+from ..scene.physics import THESIS_TIMESTEP
 from ..scene.se2 import quat_yaw
 from ..scene.spec import Scene
 from .model import BatchModel

@@ -100,7 +100,7 @@ class SimulatedOperator:
 
 def state_of(bm, scene) -> np.ndarray:
     """(nx,) planner state of robot 0 of ``bm`` with the robot and object poses of ``scene`` (at rest)."""
-    from ..scene.build import initial_qpos
+    from ..scene.indices import initial_qpos
 
     x = np.zeros(bm.nx)
     x[: bm.nq] = initial_qpos(bm.models[0], scene, bm.layout)

@@ -16,41 +16,37 @@ Two models of the same scene exist:
   cones). Native engine only; a "real world" for sim-to-real gaps and the
   reference the planar friction is calibrated against.
 
-Objects occupy *slots*. A ``Layout`` fixes the shape kind of every slot so
-that scenes with fewer objects can share one compiled model shape: unused
-slots hold parked objects, far behind the robot, that never touch anything.
+Objects occupy the slots of a `Layout` (`rtcjax.scene.layout`); the collision geoms are
+chosen by `Shapes` (`rtcjax.scene.shapes`), the constants are in `rtcjax.scene.physics`,
+the address maps in `rtcjax.scene.indices`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from . import gripper as G
-from .catalog import DEFAULT, KINDS
 from .controls import V_MAX, W_MAX
-from .spec import Scene, SceneError, SceneObject
+from .indices import initial_qpos
+from .layout import Layout, slot_objects
+from .physics import (
+    DEFAULT_TIMESTEP,
+    FINGER_FORCE,
+    FINGER_KP,
+    GRAVITY,
+    LOW_FRICTION,
+    ROBOT_FORCE,
+    ROBOT_KV,
+    ROBOT_KV_YAW,
+    ROBOT_TORQUE,
+    support_friction,
+)
+from .shapes import DEFAULT_SHAPES, PLANE_HALF, Shapes
+from .spec import Scene, SceneObject
 
-GRAVITY = 9.81
-DEFAULT_TIMESTEP = 0.0075      # s (50 steps a knot); see tests/dynamics/test_timestep.py
-THESIS_TIMESTEP = 0.0015       # s
-ROBOT_KV = 600.0               # N per (m/s) velocity-servo gain, x and y
-ROBOT_KV_YAW = 60.0            # N m per (rad/s)
-ROBOT_FORCE = 250.0            # N, actuator force limit (a wall stops the gripper)
-ROBOT_TORQUE = 100.0           # N m
-FINGER_KP = 2000.0             # N/m
-FINGER_FORCE = 150.0           # N
-# Support friction of the shelf under an object (see support_friction()).
-COULOMB_FRACTION = 0.2         # share of mu*m*g held as per-axis Coulomb joint friction
-SLIP_SPEED = 0.05              # m/s at which the viscous part supplies the rest of mu*m*g
-TORSION_FACTOR = 2.0 / 3.0     # torsional friction radius = factor * footprint radius
-PLANE_HALF = 0.03              # m, half height of the collision band around Z_CENTRE
-PARK_X, PARK_Y, PARK_SPACING = -3.0, 0.0, 0.3  # m, where unused slots wait (between the wall lines)
-CONTACT_MARGIN = 0.0
-LOW_FRICTION = 0.1             # walls, floor and gripper: contacts take the larger friction, the object's
 # MJX keeps a constraint row block for every *candidate* contact of every step
 # (201 for a 10-object shelf, 466 for 20), active or not; MuJoCo C only for the
 # touching ones. The model's ``max_contact_points`` numeric makes MJX keep the
@@ -66,116 +62,10 @@ _BIT_STATIC, _BIT_OBJECT, _BIT_ROBOT = 1, 2, 4
 _FOUND, _FORCE = 1, 2
 _REDUCE_MAXFORCE = 2
 
-PARKED = {k: SceneObject("parked", kind.shape, kind.size, kind.mass, kind.friction, 0.0, 0.0) for k, kind in DEFAULT.items()}
-
-
-@dataclass(frozen=True)
-class Layout:
-    """Shape kind of each object slot, e.g. ``("cylinder",)*7 + ("box",)*3``."""
-
-    kinds: tuple[str, ...]
-
-    @property
-    def n(self) -> int:
-        return len(self.kinds)
-
-    @staticmethod
-    def of(scene: Scene) -> "Layout":
-        return Layout(tuple(o.shape for o in scene.objects))
-
-    @staticmethod
-    def covering(scenes: list[Scene]) -> "Layout":
-        """Smallest layout every scene fits: the largest scene's kinds, plus extras."""
-        base = list(max(scenes, key=lambda s: len(s.objects)).objects)
-        kinds = [o.shape for o in base]
-        for s in scenes:
-            for k in KINDS:
-                need = sum(o.shape == k for o in s.objects) - kinds.count(k)
-                kinds += [k] * max(need, 0)
-        return Layout(tuple(kinds))
-
-    def assign(self, scene: Scene) -> np.ndarray:
-        """Slot of each scene object, (N_scene,) int; scene order within a kind."""
-        free = {k: [i for i, kk in enumerate(self.kinds) if kk == k] for k in KINDS}
-        slots = []
-        for o in scene.objects:
-            if not free[o.shape]:
-                raise SceneError(f"scene has more {o.shape} objects than the layout's {self.kinds.count(o.shape)} slots")
-            slots.append(free[o.shape].pop(0))
-        return np.asarray(slots, dtype=np.int32)
-
-
-@dataclass(frozen=True)
-class Shapes:
-    """Which MuJoCo geom stands for each part in the planar model's collisions.
-
-    All choices are exact in the plane (every collision shape is centred on the
-    one mid-plane band); they differ in what MJX's collision code costs.
-
-    * ``walls``: ``"plane"`` (each wall's inner face as a half-space; its line then
-      also runs on beyond the open front) or ``"box"`` (the wall slabs). Inside the
-      shelf both give the same contacts, and MJX's plane collisions are far cheaper
-      than its box ones (benchmarks/RESULTS.md).
-    * ``cylinders``: ``"capsule"`` (vertical) or ``"sphere"`` (at the mid-plane).
-    * ``gripper``: ``"box"`` or ``"capsule"`` (palm along y, fingers along x:
-      the same extents with rounded ends). Spheres and a capsule gripper are
-      cheaper still, but the rounded gripper behaves differently at walls.
-    """
-
-    walls: str = "plane"
-    cylinders: str = "capsule"
-    gripper: str = "box"
-
-    def __post_init__(self):
-        for field, value, ok in (("walls", self.walls, ("box", "plane")), ("cylinders", self.cylinders, ("capsule", "sphere")),
-                                 ("gripper", self.gripper, ("box", "capsule"))):
-            if value not in ok:
-                raise ValueError(f"Shapes.{field} must be one of {ok}, got {value!r}")
-
-
-DEFAULT_SHAPES = Shapes()
-FAST_SHAPES = Shapes(cylinders="sphere", gripper="capsule")
-SHAPES = {"default": DEFAULT_SHAPES, "fast": FAST_SHAPES}
-
 _Q_Z_TO_X = [math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0]     # geom z axis along +x
 _Q_Z_TO_Y = [math.sqrt(0.5), -math.sqrt(0.5), 0.0, 0.0]    # along +y
 _Q_Z_TO_MX = [math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0]   # along -x
 _Q_Z_TO_MY = [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]    # along -y
-
-
-@dataclass(frozen=True)
-class Indices:
-    """Where things live in qpos/qvel/ctrl/sensordata of a built model."""
-
-    n_slots: int
-    robot_qpos: np.ndarray        # (3,) x, y, yaw
-    finger_qpos: np.ndarray       # (2,)
-    obj_qpos: np.ndarray          # (N, 3)
-    robot_qvel: np.ndarray        # (3,)
-    obj_qvel: np.ndarray          # (N, 3)
-    sens_force: np.ndarray        # (N, 3) contact force of each object's max contact
-    sens_static: np.ndarray       # (9,) found-flags gripper geom × wall
-    sens_obj_pose: np.ndarray     # (N, 3)
-    sens_robot_pose: np.ndarray   # (3,)
-    sens_ee: np.ndarray           # (3,)
-    nu: int
-
-
-def _slot_objects(scene: Scene, layout: Layout) -> tuple[list[SceneObject], np.ndarray, np.ndarray]:
-    """Per-slot objects (parked where unused), slot of each scene object, mask."""
-    slots = layout.assign(scene)
-    objs: list[SceneObject | None] = [None] * layout.n
-    for o, s in zip(scene.objects, slots):
-        objs[s] = o
-    mask = np.zeros(layout.n, bool)
-    mask[slots] = True
-    out = []
-    for i, o in enumerate(objs):
-        if o is None:
-            p = PARKED[layout.kinds[i]]
-            o = SceneObject(f"parked{i}", p.shape, p.size, p.mass, p.friction, PARK_X - PARK_SPACING * i, PARK_Y)
-        out.append(o)
-    return out, slots, mask
 
 
 def _add_walls(spec: mujoco.MjSpec, scene: Scene, floor: bool, shapes: Shapes = DEFAULT_SHAPES) -> list[str]:
@@ -277,25 +167,6 @@ def _add_actuators(spec: mujoco.MjSpec) -> None:
         a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
-def support_friction(o: SceneObject) -> tuple[float, float, float, float]:
-    """Joint friction standing in for the shelf's Coulomb friction under ``o``.
-
-    Returns (frictionloss N, damping N s/m) of the slide joints and
-    (frictionloss N m, damping N m s/rad) of the yaw hinge. Per-axis Coulomb
-    friction alone is a square limit surface: an object sliding along x would
-    keep its full static friction along y and stick to whatever pushes it
-    sideways. So only ``COULOMB_FRACTION`` of mu*m*g is Coulomb (it holds
-    objects still) and the rest is isotropic viscous friction reaching mu*m*g
-    at ``SLIP_SPEED``; calibrated against free-jointed objects on a floor
-    (tests/dynamics/test_calibration.py).
-    """
-    f = o.friction * o.mass * GRAVITY
-    r = TORSION_FACTOR * (o.size[0] if o.shape == "cylinder" else math.hypot(o.size[0], o.size[1]))
-    a = COULOMB_FRACTION
-    c = (1.0 - a) * f / SLIP_SPEED
-    return a * f, c, a * f * r, c * r * r
-
-
 def _object_geom_kw(o: SceneObject, planar: bool, shapes: Shapes = DEFAULT_SHAPES) -> dict:
     kw = dict(
         contype=_BIT_OBJECT,
@@ -378,7 +249,7 @@ def build_spec(
     ``shapes``: the collision geoms (see `Shapes`).
     """
     layout = layout or Layout.of(scene)
-    objs, _, _ = _slot_objects(scene, layout)
+    objs, _, _ = slot_objects(scene, layout)
     spec = _spec_common(timestep, planar=True)
     walls = _add_walls(spec, scene, floor=False, shapes=shapes)
     grip = _add_gripper(spec, scene, shapes)
@@ -390,18 +261,6 @@ def build_spec(
             raise ValueError(f"max_contacts must be positive, got {max_contacts}")
         spec.add_numeric(name="max_contact_points", data=[float(max_contacts)])
     return spec
-
-
-def initial_qpos(model: mujoco.MjModel, scene: Scene, layout: Layout | None = None) -> np.ndarray:
-    """qpos of the planar model with the scene's robot and object poses, (nq,)."""
-    layout = layout or Layout.of(scene)
-    objs, _, _ = _slot_objects(scene, layout)
-    idx = indices(model, layout.n)
-    q = model.qpos0.copy()
-    q[idx.robot_qpos] = [scene.robot.x, scene.robot.y, scene.robot.yaw]
-    for i, o in enumerate(objs):
-        q[idx.obj_qpos[i]] = [o.x, o.y, o.yaw]
-    return q
 
 
 def build_model(
@@ -446,32 +305,4 @@ def export_xml(scene: Scene, path: str, timestep: float = DEFAULT_TIMESTEP, shap
         f.write(restore_precision(spec.to_xml(), spec))
 
 
-def indices(model: mujoco.MjModel, n_slots: int) -> Indices:
-    """Address maps of a planar model with ``n_slots`` objects."""
-
-    def jq(name):
-        return model.jnt_qposadr[model.joint(name).id]
-
-    def jv(name):
-        return model.jnt_dofadr[model.joint(name).id]
-
-    def sa(name):
-        s = model.sensor(name)
-        return np.arange(model.sensor_adr[s.id], model.sensor_adr[s.id] + model.sensor_dim[s.id])
-
-    axes = ("x", "y", "yaw")
-    static = [model.sensor(i).name for i in range(model.nsensor) if model.sensor(i).name.startswith("static_")]
-    return Indices(
-        n_slots=n_slots,
-        robot_qpos=np.array([jq(f"robot_{a}") for a in axes]),
-        finger_qpos=np.array([jq("finger_left"), jq("finger_right")]),
-        obj_qpos=np.array([[jq(f"obj{i}_{a}") for a in axes] for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
-        robot_qvel=np.array([jv(f"robot_{a}") for a in axes]),
-        obj_qvel=np.array([[jv(f"obj{i}_{a}") for a in axes] for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
-        sens_force=np.array([sa(f"force{i}") for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
-        sens_static=np.concatenate([sa(n) for n in static]),
-        sens_obj_pose=np.array([[sa(f"pose{i}_{a}")[0] for a in axes] for i in range(n_slots)], dtype=int).reshape(n_slots, 3),
-        sens_robot_pose=np.array([sa(f"robot_{a}")[0] for a in axes]),
-        sens_ee=sa("ee"),
-        nu=model.nu,
-    )
+__all__ = ["MJX_MAX_CONTACTS", "build_spec", "build_model", "build_model_3d", "export_xml"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rtcjax.dynamics.calibration import compare_push, push_cases
-from rtcjax.scene import build
+from rtcjax.scene import layout, physics
 
 
 def _errors():
@@ -32,21 +32,21 @@ def test_pushed_objects_end_where_free_jointed_ones_do(errors):
 def test_per_axis_coulomb_alone_is_measurably_worse(errors, monkeypatch):
     """The naive model (all of mu*m*g as per-axis joint friction) lets pushed
     objects stick to the fingers; the calibrated mix must beat it clearly."""
-    monkeypatch.setattr(build, "COULOMB_FRACTION", 1.0)
+    monkeypatch.setattr(physics, "COULOMB_FRACTION", 1.0)
     naive = _errors()
     assert naive["cylinder"].mean() > 3 * errors["cylinder"].mean()
     assert naive["box"].mean() > 1.5 * errors["box"].mean()
 
 
 def test_support_friction_scales_with_mass_and_mu():
-    o = build.PARKED["cylinder"]
-    f1 = build.support_friction(o)
+    o = layout.PARKED["cylinder"]
+    f1 = physics.support_friction(o)
     from dataclasses import replace
 
-    f2 = build.support_friction(replace(o, mass=2 * o.mass))
-    f3 = build.support_friction(replace(o, friction=2 * o.friction))
+    f2 = physics.support_friction(replace(o, mass=2 * o.mass))
+    f3 = physics.support_friction(replace(o, friction=2 * o.friction))
     np.testing.assert_allclose(f2, 2 * np.array(f1))
     np.testing.assert_allclose(f3, 2 * np.array(f1))
     # Coulomb + viscous parts give mu*m*g at the slip speed
     fl, dl, _, _ = f1
-    assert fl + dl * build.SLIP_SPEED == pytest.approx(o.friction * o.mass * build.GRAVITY)
+    assert fl + dl * physics.SLIP_SPEED == pytest.approx(o.friction * o.mass * physics.GRAVITY)

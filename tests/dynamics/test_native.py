@@ -45,6 +45,6 @@ def test_controls_are_clipped_to_actuator_limits(probe_model):
     u = np.zeros((1, 1, 4))   # one knot: the fingertips stop short of the first object
     u[..., 0] = 5.0   # far above V_MAX
     r = rollout(bm, bm.initial_state(), u, backend="native")
-    from rtcjax.scene.build import V_MAX
+    from rtcjax.scene.controls import V_MAX
 
     assert r.robot[0, 0, -1, 0] == pytest.approx(V_MAX * bm.knot_dt, abs=2e-3)

@@ -10,7 +10,7 @@ import pytest
 
 from rtcjax.dynamics import make_batch_model, rollout
 from rtcjax.dynamics.calibration import planar_push, push_cases
-from rtcjax.scene import build, from_dict
+from rtcjax.scene import build, from_dict, physics
 from rtcjax.scene.random import random_scene
 
 from .conftest import SHELF, cyl
@@ -18,8 +18,8 @@ from .conftest import SHELF, cyl
 
 def test_pushes_agree_with_thesis_timestep():
     cases = push_cases()
-    ref = [planar_push(c, build.THESIS_TIMESTEP) for c in cases]
-    got = [planar_push(c, build.DEFAULT_TIMESTEP) for c in cases]
+    ref = [planar_push(c, physics.THESIS_TIMESTEP) for c in cases]
+    got = [planar_push(c, physics.DEFAULT_TIMESTEP) for c in cases]
     pos = np.array([np.hypot(*(a[:2] - b[:2])) for a, b in zip(ref, got)])
     yaw = np.array([abs(a[2] - b[2]) for a, b in zip(ref, got)])
     assert pos.mean() < 0.003 and pos.max() < 0.02, pos.round(4)
@@ -39,7 +39,7 @@ def _clutter(dt, seed):
 @pytest.mark.parametrize("seed", [5, 7])
 def test_clutter_reaches_agree_with_thesis_timestep(seed):
     """16 noisy reaches straight through a ch4 scene: object poses at every knot."""
-    a, b = _clutter(build.THESIS_TIMESTEP, seed), _clutter(build.DEFAULT_TIMESTEP, seed)
+    a, b = _clutter(physics.THESIS_TIMESTEP, seed), _clutter(physics.DEFAULT_TIMESTEP, seed)
     assert not a.unstable.any() and not b.unstable.any()
     assert np.abs(a.objects[..., -1, :, :2] - a.objects[..., 0, :, :2]).max() > 0.01, "the probe must push something"
     err = np.hypot(*(a.objects[..., :2] - b.objects[..., :2]).reshape(-1, 2).T)
@@ -69,7 +69,7 @@ def _wall_spikes(dt, trials=40):
 
 
 def test_default_timestep_is_stable_against_walls():
-    assert _wall_spikes(build.DEFAULT_TIMESTEP) == 0
+    assert _wall_spikes(physics.DEFAULT_TIMESTEP) == 0
 
 
 def test_next_larger_timestep_is_not():

@@ -9,7 +9,7 @@ import pytest
 
 from rtcjax.dynamics import make_batch_model, rollout
 from rtcjax.scene import from_dict
-from rtcjax.scene.build import DEFAULT_SHAPES, Shapes
+from rtcjax.scene.shapes import DEFAULT_SHAPES, Shapes
 from rtcjax.scene.random import random_scene
 
 from .conftest import SHELF, cyl
