@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep import Sweep, ci95, hardware_line, result_row, run_grid, write_summary  # noqa: E402
+from rtcjax.sweep.results import Sweep, ci95, hardware_line, result_row, run_grid, write_summary
 
 FIELDS = ["planner", "noise", "seed", "success", "failure", "planning_time_s", "execution_time_s", "total_time_s",
           "iterations", "replanning_iterations", "restarts", "final_cost"]

@@ -18,7 +18,7 @@ def ci95(xs) -> float:
 
 
 def hardware_line() -> str:
-    from rtcjax.bench.rollout import hardware
+    from ..bench.rollout import hardware
 
     hw = hardware()
     return f"{hw['cpu']}, {hw['cores']} cores; JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}"
@@ -81,8 +81,8 @@ def run_grid(sweep: Sweep, preset: str, scenes: int, noises: str, planners: str,
     """Run ``one(scene, bm, planner, noise, seed) -> (row, line)`` for every missing (seed, noise, planner); print each line."""
     import time
 
-    from rtcjax.dynamics import make_batch_model
-    from rtcjax.scene.random import random_scene
+    from ..dynamics import make_batch_model
+    from ..scene.random import random_scene
 
     with sweep:
         for seed in range(scenes):

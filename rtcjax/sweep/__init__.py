@@ -1,0 +1,1 @@
+"""Experiment sweeps: resumable CSV result rows, the local grid runner, summary helpers."""
