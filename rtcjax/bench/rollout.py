@@ -28,8 +28,8 @@ import numpy as np
 
 from ..dynamics import BACKENDS, make_batch_model, rollout
 from ..scene.build import export_xml
-from ..scene.shapes import DEFAULT_SHAPES, Shapes
 from ..scene.random import random_scene
+from ..scene.shapes import DEFAULT_SHAPES, Shapes
 
 PRESET_FOR = {10: "ch4", 20: "ch5"}
 BATCHES = (1, 15, 120, 480, 4096, 16384)
