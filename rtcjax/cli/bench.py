@@ -28,9 +28,8 @@ def bench_rollout(
 ):
     """Rollout throughput of rtcjax's backends beside the raw MuJoCo engine."""
     from ..bench import rollout as br
-    from ..scene.shapes import SHAPES
-
     from ..scene import SceneError
+    from ..scene.shapes import SHAPES
 
     objs = _positive_ints(objects, "--objects")
     bs = _positive_ints(batches, "--batches")

@@ -1,5 +1,5 @@
 """Backend-independent value types and helpers of the batched core: the `Rollout` pytree,
-control mapping, divergence test, input broadcasting.
+control → actuator mapping, objects in hand, divergence test, input broadcasting.
 
 Shapes: R robots, K samples per robot, n knots, N object slots.
 Controls are ``(R, K, n, 4)``: (vx m/s, vy m/s, omega rad/s, gripper-open 0…1),
