@@ -27,8 +27,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..dynamics import BACKENDS, make_batch_model, rollout
-from ..scene.build import DEFAULT_SHAPES, Shapes, export_xml
+from ..scene.build import export_xml
 from ..scene.random import random_scene
+from ..scene.shapes import DEFAULT_SHAPES, Shapes
 
 PRESET_FOR = {10: "ch4", 20: "ch5"}
 BATCHES = (1, 15, 120, 480, 4096, 16384)

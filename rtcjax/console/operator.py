@@ -18,8 +18,8 @@ from urllib.parse import quote
 
 import uvicorn
 
-from ..human.actions import HighLevelAction
 from ..human.operator import Answer, HelpRequest
+from ..optim.subgoal import HighLevelAction
 from ..scene.spec import Scene
 from .server import create_app
 from .state import ConsoleState

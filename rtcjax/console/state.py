@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from ..human.actions import ActionError, HighLevelAction, validate_action
+from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from ..human.operator import HelpRequest
 from ..scene.spec import Scene
 from .view import as_plan, scene_view

@@ -19,7 +19,8 @@ import numpy as np
 from ..optim import costs as C
 from ..optim import heuristic as H
 from ..optim import initial
-from .actions import ActionError, HighLevelAction, validate_action
+from ..optim.subgoal import ActionError, HighLevelAction, validate_action
+from ..scene.controls import N_KNOTS
 from .operator import Answer, HelpRequest
 
 
@@ -91,7 +92,7 @@ class SimulatedOperator:
                 s = int(bm.slots[0][names.index(a.object)])
                 x[bm.idx.obj_qpos[s][:2]] = [a.x, a.y]
             xs.append(x)
-            us.append(initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], 8, bm.knot_dt))
+            us.append(initial.reach(bm.robot_pose(x), bm.object_poses(x)[goal, :2], N_KNOTS, bm.knot_dt))
         ro = rollout(bm, np.asarray(xs)[None], np.asarray(us)[None], backend=self.backend)
         bd = C.breakdown(ro, C.reach_task(bm), C.CostConfig())
         pushes = np.array([0.0 if a.is_reach(scene) else 1.0 for a in acts])
@@ -112,7 +113,7 @@ class SimulatedOperator:
 
 def state_of(bm, scene) -> np.ndarray:
     """(nx,) planner state of robot 0 of ``bm`` with the robot and object poses of ``scene`` (at rest)."""
-    from ..scene.build import initial_qpos
+    from ..scene.indices import initial_qpos
 
     x = np.zeros(bm.nx)
     x[: bm.nq] = initial_qpos(bm.models[0], scene, bm.layout)

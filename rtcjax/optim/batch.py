@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..dynamics.rollout import Rollout
+from ..dynamics.types import Rollout
 from . import costs as C
 from .stall import StallConfig, stall_update
 from .trajopt import OptConfig, ask, tell
@@ -108,6 +108,7 @@ class Core:
         from ..dynamics.rollout import default_backend
 
         self.bm = bm
+        self.rollouts = 0   # trajectories simulated so far (on the JAX backends every robot's, active or not)
         self.backend = default_backend() if backend == "auto" else backend
         self.cost, self.opt, self.stall = cost, opt, stall
         if self.backend == "native":
@@ -142,6 +143,7 @@ class Core:
         active = np.asarray(active, bool)
         x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
         if self.backend != "native":
+            self.rollouts += self.bm.R * self.opt.k
             return self._run_jax("iterate", x0, st, stall, keys, jnp.asarray(active), task, horizon)
         cand, keys = self._ask(keys, st, jnp.asarray(active))
         ro = self._native_rollout(x0, np.asarray(cand, np.float64), active)
@@ -154,6 +156,7 @@ class Core:
         x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
         controls = jnp.asarray(controls, jnp.float32)
         if self.backend != "native":
+            self.rollouts += self.bm.R
             return self._run_jax("evaluate", x0, controls, task, horizon)
         ro = self._native_rollout(x0, np.asarray(controls, np.float64)[:, None], active)
         return self._price(ro, task, horizon)
@@ -162,6 +165,7 @@ class Core:
         """The active robots' rollouts of ``u`` (R, K, n, 4) on the engine, padded to all R."""
         rows = np.nonzero(active)[0]
         R, K, n = u.shape[:3]
+        self.rollouts += len(rows) * K
         if len(rows) == 0:
             return _empty(self.bm, R, K, n)
         return _padded(self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows), rows, R)

@@ -19,7 +19,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from ..dynamics.rollout import ee_point
+from ..scene.gripper import ee_point
+from ..scene.se2 import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -142,13 +143,8 @@ def reach_distance(robot_final, goal_xy, cfg: CostConfig):
     ee = ee_point(robot_final, jnp)
     d = jnp.hypot(goal_xy[..., 0] - ee[..., 0], goal_xy[..., 1] - ee[..., 1])
     bearing = jnp.arctan2(goal_xy[..., 1] - robot_final[..., 1], goal_xy[..., 0] - robot_final[..., 0])
-    err = jnp.abs(wrap(bearing - robot_final[..., 2]))
+    err = jnp.abs(wrap_angle(bearing - robot_final[..., 2], jnp))
     return jnp.where(d < cfg.reach_tol, d, d + cfg.w_heading * err)
-
-
-def wrap(a):
-    """Angles (rad) wrapped to (−π, π]."""
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
 
 
 def goal_reached(robot_final, objects_final, in_hand_final, goal_slot, cfg: CostConfig):
@@ -249,5 +245,4 @@ __all__ = [
     "shelf_region",
     "at_knot",
     "push_distance",
-    "wrap",
 ]

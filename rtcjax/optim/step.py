@@ -33,7 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..dynamics.rollout import ee_point, in_hand
+from ..dynamics.types import in_hand
+from ..scene.gripper import ee_point
 from . import costs as C
 from . import initial
 from .batch import Core

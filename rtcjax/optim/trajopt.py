@@ -26,7 +26,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..scene.build import V_MAX, W_MAX
+from ..scene.controls import clip_controls
 from . import costs as C
 
 
@@ -76,10 +76,8 @@ class OptState(NamedTuple):
 
 
 def clamp(u):
-    """Controls (…, 4) clipped to the velocity limits and the gripper range."""
-    lo = jnp.asarray([-V_MAX, -V_MAX, -W_MAX, 0.0])
-    hi = jnp.asarray([V_MAX, V_MAX, W_MAX, 1.0])
-    return jnp.clip(jnp.asarray(u, jnp.float32), lo, hi)
+    """Controls (…, 4) clipped to the velocity limits and the gripper range (float32 JAX arrays)."""
+    return clip_controls(jnp.asarray(u, jnp.float32), jnp)
 
 
 def robot_keys(seed: int, order_ids) -> jax.Array:

@@ -8,7 +8,7 @@ from rtcjax.dynamics import make_batch_model
 from rtcjax.human import HighLevelAction
 from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim.heuristic import first_blocker, straight_line_action, swept_volume
-from rtcjax.optim.replan import PlannerConfig, solve
+from rtcjax.fleet.solve import PlannerConfig, solve
 from rtcjax.scene.geometry import overlaps
 from rtcjax.scene.random import random_scene
 from tests.optim.test_planner import BLOCKED, FREE, WALLED, ticking

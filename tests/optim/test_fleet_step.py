@@ -13,7 +13,7 @@ from rtcjax.human import Answer, HighLevelAction
 from rtcjax.optim import step as S
 from rtcjax.optim.phases import PHASES, Phase
 from rtcjax.optim.planners import PLANNERS, default_config, load
-from rtcjax.optim.replan import PlannerConfig, order_id, solve, solve_fleet
+from rtcjax.fleet.solve import PlannerConfig, order_id, solve, solve_fleet
 from rtcjax.scene.random import random_scene
 from tests.optim.test_planner import BLOCKED, WALLED, cyl, box, scene, ticking
 

@@ -15,7 +15,7 @@ from rtcjax.dynamics import make_batch_model
 from rtcjax.optim import costs as C
 from rtcjax.optim import initial
 from rtcjax.optim import trajopt as T
-from rtcjax.optim.replan import PlannerConfig, solve
+from rtcjax.fleet.solve import PlannerConfig, solve
 from rtcjax.scene import from_dict
 
 SHELF = {"x_min": 0.20, "x_max": 0.595, "y_min": -0.405, "y_max": 0.405, "wall_thickness": 0.01, "wall_height": 0.31}

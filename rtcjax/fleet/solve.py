@@ -34,10 +34,12 @@ import numpy as np
 
 from ..dynamics import make_batch_model
 from ..dynamics.world import Mismatch, World
+from ..human.operator import HelpRequest
+from ..optim import step as S
+from ..optim.phases import FAILURES, Phase
+from ..optim.planners import PLANNERS, PlannerConfig, load
+from ..optim.subgoal import ActionError, validate_action
 from ..scene.spec import Scene
-from . import step as S
-from .phases import FAILURES, Phase
-from .planners import PLANNERS, PlannerConfig, load
 
 __all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "solve", "solve_fleet", "load", "order_id"]
 
@@ -81,8 +83,8 @@ def order_id(scene: Scene) -> int:
 
 def world_goal_reached(bm, x, task, cfg) -> bool:
     """Goal test on an observed state x (nx,) of robot 0."""
-    from ..dynamics.rollout import in_hand
-    from . import costs as C
+    from ..dynamics.types import in_hand
+    from ..optim import costs as C
 
     rob = bm.robot_pose(x)[None, None]
     obj = bm.object_poses(x)[None, None]
@@ -146,8 +148,7 @@ class HelpDesk:
         self._try(p)
 
     def _try(self, p: _Pending) -> None:
-        from ..human.operator import HelpRequest
-        from .heuristic import straight_line_action
+        from ..optim.heuristic import straight_line_action
 
         r = p.ask.robot
         p.attempts += 1
@@ -160,8 +161,6 @@ class HelpDesk:
         p.future = asyncio.run_coroutine_threadsafe(self.operator.ask(req), self._loop_())
 
     def _answered(self, p: _Pending, action, response_s: float) -> None:
-        from ..human.actions import ActionError, validate_action
-
         r = p.ask.robot
         p.human_s += response_s
         p.deadline -= response_s
@@ -216,7 +215,7 @@ class HelpDesk:
 
 # -- the drivers ------------------------------------------------------------------------
 def _iteration_line(e: S.Iterated, prefix: str) -> str:
-    from . import costs as C
+    from ..optim import costs as C
 
     terms = " ".join(f"{t} {e.breakdown[t]:.0f}" for t in C.TERMS if e.breakdown[t] > 0)
     return (f"{prefix}iter {e.iteration:4d}  cost {e.mean_cost:9.1f}  best {e.cost:9.1f}  {terms}  t {e.planning_s:6.2f} s"
@@ -239,6 +238,7 @@ def solve_fleet(
     robot_ids: Sequence[int] | None = None,
     on_update: Callable | None = None,
     on_finish: Callable | None = None,
+    stats: dict | None = None,
 ) -> list[SolveResult]:
     """Plan and execute every scene of ``scenes`` as one fleet; one `SolveResult` per scene, in order.
 
@@ -267,6 +267,8 @@ def solve_fleet(
               for r in range(R)]
     fs = S.init(fleet, np.stack([w.observe() for w in worlds]), orders, seed)
     S.warm_up(fleet, fs)   # compile before the clock runs
+    fleet.core.rollouts = 0
+    steps = 0
     desk = HelpDesk(fleet, operator, backend, seed, orders, robot_ids, clock, log)
     frames = [([bm.robot_pose(fs.robots.x[r]).tolist()], [bm.object_poses(fs.robots.x[r])[bm.slots[r]].tolist()], [0.0], [])
               for r in range(R)]
@@ -312,6 +314,7 @@ def solve_fleet(
         notify(fs)
         while S.active(fs).any():
             fs, eff = S.step(fleet, fs, clock)
+            steps += 1
             reports = handle(fs, eff)
             fs, eff = S.observe(fleet, fs, reports)
             handle(fs, eff)
@@ -322,6 +325,8 @@ def solve_fleet(
             notify(fs)
     finally:
         desk.close()
+        if stats is not None:
+            stats.update(rollouts=fleet.core.rollouts, steps=steps)
     return results
 
 

@@ -1,0 +1,108 @@
+"""Fleet planning throughput: R problems solved as one fleet beside the same R solved one at a time.
+
+For each fleet size R, random ``ch4`` scenes (seeds 0 … R−1) are planned and
+executed with the autonomous planner, twice in the same run:
+
+* ``fleet`` — `solve_fleet` over all R: one batched call per iteration;
+* ``one-at-a-time`` — `solve` of each scene in turn (the one-robot loop) on
+  the same backend, the baseline.
+
+Both are timed as wall seconds of the whole run after a warm-up that
+compiles every program of that shape (JIT compiles are not counted). Numbers:
+problems solved, solved per wall second, median planning time per problem
+(wall, as each robot is charged), rollouts simulated per wall second.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+from ..optim.planners import load
+from ..fleet.solve import solve, solve_fleet
+from ..scene.random import random_scene
+
+
+@dataclass
+class PlanRow:
+    robots: int
+    backend: str
+    mode: str                 # "fleet" | "one-at-a-time"
+    solved: int
+    wall_s: float
+    solved_per_s: float
+    median_planning_s: float
+    rollouts_per_s: float
+    speedup: float | None     # fleet solved/s over one-at-a-time's (fleet rows)
+
+
+def _timed(fn) -> tuple[float, object]:
+    t = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t, out
+
+
+def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, preset: str = "ch4", seed: int = 0,
+        baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None) -> list[PlanRow]:
+    cfg = load("autonomous", {"time_limit": time_limit})
+    warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
+    rows: list[PlanRow] = []
+    for R in robots:
+        scenes = [random_scene(preset, s) for s in range(R)]
+        solve_fleet(scenes, warm, backend=backend, seed=seed)                 # compile this shape
+        stats: dict = {}
+        wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats))
+        fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"])
+        rows.append(fleet)
+        log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s")
+        if baseline:
+            solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
+            one_stats: dict = {"rollouts": 0}
+
+            def one_by_one():
+                out = []
+                for s in scenes:
+                    st: dict = {}
+                    out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st)[0])
+                    one_stats["rollouts"] += st["rollouts"]
+                return out
+
+            w1, res1 = _timed(one_by_one)
+            single = _row(R, backend, "one-at-a-time", res1, w1, one_stats["rollouts"])
+            fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
+            rows.append(single)
+            log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{R} solved in {w1:7.2f} s")
+        if on_row is not None:
+            on_row(rows)
+    return rows
+
+
+def _row(R, backend, mode, results, wall, rollouts) -> PlanRow:
+    solved = sum(bool(r.success) for r in results)
+    return PlanRow(R, backend, mode, solved, wall, solved / wall, statistics.median(r.planning_time_s for r in results),
+                   rollouts / wall, None)
+
+
+def table(rows: list[PlanRow]) -> str:
+    lines = ["| robots R | backend | mode | solved | wall s | solved / s | median planning s | rollouts / s | fleet ÷ one-at-a-time |",
+             "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        sp = "" if r.speedup is None else f"{r.speedup:.2f}×"
+        lines.append(f"| {r.robots} | {r.backend} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
+                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {sp} |")
+    return "\n".join(lines)
+
+
+def write_json(path, rows: list[PlanRow], hw: dict) -> None:
+    """Rewrite ``path`` atomically with the rows so far (a killed run keeps its finished rows)."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump({"hardware": hw, "rows": [asdict(r) for r in rows]}, f, indent=1)
+    os.replace(tmp, path)
+
+
+__all__ = ["PlanRow", "run", "table", "write_json"]
