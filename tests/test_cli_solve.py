@@ -69,3 +69,75 @@ def test_bad_inputs_give_one_line_and_status_2(scene_file, tmp_path, args, messa
     assert r.returncode == 2
     assert message in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o.json").exists()
+
+
+WALLED = json.loads(json.dumps(FREE))
+WALLED["objects"] = [FREE["objects"][0] | {"x": 0.55}] + [
+    {"name": n, "shape": "box", "half_extents": [0.04, 0.07, 0.05], "mass": 1000.0, "friction": 0.5, "x": x, "y": y, "yaw": 0.0}
+    for n, x, y in (("f", 0.47, 0.0), ("l", 0.55, 0.11), ("r", 0.55, -0.11))]
+
+
+@pytest.fixture(scope="module")
+def fleet_files(tmp_path_factory) -> list[Path]:
+    """Three scenes: a free shelf, one that needs the optimiser (a blocker), and a walled-in goal."""
+    d = tmp_path_factory.mktemp("fleet")
+    blocked = json.loads(json.dumps(FREE))
+    blocked["objects"][0]["x"] = 0.55
+    blocked["objects"].append({"name": "a", "shape": "cylinder", "radius": 0.03, "half_height": 0.05, "mass": 1.0,
+                               "friction": 0.3, "x": 0.42, "y": 0.0, "yaw": 0.0})
+    paths = []
+    for name, sc in (("free", FREE), ("blocked", blocked), ("walled", WALLED)):
+        p = d / f"{name}.json"
+        p.write_text(json.dumps(sc))
+        paths.append(p)
+    return paths
+
+
+def test_a_fleet_writes_one_result_per_scene_and_a_summary_and_exits_1_if_any_failed(fleet_files, tmp_path):
+    r = rtc("solve", *fleet_files, "--backend", "native", "--seed", "4", "--time-limit", "4", "--out", tmp_path / "res",
+            cwd=tmp_path)
+    assert r.returncode == 1, r.stderr
+    assert "robots done" in r.stderr and "2/3 solved" in r.stdout
+    res = {p.stem: json.loads((tmp_path / "res" / f"{p.stem}.json").read_text()) for p in fleet_files}
+    assert res["free"]["success"] and res["blocked"]["success"] and not res["walled"]["success"]
+    assert res["walled"]["failure"] == "timeout"
+    for d in res.values():
+        assert {"success", "failure", "planning_time_s", "execution_time_s", "iterations", "controls"} <= set(d)
+    summ = json.loads((tmp_path / "res" / "summary.json").read_text())
+    assert summ["scenes"] == 3 and summ["solved"] == 2 and summ["failures"]["timeout"] == 1
+    assert [row["scene"] for row in summ["results"]] == [str(p) for p in fleet_files]
+    # the blocked scene alone, same seed: the same plan (results never depend on batch-mates)
+    alone = rtc("solve", fleet_files[1], "--backend", "native", "--seed", "4", "--time-limit", "4", "--json",
+                tmp_path / "alone.json", "-q", cwd=tmp_path)
+    assert alone.returncode == 0, alone.stderr
+    a = json.loads((tmp_path / "alone.json").read_text())
+    assert a["iterations"] == res["blocked"]["iterations"] and a["controls"] == res["blocked"]["controls"]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["A", "B", "--json", "o.json"], "--json and --render take one scene"),
+        (["A", "A", "--out", "res"], "share the file stem 'free'"),
+        (["A", "--seed", "-1"], "--seed must be a non-negative integer"),
+        (["A", "--world", "moon"], "--world must be planar or 3d"),
+        (["A", "--mismatch", "mass=0"], "--mismatch: mass scale must be a positive number"),
+        (["A", "--mismatch", "gravity=2"], "--mismatch: unknown quantity 'gravity'"),
+        (["A", "--json", "/nonexistent/dir/r.json"], "--json: folder '/nonexistent/dir' does not exist"),
+        (["A", "--planner", "or-hitl-adaptive", "--operator", "console", "--port", "70000"], "--port must be 0 … 65535"),
+    ],
+)
+def test_fleet_bad_inputs_fail_before_any_planning(fleet_files, tmp_path, args, message):
+    args = [str(fleet_files[0]) if a == "A" else str(fleet_files[1]) if a == "B" else a for a in args]
+    r = rtc("solve", *args, cwd=tmp_path)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert message in r.stderr and "Traceback" not in r.stderr
+    assert "iter" not in r.stdout and not (tmp_path / "res" / "summary.json").exists()
+
+
+def test_world_options_reach_the_executing_world(fleet_files, tmp_path):
+    """A 3-D world and a heavier world still solve a free shelf; the JSON says so."""
+    r = rtc("solve", fleet_files[0], "--backend", "native", "--world", "3d", "--mismatch", "mass=1.5,friction=0.8",
+            "--time-limit", "30", "--json", tmp_path / "w.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "w.json").read_text())["success"] is True

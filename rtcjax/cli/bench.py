@@ -61,3 +61,40 @@ def bench_rollout(
     else:
         typer.echo(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}\n")
         typer.echo(br.table(rows))
+
+
+@app.command("plan")
+def bench_plan(
+    robots: str = typer.Option("1,4,16", help="fleet sizes R, comma separated"),
+    backend: str = typer.Option("native", help="native, mjx or mjx-warp (auto: the default backend)"),
+    time_limit: float = typer.Option(60.0, help="seconds per problem"),
+    preset: str = typer.Option("ch4", help="scene preset of the problems (seeds 0 … R−1)"),
+    baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="also solve the R problems one at a time"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+    out: Optional[Path] = typer.Option(None, "--out", help="also write the JSON here, rewritten after every fleet size"),
+):
+    """Fleet planning: R problems as one fleet beside the same R one at a time, in one run."""
+    from ..bench import plan as bp
+    from ..bench.rollout import hardware
+    from ..scene.random import PRESETS
+    from .common import _check_backend
+
+    sizes = _positive_ints(robots, "--robots")
+    _check_backend(backend)
+    if preset not in PRESETS:
+        _fail(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    if not (time_limit > 0 and time_limit < float("inf")):
+        _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
+    if out is not None and not out.parent.is_dir():
+        _fail(f"--out: folder {str(out.parent)!r} does not exist")
+    hw = hardware()
+    log = (lambda s: print(s, file=sys.stderr)) if as_json else print
+    on_row = None if out is None else (lambda rows: bp.write_json(out, rows, hw))
+    rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row)
+    if as_json:
+        from dataclasses import asdict
+
+        typer.echo(json.dumps({"hardware": hw, "rows": [asdict(r) for r in rows]}, indent=1))
+    else:
+        typer.echo(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}\n")
+        typer.echo(bp.table(rows))

@@ -22,15 +22,19 @@ def console_cmd(
     seed: int = typer.Option(0, help="optimiser and world seed"),
     json_out: Optional[Path] = typer.Option(None, "--json", help="write every robot's result as JSON here"),
 ):
-    """Run each scene as a robot and let a person guide them from a browser page."""
-    import threading
+    """Run each scene as a robot of one fleet and let a person guide them from a browser page.
 
-    from ..fleet.solve import PlannerConfig, solve
+    Exit status: 0 when the robots are done (or Ctrl-C), 2 bad input.
+    """
+    from ..fleet.solve import solve_fleet
+    from ..optim.planners import load
 
     if planner not in ("or-hitl-adaptive", "or-hitl-fixed"):
         _fail(f"--planner must be or-hitl-adaptive or or-hitl-fixed for the console, got {planner!r}")
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
+    if seed < 0:
+        _fail(f"--seed must be a non-negative integer, got {seed}")
     scenes = [_load_scene(p) for p in paths]
     from ..console import ConsoleOperator
 
@@ -39,11 +43,9 @@ def console_cmd(
     except ValueError as e:
         _fail(str(e))
     results: dict[int, object] = {}
-    cfg = PlannerConfig(planner=planner, time_limit=time_limit, help_after=help_after)
+    cfg = load(planner, {"time_limit": time_limit, "help_after": help_after})
 
-    def run(r: int) -> None:
-        res = solve(scenes[r], cfg, backend="native", seed=seed + r, operator=op, robot=r,
-                    on_update=lambda phase, scene, plan, r=r: op.update(r, phase, scene, plan))
+    def finished(r: int, res) -> None:
         results[r] = res
         typer.echo(f"robot {r} ({paths[r].name}): {'success' if res.success else 'failure (' + str(res.failure) + ')'}, "
                    f"human {res.human_time_s:.1f} s (a person), {res.human_inputs} inputs")
@@ -56,12 +58,8 @@ def console_cmd(
         for r, s in enumerate(scenes):
             op.update(r, "planning", s)
         typer.echo(f"console: {op.url}  ({len(scenes)} robots, planner {planner}; Ctrl-C to stop)")
-        threads = [threading.Thread(target=run, args=(r,), daemon=True) for r in range(len(scenes))]
-        for t in threads:
-            t.start()
-        for t in threads:
-            while t.is_alive():
-                t.join(0.5)
+        solve_fleet(scenes, cfg, backend="native", seed=seed, operator=op, on_finish=finished,
+                    on_update=lambda r, phase, scene, plan: op.update(r, phase, scene, plan))
     except KeyboardInterrupt:
         typer.echo("stopped")
     finally:

@@ -1,9 +1,14 @@
-"""`rtc solve`: plan and execute one scene, print progress and a summary."""
+"""`rtc solve`: plan and execute one scene, or several as one fleet; print progress and a summary.
+
+Exit status: 0 every scene solved; 1 some scene not solved (a planning or
+execution failure, the time limit); 2 bad input (nothing is planned).
+"""
 
 from __future__ import annotations
 
-import contextlib
 import json
+import os
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -12,36 +17,85 @@ import typer
 from .common import _check_backend, _fail, _load_scene, _output
 
 
+def _writable_file(path: Path | None, option: str) -> None:
+    """Fail now (before any planning) when ``path``'s folder is missing or read-only."""
+    if path is None:
+        return
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        _fail(f"{option}: folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        _fail(f"{option}: folder {str(folder)!r} is not writable")
+    if path.is_dir():
+        _fail(f"{option}: {str(path)!r} is a folder, not a file")
+
+
+def parse_mismatch(text: str | None):
+    """``mass=1.2,friction=0.8`` → a `Mismatch` (scales of the world's masses and frictions)."""
+    from ..dynamics.world import Mismatch
+
+    if not text:
+        return None
+    kw = {}
+    for part in text.split(","):
+        name, _, value = part.partition("=")
+        name = name.strip()
+        if name not in ("mass", "friction"):
+            _fail(f"--mismatch: unknown quantity {name!r}; use mass=S,friction=S")
+        try:
+            v = float(value)
+        except ValueError:
+            _fail(f"--mismatch: {name} needs a number, got {value!r}")
+        if not (0 < v < float("inf")):
+            _fail(f"--mismatch: {name} scale must be a positive number, got {value!r}")
+        kw[f"{name}_scale"] = v
+    return Mismatch(**kw)
+
+
 def solve_cmd(
-    path: Path = typer.Argument(..., help="scene JSON"),
+    paths: list[Path] = typer.Argument(..., help="scene JSON files: one robot each, all planned as one fleet"),
     planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
     operator: str = typer.Option("simulated", help="who answers the OR-HITL planners: simulated or console (a person, in a browser)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
     port: int = typer.Option(8000, help="console operator: port on 127.0.0.1"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
-    seed: int = typer.Option(0, help="seed of the optimiser and the world noise"),
+    seed: int = typer.Option(0, help="seed of the optimiser and the world noise (≥ 0)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s, thesis: 0.02); 0 = none"),
-    time_limit: float = typer.Option(180.0, help="seconds: planning (wall) + execution (simulated)"),
+    world: str = typer.Option("planar", help="the executing world: planar (the planner's model) or 3d (free joints on a floor)"),
+    mismatch: Optional[str] = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8 (scales)"),
+    time_limit: float = typer.Option(180.0, help="seconds per scene: planning (wall) + human + execution (simulated)"),
+    max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
     costs: str = typer.Option("ch4", help="cost preset: ch4 or ch5"),
-    json_out: Optional[Path] = typer.Option(None, "--json", help="write the result as JSON here"),
-    render: Optional[Path] = typer.Option(None, "--render", help="write the executed motion here (.gif or .png)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="folder: one <scene stem>.json per scene and summary.json"),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="one scene: write its result as JSON here"),
+    render: Optional[Path] = typer.Option(None, "--render", help="one scene: write the executed motion here (.gif or .png)"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no per-iteration progress lines"),
 ):
-    """Plan and execute a scene; print a progress line per iteration and a summary."""
+    """Plan and execute scenes (several: as one fleet, one batched call per iteration).
+
+    Exit status: 0 all solved, 1 some not solved, 2 bad input.
+    """
+    from ..fleet.solve import PLANNERS, solve_fleet
     from ..optim.costs import CostConfig
-    from ..fleet.solve import PLANNERS, PlannerConfig, solve
+    from ..optim.planners import load
     from ..optim.trajopt import OptConfig
 
     if planner not in PLANNERS:
         _fail(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
     _check_backend(backend)
+    if seed < 0:
+        _fail(f"--seed must be a non-negative integer, got {seed}")
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
     if not (world_noise >= 0 and world_noise < float("inf")):
         _fail(f"--world-noise must be a non-negative number (m/s), got {world_noise}")
+    if world not in ("planar", "3d"):
+        _fail(f"--world must be planar or 3d, got {world!r}")
+    if max_iterations is not None and max_iterations < 0:
+        _fail(f"--max-iterations must be non-negative, got {max_iterations}")
     if update not in ("greedy", "mppi"):
         _fail(f"unknown update {update!r}; choose greedy or mppi")
     if samples < 1:
@@ -54,50 +108,137 @@ def solve_cmd(
         _fail(f"--help-after must be a positive number of seconds, got {help_after}")
     if not 0.0 <= poor <= 1.0:
         _fail(f"--poor must be a fraction in [0, 1], got {poor}")
+    if not 0 <= port <= 65535:
+        _fail(f"--port must be 0 … 65535, got {port}")
     if render is not None and render.suffix.lower() not in (".gif", ".png"):
         _fail(f"--render: {render} must end in .gif or .png")
-    scene = _load_scene(path)
-    cfg = PlannerConfig(planner=planner, time_limit=time_limit, cost=CostConfig.preset(costs), opt=OptConfig(k=samples, update=update),
-                        help_after=help_after)
-    log = None if quiet else (lambda line: typer.echo(line))
-    from ..dynamics import make_batch_model
-
-    bm = make_batch_model(scene)
-    op, closer = None, contextlib.nullcontext()
-    if planner.startswith("or-hitl"):
+    if len(paths) > 1 and (json_out is not None or render is not None):
+        _fail("--json and --render take one scene; for several scenes use --out DIR")
+    stems = [p.stem for p in paths]
+    if out is not None and len(set(stems)) != len(stems):
+        dup = next(s for s in stems if stems.count(s) > 1)
+        _fail(f"--out: two scenes share the file stem {dup!r}; their results would overwrite each other")
+    mm = parse_mismatch(mismatch)
+    _writable_file(json_out, "--json")
+    _writable_file(render, "--render")
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            _fail(f"--out: cannot make the folder {str(out)!r} ({e.strerror or e})")
+        _writable_file(out / "summary.json", "--out")
+    scenes = [_load_scene(p) for p in paths]
+    cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
+                         "opt": OptConfig(k=samples, update=update), "help_after": help_after})
+    one = len(scenes) == 1
+    log = None if quiet or not one else (lambda line: typer.echo(line))
+    op = None
+    if cfg.policy.answerer == "operator":
         if operator == "simulated":
             from ..human.simulated import SimulatedOperator
 
-            op = SimulatedOperator({0: bm}, seed=seed, poor=poor, backend="native")
+            op = SimulatedOperator(seed=seed, poor=poor, backend="native")
             typer.echo("operator: simulated (not a person)")
         else:
             from ..console import ConsoleOperator
 
             op = ConsoleOperator(port=port)
-            closer = op
-    with closer:
-        if closer is op:
-            typer.echo(f"operator: a person at the console, {op.url}")
-        res = solve(scene, cfg, backend=backend, seed=seed, world_noise=world_noise, log=log, bm=bm, operator=op)
-    verdict = "success" if res.success else f"failure ({res.failure})"
-    typer.echo(
-        f"{verdict}: planning {res.planning_time_s:.2f} s (wall), execution {res.execution_time_s:.2f} s (simulated), "
-        f"{res.iterations} iterations, {res.replanning_iterations} replanning, {res.restarts} restarts"
-        + (f"; human {res.human_time_s:.1f} s ({res.operator}), {res.human_inputs} inputs, {res.failed_inputs} failed" if res.operator else "")
-    )
+    person = op is not None and not op.simulated
+    bar = None
+    if not one:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(scenes), desc="robots done", unit="robot", file=sys.stderr)
+    solved = [0]
+
+    def finished(r, res):
+        if res.success:
+            solved[0] += 1
+        if bar is not None:
+            bar.set_postfix(solved=solved[0])
+            bar.update(1)
+
+    if person:
+        try:
+            op.start()
+        except OSError as e:
+            _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+        typer.echo(f"operator: a person at the console, {op.url}")
+    on_update = (lambda r, phase, sc, plan: op.update(r, phase, sc, plan)) if person else None
+    import time
+
+    t0 = time.perf_counter()
+    try:
+        results = solve_fleet(scenes, cfg, backend=backend, seed=seed, world_noise=world_noise, world_real=world,
+                              mismatch=mm, log=log, operator=op, on_update=on_update, on_finish=finished)
+    finally:
+        if person:
+            op.stop()
+    wall = time.perf_counter() - t0
+    if bar is not None:
+        bar.close()
+    for p, res in zip(paths, results):
+        verdict = "success" if res.success else f"failure ({res.failure})"
+        typer.echo(
+            ("" if one else f"{p.name}: ")
+            + f"{verdict}: planning {res.planning_time_s:.2f} s (wall), execution {res.execution_time_s:.2f} s (simulated), "
+            f"{res.iterations} iterations, {res.replanning_iterations} replanning, {res.restarts} restarts"
+            + (f"; human {res.human_time_s:.1f} s ({res.operator}), {res.human_inputs} inputs, {res.failed_inputs} failed"
+               if res.operator else "")
+        )
+    if not one:
+        typer.echo(f"{solved[0]}/{len(scenes)} solved in {wall:.1f} s of wall time (one fleet, backend {results[0].backend})")
     if json_out is not None:
         with _output(json_out) as tmp:
-            tmp.write_text(json.dumps(res.to_json(), indent=1))
+            tmp.write_text(json.dumps(results[0].to_json(), indent=1))
         typer.echo(f"wrote {json_out}")
+    if out is not None:
+        for p, res in zip(paths, results):
+            with _output(out / f"{p.stem}.json") as tmp:
+                tmp.write_text(json.dumps({"scene": str(p), **res.to_json()}, indent=1))
+        with _output(out / "summary.json") as tmp:
+            tmp.write_text(json.dumps(summary(paths, results, cfg, wall, seed), indent=1))
+        typer.echo(f"wrote {len(results)} results and summary.json to {out}")
     if render is not None:
-        import numpy as np
+        _render(scenes[0], results[0], render, planner)
+    if solved[0] < len(scenes):
+        raise typer.Exit(1)
 
-        from ..scene.render import render_frames_gif, render_scene
 
-        with _output(render) as tmp:
-            if render.suffix.lower() == ".gif":
-                render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp)
-            else:
-                render_scene(scene, path=tmp, robot_pose=res.robot_poses[-1], object_poses=np.asarray(res.object_poses[-1]),
-                             opening=res.openings[-1], trail=np.asarray(res.robot_poses), title=f"{planner}: {verdict}")
-        typer.echo(f"wrote {render}")
+def summary(paths, results, cfg, wall_s: float, seed: int) -> dict:
+    """The run in one dict: counts, failures by kind, times, one row per scene."""
+    import statistics
+
+    from ..optim.phases import FAILURES
+
+    n = len(results)
+    plan = [r.planning_time_s for r in results]
+    return {
+        "scenes": n,
+        "solved": sum(bool(r.success) for r in results),
+        "failures": {f: sum(r.failure == f for r in results) for f in FAILURES[1:]},
+        "planner": cfg.planner,
+        "backend": results[0].backend if results else None,
+        "seed": seed,
+        "time_limit_s": cfg.time_limit,
+        "wall_s": wall_s,
+        "planning_time_s": {"median": statistics.median(plan), "mean": statistics.fmean(plan), "max": max(plan)},
+        "human_time_s": sum(r.human_time_s for r in results),
+        "results": [{"scene": str(p), "success": bool(r.success), "failure": r.failure, "iterations": r.iterations,
+                     "planning_time_s": r.planning_time_s, "total_time_s": r.total_time_s} for p, r in zip(paths, results)],
+    }
+
+
+def _render(scene, res, render: Path, planner: str) -> None:
+    import numpy as np
+
+    from ..scene.render import render_frames_gif, render_scene
+
+    verdict = "success" if res.success else f"failure ({res.failure})"
+    with _output(render) as tmp:
+        if render.suffix.lower() == ".gif":
+            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp)
+        else:
+            render_scene(scene, path=tmp, robot_pose=res.robot_poses[-1], object_poses=np.asarray(res.object_poses[-1]),
+                         opening=res.openings[-1], trail=np.asarray(res.robot_poses), title=f"{planner}: {verdict}")
+    typer.echo(f"wrote {render}")

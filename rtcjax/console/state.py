@@ -15,12 +15,12 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from ..optim.phases import PHASES
 from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from ..human.operator import HelpRequest
 from ..scene.spec import Scene
 from .view import as_plan, scene_view
 
-PHASES = ("planning", "waiting", "executing", "done", "failed")
 MAX_REPORTS = 50  # outcomes kept for the page, newest last
 
 

@@ -335,7 +335,7 @@ def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed
     rb = fs.robots
     poses, objs, openings, controls = frames
     return SolveResult(
-        success=rb.phase[r] == Phase.DONE,
+        success=bool(rb.phase[r] == Phase.DONE),
         failure=FAILURES[rb.failure[r]],
         planning_time_s=float(rb.planning_s[r]),
         execution_time_s=float(rb.exec_s[r]),

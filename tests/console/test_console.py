@@ -214,7 +214,9 @@ def test_object_then_point_gives_the_push(console, ask, open_page):
     assert page.get_attribute("#view", "data-selected") == "o1"
     assert not fut.done()
     click_world(page, 0.31, 0.12)
-    action = fut.result(5)
+    answer = fut.result(5)
+    assert answer.source == "person" and answer.response_s > 0
+    action = answer.action
     assert type(action) is HighLevelAction and action.object == "o1"
     assert abs(action.x - 0.31) < MM and abs(action.y - 0.12) < MM, action
     assert "push o1 to" in message(page, "sent")
@@ -227,7 +229,7 @@ def test_clicking_the_goal_reaches_now(console, ask, open_page):
     show(page, 0)
     goal = obj(SCENE, SCENE.goal)
     click_world(page, goal.x + 0.3 * goal.radius, goal.y)
-    action = fut.result(5)
+    action = fut.result(5).action
     assert action == HighLevelAction(SCENE.goal) and action.is_reach(SCENE)
 
 
@@ -259,7 +261,7 @@ def test_invalid_clicks_show_the_reason_and_keep_waiting(console, ask, open_page
     # Nothing was lost: the object is still selected and a valid point finishes the push.
     assert page.get_attribute("#view", "data-selected") == "o2"
     click_world(page, 0.33, -0.05)
-    action = fut.result(5)
+    action = fut.result(5).action
     assert action.object == "o2" and abs(action.x - 0.33) < MM and abs(action.y + 0.05) < MM
 
 
@@ -278,7 +280,7 @@ def test_every_tab_sees_the_same_state(console, ask, open_page):
     b.wait_for_selector("#view[data-robot='3']")
     goal = obj(OTHER, OTHER.goal)
     click_world(b, goal.x, goal.y)
-    assert fut3.result(5) == HighLevelAction(OTHER.goal)
+    assert fut3.result(5).action == HighLevelAction(OTHER.goal)
     for page in (a, b):
         page.wait_for_selector("#robots li[data-robot='3'][data-waiting='false']")
         show(page, 0)
@@ -287,7 +289,7 @@ def test_every_tab_sees_the_same_state(console, ask, open_page):
     o1 = obj(SCENE, "o1")
     click_world(a, o1.x, o1.y)
     click_world(a, 0.3, 0.0)
-    assert fut0.result(5).object == "o1"
+    assert fut0.result(5).action.object == "o1"
     b.wait_for_selector("#robots li[data-robot='0'][data-phase='planning'][data-waiting='false']")
     assert a.evaluate(robots) == b.evaluate(robots)
 

@@ -53,14 +53,15 @@ def test_heuristic_finds_the_blocker_and_a_place_outside_the_swept_volume():
 
 
 def test_an_action_makes_a_stalled_planner_succeed():
-    s = random_scene("ch4", 10)           # autonomous needs ~30 iterations and restarts on this one
+    s = random_scene("ch4", 76)           # autonomous is still stuck after 20 iterations and 3 restarts on this one
     bm = make_batch_model(s)
     lines = []
-    auto = solve(s, PlannerConfig(time_limit=120, max_iterations=8), backend="native", bm=bm, log=lines.append)
+    auto = solve(s, PlannerConfig(time_limit=120, max_iterations=12), backend="native", bm=bm, log=lines.append)
     assert not auto.success and auto.failure == "optimisation"
     assert any("local-min" in l for l in lines)
-    op = SimulatedOperator({0: bm}, seed=0)
-    hitl = solve(s, PlannerConfig(planner="or-hitl-adaptive", time_limit=120, max_iterations=8, ask_min_iterations=2), backend="native", bm=bm, operator=op)
+    op = SimulatedOperator(seed=0)
+    hitl = solve(s, PlannerConfig(planner="or-hitl-adaptive", time_limit=120, max_iterations=12, ask_min_iterations=2),
+                 backend="native", bm=bm, operator=op)
     assert hitl.success, hitl.failure
     assert hitl.human_inputs >= 1 and hitl.operator == "simulated"
     assert hitl.human_time_s > 0 and hitl.first_help_iteration is not None
