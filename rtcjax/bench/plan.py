@@ -5,7 +5,8 @@ executed with the autonomous planner, twice in the same run:
 
 * ``fleet`` — `solve_fleet` over all R: one batched call per iteration;
 * ``one-at-a-time`` — `solve` of each scene in turn (the one-robot loop) on
-  the same backend, the baseline.
+  the same backend, the baseline; for large R on the first ``baseline_max``
+  scenes only (its rate, problems solved per wall second, is what compares).
 
 Both are timed as wall seconds of the whole run after a warm-up that
 compiles every program of that shape (JIT compiles are not counted). Numbers:
@@ -47,7 +48,8 @@ def _timed(fn) -> tuple[float, object]:
 
 
 def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, preset: str = "ch4", seed: int = 0,
-        baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None) -> list[PlanRow]:
+        baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None,
+        baseline_max: int | None = None) -> list[PlanRow]:
     cfg = load("autonomous", {"time_limit": time_limit})
     warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
     rows: list[PlanRow] = []
@@ -63,19 +65,21 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
             solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
             one_stats: dict = {"rollouts": 0}
 
+            subset = scenes[: baseline_max or R]
+
             def one_by_one():
                 out = []
-                for s in scenes:
+                for s in subset:
                     st: dict = {}
                     out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st)[0])
                     one_stats["rollouts"] += st["rollouts"]
                 return out
 
             w1, res1 = _timed(one_by_one)
-            single = _row(R, backend, "one-at-a-time", res1, w1, one_stats["rollouts"])
+            single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"])
             fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
             rows.append(single)
-            log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{R} solved in {w1:7.2f} s")
+            log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{len(subset)} solved in {w1:7.2f} s")
         if on_row is not None:
             on_row(rows)
     return rows
@@ -88,7 +92,7 @@ def _row(R, backend, mode, results, wall, rollouts) -> PlanRow:
 
 
 def table(rows: list[PlanRow]) -> str:
-    lines = ["| robots R | backend | mode | solved | wall s | solved / s | median planning s | rollouts / s | fleet ÷ one-at-a-time |",
+    lines = ["| problems | backend | mode | solved | wall s | solved / s | median planning s | rollouts / s | fleet ÷ one-at-a-time |",
              "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.2f}×"

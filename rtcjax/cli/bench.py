@@ -70,6 +70,7 @@ def bench_plan(
     time_limit: float = typer.Option(60.0, help="seconds per problem"),
     preset: str = typer.Option("ch4", help="scene preset of the problems (seeds 0 … R−1)"),
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="also solve the R problems one at a time"),
+    baseline_max: Optional[int] = typer.Option(None, help="the one-at-a-time baseline solves at most this many of the R problems"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
     out: Optional[Path] = typer.Option(None, "--out", help="also write the JSON here, rewritten after every fleet size"),
 ):
@@ -90,7 +91,9 @@ def bench_plan(
     hw = hardware()
     log = (lambda s: print(s, file=sys.stderr)) if as_json else print
     on_row = None if out is None else (lambda rows: bp.write_json(out, rows, hw))
-    rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row)
+    if baseline_max is not None and baseline_max < 1:
+        _fail(f"--baseline-max must be at least 1, got {baseline_max}")
+    rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max)
     if as_json:
         from dataclasses import asdict
 
