@@ -21,7 +21,7 @@ import uvicorn
 from ..human.operator import Answer, HelpRequest
 from ..optim.subgoal import HighLevelAction
 from ..scene.spec import Scene
-from .server import create_app
+from .server import HARD_MAX_MESSAGE, create_app
 from .state import ConsoleState
 
 log = logging.getLogger(__name__)
@@ -76,10 +76,12 @@ class ConsoleOperator:
         """Serve in a background thread; returns once the server accepts connections."""
         if self._thread is not None:
             raise RuntimeError("console already started")
-        config = uvicorn.Config(create_app(self.state, self.token), host=self.host, port=self.port,
-                                log_level="warning", timeout_graceful_shutdown=2)
+        config = uvicorn.Config(None, host=self.host, port=self.port, log_level="warning",
+                                timeout_graceful_shutdown=2, ws_max_size=HARD_MAX_MESSAGE)
         sock = config.bind_socket()
         self.port = sock.getsockname()[1]
+        # The app learns the bound port for its Origin check.
+        config.app = create_app(self.state, self.token, host=self.host, port=self.port)
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]},
                                         name=f"rtc-console:{self.port}", daemon=True)

@@ -7,6 +7,22 @@ state), ``/ws`` the websocket. With a token, ``/`` and ``/ws`` need
 change, to every page; a page sends ``{"type": "action", "robot", "request",
 "object", "x", "y"}`` and gets back ``{"type": "accepted", …}`` or
 ``{"type": "error", "message"}`` (the `validate_action` message).
+
+Origins: a browser always sends ``Origin`` on a websocket handshake, and any
+page the operator has open could try to open ``/ws``. The handshake is refused
+(HTTP 403) unless ``Origin`` is the console's own address: scheme ``http``,
+the console's port, and as host the address it listens on, or a loopback name
+(``localhost``, ``127.0.0.1``, ``[::1]``) when it listens on loopback or on
+every address; off loopback (where a token is required) also the ``Host`` the
+browser used. A handshake *without* ``Origin`` is accepted: only non-browser
+clients (scripts, tests) omit it, they cannot be steered by a web page, and
+with a token they still have to present it.
+
+Messages: text frames of at most `MAX_MESSAGE` characters holding JSON nested
+at most `MAX_DEPTH` deep; anything else (a binary frame, a message too large or
+too deep, not JSON) is answered with an error and the connection stays open.
+Frames above `HARD_MAX_MESSAGE` bytes are refused by uvicorn itself (close
+code 1009).
 """
 
 from __future__ import annotations
@@ -17,6 +33,7 @@ import hmac
 import json
 import logging
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, PlainTextResponse, Response
@@ -28,6 +45,80 @@ from .state import ConsoleState
 STATIC = Path(__file__).parent / "static"
 NO_CACHE = {"Cache-Control": "no-store"}
 log = logging.getLogger(__name__)
+MAX_MESSAGE = 64 * 1024  # characters of one message from a page (an action is ~100)
+MAX_DEPTH = 8  # JSON nesting of one message (an action is 1 deep)
+HARD_MAX_MESSAGE = 1024 * 1024  # bytes of one websocket frame; uvicorn closes the connection above
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+WILDCARDS = ("0.0.0.0", "::", "")
+
+
+def _host_port(netloc: str, default_port: int) -> tuple[str, int] | None:
+    """("host", port) of "host[:port]" (lower-case host, brackets stripped); None if malformed."""
+    try:
+        u = urlsplit(f"//{netloc}")
+        host, port = u.hostname, u.port
+    except ValueError:
+        return None
+    if not host:
+        return None
+    return host.lower(), default_port if port is None else port
+
+
+def origin_allowed(origin: str | None, host_header: str | None, bind_host: str, port: int | None) -> bool:
+    """Whether a websocket handshake with ``Origin: origin`` comes from the console's own page.
+
+    ``bind_host``/``port``: where the console listens (``port`` None: any
+    port, for an app not bound yet); ``host_header``: the request's ``Host``.
+    A missing ``Origin`` (``None``) is allowed: see the module docstring.
+    """
+    if origin is None:
+        return True
+    try:
+        u = urlsplit(origin.strip())
+        host, oport = u.hostname, u.port
+    except ValueError:
+        return False
+    if u.scheme != "http" or not host or u.path not in ("", "/") or u.query or u.username or u.password:
+        return False
+    host, oport = host.lower(), 80 if oport is None else oport
+    if port is not None and oport != port:
+        return False
+    from .operator import is_loopback  # here: operator imports this module
+
+    bind = bind_host.strip("[]").lower()
+    if host == bind:
+        return True
+    if (bind in WILDCARDS or is_loopback(bind)) and host in LOOPBACK_NAMES:
+        return True
+    if bind in WILDCARDS or not is_loopback(bind):
+        # Off loopback a token guards the socket; the page's own address is whatever name the browser used.
+        own = _host_port(host_header or "", 80)
+        return own is not None and own == (host, oport)
+    return False
+
+
+def _too_deep(text: str, limit: int) -> bool:
+    """True if the JSON text nests arrays/objects more than ``limit`` deep (strings skipped)."""
+    if text.count("[") + text.count("{") <= limit:
+        return False
+    depth, in_string, escaped = 0, False, False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return True
+        elif ch in "]}":
+            depth -= 1
+    return False
 
 
 class _Client:
@@ -42,12 +133,20 @@ class _Client:
             await self.ws.send_text(text)
 
 
+def _error(message: str, **kw) -> dict:
+    return {"type": "error", **kw, "message": message}
+
+
 def handle(state: ConsoleState, text: str) -> dict:
     """Answer one message from a page (an action) with an "accepted" or "error" reply."""
+    if len(text) > MAX_MESSAGE:
+        return _error(f"message too large ({len(text)} characters; at most {MAX_MESSAGE})")
+    if _too_deep(text, MAX_DEPTH):
+        return _error(f"message nested too deeply (at most {MAX_DEPTH} levels of JSON arrays/objects)")
     try:
         msg = json.loads(text)
-    except ValueError:
-        return {"type": "error", "message": "malformed message (not JSON)"}
+    except (ValueError, RecursionError):
+        return _error("malformed message (not JSON)")
     if not isinstance(msg, dict) or msg.get("type") != "action":
         return {"type": "error", "message": "unknown message; expected an action"}
     robot = msg.get("robot")
@@ -58,8 +157,12 @@ def handle(state: ConsoleState, text: str) -> dict:
     return {"type": "accepted", "robot": robot, "action": action.to_json(), "message": f"robot {robot}: {text}"}
 
 
-def create_app(state: ConsoleState, token: str | None = None) -> FastAPI:
-    """The app serving ``state``; ``token`` (if any) is required on ``/`` and ``/ws``."""
+def create_app(state: ConsoleState, token: str | None = None, host: str = "127.0.0.1",
+               port: int | None = None) -> FastAPI:
+    """The app serving ``state``; ``token`` (if any) is required on ``/`` and ``/ws``.
+
+    ``host``/``port``: where it listens, for the ``Origin`` check (`origin_allowed`).
+    """
     clients: set[_Client] = set()
     dirty = asyncio.Event()
 
@@ -100,8 +203,13 @@ def create_app(state: ConsoleState, token: str | None = None) -> FastAPI:
 
     @app.websocket("/ws")
     async def socket(ws: WebSocket) -> None:
-        if not authorised(ws.query_params):
+        origin = ws.headers.get("origin")
+        if not origin_allowed(origin, ws.headers.get("host"), host, port):
+            log.warning("refused a websocket from origin %r (not this console's page)", origin)
             await ws.close(code=1008)  # before accept: the handshake is refused with HTTP 403
+            return
+        if not authorised(ws.query_params):
+            await ws.close(code=1008)
             return
         await ws.accept()
         client = _Client(ws)
@@ -109,7 +217,18 @@ def create_app(state: ConsoleState, token: str | None = None) -> FastAPI:
         try:
             await client.send(json.dumps(state.snapshot()))
             while True:
-                reply = handle(state, await ws.receive_text())
+                msg = await ws.receive()
+                if msg["type"] == "websocket.disconnect":
+                    break
+                text = msg.get("text")
+                if text is None:
+                    reply = _error("binary frames are not accepted; send the action as JSON text")
+                else:
+                    try:
+                        reply = handle(state, text)
+                    except Exception as e:  # a bug here must not drop the page's connection
+                        log.exception("console: error handling a message")
+                        reply = _error(f"internal error handling the message ({type(e).__name__}); see the server log")
                 await client.send(json.dumps(reply))
         except WebSocketDisconnect:
             pass
@@ -120,4 +239,4 @@ def create_app(state: ConsoleState, token: str | None = None) -> FastAPI:
     return app
 
 
-__all__ = ["STATIC", "create_app", "handle"]
+__all__ = ["HARD_MAX_MESSAGE", "MAX_DEPTH", "MAX_MESSAGE", "STATIC", "create_app", "handle", "origin_allowed"]

@@ -50,6 +50,12 @@ def describe(action: HighLevelAction, scene: Scene | None) -> str:
     return f"push {action.object} to ({action.x:.3f}, {action.y:.3f})"
 
 
+def _short(value, limit: int = 40) -> str:
+    """``repr(value)``, cut to ``limit`` characters (for one-line messages)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _robot_id(robot) -> int:
     if isinstance(robot, bool) or not isinstance(robot, int):
         raise ValueError(f"robot: expected an integer id, got {robot!r}")
@@ -176,18 +182,27 @@ class ConsoleState:
         On success the asker's future gets the action and the robot goes to
         "planning" (until the planner's next `update`).
         """
+        if isinstance(robot, bool) or not isinstance(robot, int):
+            raise ActionError(f"robot: expected an integer id, got {_short(robot)}")
+        if isinstance(request_id, bool) or not isinstance(request_id, int):
+            raise ActionError(f"request: expected an integer id, got {_short(request_id)}")
         if not isinstance(obj, str):
-            raise ActionError(f"object: expected a name, got {obj!r}")
+            raise ActionError(f"object: expected a name, got {_short(obj)}")
         with self._lock:
-            r = self._robots.get(robot) if isinstance(robot, int) else None
-            p = r.pending if r is not None else None
-            if p is None or p.id != request_id:
+            r = self._robots.get(robot)
+            if r is None:
+                known = ", ".join(map(str, sorted(self._robots))) or "none yet"
+                raise ActionError(f"robot {robot} does not exist (robots: {known})")
+            p = r.pending
+            if p is None:
+                raise ActionError(f"robot {robot} is not waiting for help")
+            if p.id != request_id:
                 raise ActionError(f"robot {robot} is not waiting for this request any more (answered elsewhere?)")
             scene = r.scene
             if obj == scene.goal:
                 action = HighLevelAction(obj)
             elif any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in (x, y)):
-                raise ActionError(f"target ({x}, {y}) is not a point")
+                raise ActionError(f"target ({_short(x)}, {_short(y)}) is not a point")
             else:
                 action = HighLevelAction(obj, float(x), float(y))
             validate_action(scene, action)

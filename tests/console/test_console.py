@@ -9,6 +9,7 @@ the page's own world→canvas mapping (``window.rtcWorldToCanvas``).
 from __future__ import annotations
 
 import asyncio
+import json
 import concurrent.futures
 import math
 import os
@@ -359,3 +360,147 @@ def test_token_is_enforced(browser, planner_loop):
     # Stopping the console fails the open request instead of leaving it hanging.
     with pytest.raises(RuntimeError, match="stopped"):
         fut.result(5)
+
+
+# -- hardening: origins, message limits, ids ------------------------------------------
+
+
+def _ws(op: ConsoleOperator, origin: str | None = None, **kw):
+    headers = {"Origin": origin} if origin is not None else None
+    return websockets.sync.client.connect(f"ws://127.0.0.1:{op.port}/ws", origin=None, additional_headers=headers,
+                                          open_timeout=5, proxy=None, **kw)
+
+
+def _refused(op: ConsoleOperator, origin: str) -> int:
+    with pytest.raises(InvalidStatus) as e:
+        _ws(op, origin)
+    return e.value.response.status_code
+
+
+def test_websocket_origin_must_be_the_consoles_own(console):
+    port = console.port
+    for own in (f"http://127.0.0.1:{port}", f"http://localhost:{port}", f"http://[::1]:{port}",
+                f"http://LOCALHOST:{port}/"):
+        with _ws(console, own) as c:
+            assert json.loads(c.recv(5))["type"] == "state", own
+    for other in (f"http://127.0.0.1:{port + 1}", f"http://127.0.0.1", f"https://127.0.0.1:{port}",
+                  f"http://evil.example:{port}", "null", "file://", f"http://127.0.0.1:{port}.evil.example",
+                  f"http://user@127.0.0.1:{port}", "not a url"):
+        assert _refused(console, other) == 403, other
+    # No Origin at all: not a browser (browsers always send one), so nothing a web page can abuse.
+    with _ws(console) as c:
+        assert json.loads(c.recv(5))["type"] == "state"
+
+
+def test_origin_off_loopback_is_the_host_the_browser_used():
+    from rtcjax.console.server import origin_allowed
+
+    assert origin_allowed("http://robots.lab:8000", "robots.lab:8000", "0.0.0.0", 8000)
+    assert origin_allowed("http://192.168.1.5:8000", "192.168.1.5:8000", "192.168.1.5", 8000)
+    assert not origin_allowed("http://evil.example:8000", "robots.lab:8000", "0.0.0.0", 8000)
+    assert not origin_allowed("http://robots.lab:8001", "robots.lab:8001", "0.0.0.0", 8000)
+    # On loopback the Host header is not trusted (DNS rebinding: evil.example resolving to 127.0.0.1).
+    assert not origin_allowed("http://evil.example:8000", "evil.example:8000", "127.0.0.1", 8000)
+
+
+ATTACK_PAGE = """<!doctype html><title>loading</title><script>
+const ws = new WebSocket("ws://127.0.0.1:%(port)d/ws");
+ws.onopen = () => { document.title = "open";
+  ws.send(JSON.stringify({type: "action", robot: 0, request: %(request)d, object: "%(goal)s", x: 0, y: 0})); };
+ws.onclose = (e) => { if (document.title !== "open") document.title = "refused " + e.code; };
+</script>"""
+
+
+def test_a_page_from_another_origin_cannot_open_the_websocket(console, ask, open_page):
+    import http.server
+
+    fut = ask(0)
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    body = (ATTACK_PAGE % {"port": console.port, "request": req, "goal": SCENE.goal}).encode()
+
+    class Page(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *a):
+            pass
+
+    other = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Page)
+    thread = threading.Thread(target=other.serve_forever, daemon=True)
+    thread.start()
+    try:
+        page = open_page()  # the console's own page still works
+        show(page, 0)
+        evil = page.context.new_page()
+        evil.goto(f"http://127.0.0.1:{other.server_address[1]}/")
+        evil.wait_for_function("() => document.title.startsWith('refused') || document.title === 'open'")
+        assert evil.title().startswith("refused"), evil.title()
+        evil.close()
+    finally:
+        other.shutdown()
+        other.server_close()
+        thread.join(5)
+    time.sleep(0.2)
+    assert not fut.done() and console.state.waiting() == [0]
+    # The console's own page can still answer.
+    goal = obj(SCENE, SCENE.goal)
+    click_world(page, goal.x, goal.y)
+    assert fut.result(5).action == HighLevelAction(SCENE.goal)
+
+
+def test_bad_messages_get_an_error_and_the_connection_stays(console, ask):
+    from rtcjax.console.server import MAX_MESSAGE
+
+    fut = ask(0)
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    with _ws(console, f"http://127.0.0.1:{console.port}") as c:
+        assert json.loads(c.recv(5))["type"] == "state"
+
+        def reply(data) -> dict:
+            c.send(data)
+            for _ in range(50):  # skip state broadcasts
+                m = json.loads(c.recv(5))
+                if m["type"] != "state":
+                    return m
+            raise AssertionError("no reply")
+
+        cases = [
+            (b"\x00\x01binary", "binary frames are not accepted"),
+            ("[" * 100000, "message too large"),
+            ("[" * 1000, "nested too deeply"),
+            ('{"a": ' * 20 + "1" + "}" * 20, "nested too deeply"),
+            ("x" * (MAX_MESSAGE + 1), "message too large"),
+            ("{not json", "not JSON"),
+            ("[1, 2]", "expected an action"),
+            ('{"type": "action", "s": "[[[[[[[[[[[[[[[[[[[[[["}', "robot: expected an integer id"),
+        ]
+        for data, expect in cases:
+            m = reply(data)
+            assert m["type"] == "error" and expect in m["message"], (data[:20], m)
+            assert "\n" not in m["message"]
+        # Still usable: a valid action goes through on the same connection.
+        m = reply(json.dumps({"type": "action", "robot": 0, "request": req, "object": SCENE.goal, "x": 0, "y": 0}))
+        assert m["type"] == "accepted", m
+    assert fut.result(5).action == HighLevelAction(SCENE.goal)
+
+
+def test_unknown_or_mistyped_robot_ids_say_so(console, ask):
+    fut = ask(0)
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    console.update(4, "executing", OTHER)
+    with pytest.raises(ActionError, match=r"^robot 99 does not exist"):
+        console.state.submit(99, req, SCENE.goal, 0, 0)
+    for bad in ("0", 0.0, True, None, [0]):
+        with pytest.raises(ActionError, match=r"^robot: expected an integer id, got "):
+            console.state.submit(bad, req, SCENE.goal, 0, 0)
+    with pytest.raises(ActionError, match=r"^request: expected an integer id, got '1'"):
+        console.state.submit(0, "1", SCENE.goal, 0, 0)
+    with pytest.raises(ActionError, match=r"^robot 4 is not waiting for help"):
+        console.state.submit(4, req, OTHER.goal, 0, 0)
+    with pytest.raises(ActionError, match="not waiting for this request any more"):
+        console.state.submit(0, req + 1000, SCENE.goal, 0, 0)
+    assert not fut.done()
