@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import itertools
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from typing import Callable
 from ..optim.phases import PHASES
 from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from ..human.operator import HelpRequest
+from ..scene.geometry import Circle, separation
 from ..scene.spec import Scene
 from .view import as_plan, scene_view
 
@@ -48,6 +50,27 @@ def describe(action: HighLevelAction, scene: Scene | None) -> str:
     if scene is not None and action.is_reach(scene):
         return f"reach for {action.object}"
     return f"push {action.object} to ({action.x:.3f}, {action.y:.3f})"
+
+
+def check_push(scene: Scene, action: HighLevelAction) -> None:
+    """Refuse, with `ActionError`, a push that does nothing or lands on another object.
+
+    Beyond `validate_action`: the object's footprint at the target must not
+    cover its own current centre (a push by less than its size is a no-op) nor
+    another object's centre. A reach passes.
+    """
+    if action.is_reach(scene):
+        return
+    o = scene.objects[scene.names.index(action.object)]
+    fp = o.footprint(x=action.x, y=action.y)
+    at = f"({action.x:.3f}, {action.y:.3f})"
+    if separation(fp, Circle(o.x, o.y, 0.0)) < 0:
+        moved = math.hypot(action.x - o.x, action.y - o.y)
+        raise ActionError(f"pushing {o.name} to {at} moves it only {moved:.3f} m, less than its own size: "
+                          f"click farther from it")
+    for other in scene.objects:
+        if other.name != o.name and separation(fp, Circle(other.x, other.y, 0.0)) < 0:
+            raise ActionError(f"{o.name} at {at} would land on {other.name}: pick a free spot")
 
 
 def _short(value, limit: int = 40) -> str:
@@ -206,6 +229,7 @@ class ConsoleState:
             else:
                 action = HighLevelAction(obj, float(x), float(y))
             validate_action(scene, action)
+            check_push(scene, action)
             if not p.future.set_running_or_notify_cancel():
                 raise ActionError(f"robot {robot} stopped waiting")
             p.future.set_result(action)
@@ -246,4 +270,4 @@ class ConsoleState:
         return [rid for _, rid in sorted(items)]
 
 
-__all__ = ["PHASES", "ConsoleState", "describe"]
+__all__ = ["PHASES", "ConsoleState", "check_push", "describe"]

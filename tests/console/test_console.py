@@ -253,13 +253,16 @@ def test_invalid_clicks_show_the_reason_and_keep_waiting(console, ask, open_page
     click_world(page, s.x_min - 0.06, 0.25)
     assert "outside the shelf interior" in message(page, "outside the shelf")
     # An object, then a target inside the back wall.
+    click_world(page, o2.x, o2.y)
     click_world(page, *wall_point(SCENE, "wall_back"))
     assert "inside wall_back" in message(page, "inside wall_back")
     time.sleep(0.2)
     assert not fut.done()
     assert page.get_attribute("#robots li[data-robot='0']", "data-waiting") == "true"
     assert console.state.waiting() == [0]
-    # Nothing was lost: the object is still selected and a valid point finishes the push.
+    # A refused target ends the selection (the next click picks an object again); a valid push still goes through.
+    assert page.get_attribute("#view", "data-selected") == ""
+    click_world(page, o2.x, o2.y)
     assert page.get_attribute("#view", "data-selected") == "o2"
     click_world(page, 0.33, -0.05)
     action = fut.result(5).action
@@ -504,3 +507,35 @@ def test_unknown_or_mistyped_robot_ids_say_so(console, ask):
     with pytest.raises(ActionError, match="not waiting for this request any more"):
         console.state.submit(0, req + 1000, SCENE.goal, 0, 0)
     assert not fut.done()
+
+
+def test_no_op_and_overlapping_pushes_are_refused(console, ask, open_page):
+    fut = ask(0)
+    page = open_page()
+    show(page, 0)
+    o1, o2 = obj(SCENE, "o1"), obj(SCENE, "o2")
+    # o1 onto its own position: refused, and the selection ends, so a second click selects instead of re-sending.
+    click_world(page, o1.x, o1.y)
+    assert page.get_attribute("#view", "data-selected") == "o1"
+    click_world(page, o1.x + 0.3 * o1.radius, o1.y)
+    text = message(page, "moves it only")
+    assert text.startswith("pushing o1 to (") and "less than its own size" in text
+    page.wait_for_function("() => document.getElementById('view').dataset.selected === ''")
+    click_world(page, o1.x, o1.y)
+    assert page.get_attribute("#view", "data-selected") == "o1"
+    # o1 onto o2's centre: refused.
+    click_world(page, o2.x, o2.y)
+    assert message(page, "would land on").startswith("o1 at (") and "would land on o2" in page.inner_text("#message")
+    time.sleep(0.2)
+    assert not fut.done() and console.state.waiting() == [0]
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    with pytest.raises(ActionError, match="moves it only 0.000 m"):
+        console.state.submit(0, req, "o1", o1.x, o1.y)
+    with pytest.raises(ActionError, match=f"would land on {SCENE.goal}"):
+        goal = obj(SCENE, SCENE.goal)
+        console.state.submit(0, req, "o1", goal.x + 0.5 * o1.radius, goal.y)
+    assert not fut.done()
+    assert page.get_attribute("#view", "data-selected") == ""
+    click_world(page, o1.x, o1.y)
+    click_world(page, 0.33, -0.05)
+    assert fut.result(5).action.object == "o1"

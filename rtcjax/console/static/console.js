@@ -67,7 +67,10 @@
       if (selected && (!r || r.robot !== selected.robot || r.request !== selected.request)) selected = null;
       render();
     } else if (msg.type === "error") {
+      // A refused target ends the selection: the next click picks an object again, never re-sends a push.
+      selected = null;
       say(msg.message, "error");
+      if (state) { renderInfo(); draw(); }
     } else if (msg.type === "accepted") {
       selected = null;
       say(`sent: ${msg.message}`, "ok");
