@@ -287,7 +287,10 @@ def test_every_tab_sees_the_same_state(console, ask, open_page):
     assert fut3.result(5).action == HighLevelAction(OTHER.goal)
     for page in (a, b):
         page.wait_for_selector("#robots li[data-robot='3'][data-waiting='false']")
-        show(page, 0)
+    show(a, 0)
+    assert b.get_attribute("#view", "data-robot") == "3"  # the view stays where the person put it
+    b.click("#robots li[data-robot='0']")
+    show(b, 0)
     assert not fut0.done()
     # Tab a answers robot 0; tab b sees it stop waiting.
     o1 = obj(SCENE, "o1")
@@ -539,3 +542,34 @@ def test_no_op_and_overlapping_pushes_are_refused(console, ask, open_page):
     click_world(page, o1.x, o1.y)
     click_world(page, 0.33, -0.05)
     assert fut.result(5).action.object == "o1"
+
+
+def test_answering_a_robot_does_not_switch_the_view(console, ask, open_page):
+    fut0 = ask(0)
+    fut1 = ask(1, scene=OTHER)
+    page = open_page()
+    show(page, 0)  # the longest-waiting robot is shown first
+    assert page.inner_text("#next") == "Next waiting: robot 1 (N)"
+    goal = obj(SCENE, SCENE.goal)
+    click_world(page, goal.x, goal.y)
+    assert fut0.result(5).action == HighLevelAction(SCENE.goal)
+    page.wait_for_selector("#robots li[data-robot='0'][data-waiting='false']")
+    time.sleep(0.3)
+    assert page.get_attribute("#view", "data-robot") == "0"
+    assert "robot 1 is waiting: press N" in page.inner_text("#hint")
+    # A second click lands in robot 0's view, which is not waiting: nothing is sent for robot 1.
+    click_world(page, goal.x, goal.y)
+    assert "robot 0 is not waiting" in message(page, "not waiting")
+    time.sleep(0.2)
+    assert not fut1.done() and console.state.waiting() == [1]
+    # Switching is explicit: the N key (or the button, or the list).
+    page.keyboard.press("n")
+    show(page, 1)
+    assert page.is_disabled("#next")
+    page.click("#robots li[data-robot='0']")
+    page.wait_for_selector("#view[data-robot='0']")
+    page.click("#next")
+    show(page, 1)
+    g1 = obj(OTHER, OTHER.goal)
+    click_world(page, g1.x, g1.y)
+    assert fut1.result(5).action == HighLevelAction(OTHER.goal)

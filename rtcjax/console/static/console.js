@@ -16,7 +16,7 @@
 
   let state = null;          // last {"type": "state"} snapshot
   let receivedAt = 0;        // performance.now() when it came
-  let chosen = null;         // {robot, request} picked in the list, or null: the longest-waiting robot
+  let shownId = null;        // the robot shown: set once at the start, then only by the person (list, Next)
   let selected = null;       // {robot, request, name}: the object of the first click
   let hover = null;          // world point under the mouse
   let tf = { scale: 100, xHi: 1, yHi: 1 };  // world → canvas transform (CSS px)
@@ -31,17 +31,35 @@
   window.rtcCurrentRobot = () => { const r = current(); return r ? r.robot : null; };
 
   // -- which robot is shown ----------------------------------------------------
+  // The view never switches by itself (a click meant for one robot must not land in another's view):
+  // the first robot shown is the longest-waiting one (else the first); then only a click in the robot
+  // list or "Next waiting" (N) changes it.
+  function waitingRobots() {
+    return state.robots.filter((r) => r.waiting).sort((a, b) => b.waiting_s - a.waiting_s || a.robot - b.robot);
+  }
+
   function current() {
     if (!state) return null;
-    const robots = state.robots;
-    if (chosen) {
-      const r = robots.find((r) => r.robot === chosen.robot);
-      // A pick of a waiting robot lasts until that request is answered.
-      if (r && (chosen.request === null || r.request === chosen.request)) return r;
-      chosen = null;
+    if (shownId === null) {
+      const first = waitingRobots()[0] || state.robots[0];
+      if (!first) return null;
+      shownId = first.robot;
     }
-    const waiting = robots.filter((r) => r.waiting).sort((a, b) => b.waiting_s - a.waiting_s || a.robot - b.robot);
-    return waiting[0] || robots[0] || null;
+    return state.robots.find((r) => r.robot === shownId) || null;
+  }
+
+  function showRobot(id) {
+    if (id === shownId) return;
+    shownId = id;
+    selected = null;
+    say("", "info");
+    render();
+  }
+
+  // The next waiting robot after the shown one (longest-waiting first), or null.
+  function nextWaiting() {
+    const others = waitingRobots().filter((r) => r.robot !== shownId);
+    return others[0] || null;
   }
 
   function waitedS(r) { return r.waiting ? r.waiting_s + (performance.now() - receivedAt) / 1000 : null; }
@@ -106,7 +124,7 @@
       const phase = document.createElement("span"); phase.className = "phase"; phase.textContent = r.phase;
       const wait = document.createElement("span"); wait.className = "wait";
       li.append(name, phase, wait);
-      li.addEventListener("click", () => { chosen = { robot: r.robot, request: r.request }; selected = null; render(); });
+      li.addEventListener("click", () => showRobot(r.robot));
       return li;
     });
     $("robots").replaceChildren(...items);
@@ -145,13 +163,20 @@
       info = `robot ${r.robot} · ${r.phase}` + (s === null ? "" : ` ${Math.floor(s)} s`);
       if (r.reason) info += ` · ${r.reason}`;
       if (r.message) info += ` · ${r.message}`;
-      if (!r.waiting) hint = r.last_action ? `last action: ${r.last_action}` : "Not waiting for help.";
+      if (!r.waiting) {
+        hint = r.last_action ? `last action: ${r.last_action}` : "Not waiting for help.";
+        const n = nextWaiting();
+        if (n) hint += ` · robot ${n.robot} is waiting: press N or click it in the list`;
+      }
       else if (selected) hint = `Now click where ${selected.name} should go (Esc cancels).`;
       else hint = `Click an object to push, or the goal (${r.scene.goal}) to reach now.`;
     }
     $("info").textContent = info;
     $("hint").textContent = hint;
     $("cancel").disabled = !selected;
+    const next = state ? nextWaiting() : null;
+    $("next").disabled = !next;
+    $("next").textContent = next ? `Next waiting: robot ${next.robot} (N)` : "Next waiting (N)";
     canvas.classList.toggle("idle", !(r && r.waiting));
     canvas.dataset.robot = r ? String(r.robot) : "";
     canvas.dataset.selected = selected ? selected.name : "";
@@ -313,8 +338,14 @@
   canvas.addEventListener("contextmenu", (e) => { e.preventDefault(); cancel(); });
   canvas.addEventListener("mousemove", (e) => { hover = eventWorld(e); if (selected) draw(); });
   canvas.addEventListener("mouseleave", () => { hover = null; if (selected) draw(); });
-  document.addEventListener("keydown", (e) => { if (e.key === "Escape") cancel(); });
+  function showNext() { const n = state ? nextWaiting() : null; if (n) showRobot(n.robot); }
+  document.addEventListener("keydown", (e) => {
+    if (e.ctrlKey || e.metaKey || e.altKey) return;
+    if (e.key === "Escape") cancel();
+    else if (e.key === "n" || e.key === "N") showNext();
+  });
   $("cancel").addEventListener("click", cancel);
+  $("next").addEventListener("click", showNext);
   window.addEventListener("resize", () => { if (state) { layout(); draw(); } });
   setInterval(tick, 250);
   connect();
