@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import signal
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -21,9 +23,14 @@ def console_cmd(
     time_limit: float = typer.Option(180.0, help="per robot: planning + human + execution seconds"),
     seed: int = typer.Option(0, help="optimiser and world seed"),
     json_out: Optional[Path] = typer.Option(None, "--json", help="write every robot's result as JSON here"),
+    exit_when_done: bool = typer.Option(False, "--exit-when-done",
+                                        help="exit once every robot is done instead of serving the final state"),
 ):
     """Run each scene as a robot of one fleet and let a person guide them from a browser page.
 
+    When every robot is done the page keeps showing the final state until
+    Ctrl-C (or SIGTERM); ``--exit-when-done`` exits at once instead. The JSON
+    results are written as soon as the robots are done.
     Exit status: 0 when the robots are done (or Ctrl-C), 2 bad input.
     """
     from ..fleet.solve import solve_fleet
@@ -54,16 +61,35 @@ def console_cmd(
         op.start()
     except OSError as e:
         _fail(f"cannot serve on {host}:{port} ({e.strerror or e})")
+
+    def write_results() -> None:
+        if json_out is not None:
+            with _output(json_out) as tmp:
+                tmp.write_text(json.dumps({str(r): res.to_json() for r, res in sorted(results.items())}, indent=1))
+
+    written = False
+    previous_sigterm = signal.getsignal(signal.SIGTERM)
     try:
+        signal.signal(signal.SIGTERM, _interrupt)  # stop like Ctrl-C: the server shuts down, results are kept
         for r, s in enumerate(scenes):
             op.update(r, "planning", s)
         typer.echo(f"console: {op.url}  ({len(scenes)} robots, planner {planner}; Ctrl-C to stop)")
         solve_fleet(scenes, cfg, backend="native", seed=seed, operator=op, on_finish=finished,
                     on_update=lambda r, phase, scene, plan: op.update(r, phase, scene, plan))
+        write_results()
+        written = True
+        if not exit_when_done:
+            typer.echo(f"all robots done; the console still shows the final state at {op.url} (Ctrl-C to stop)")
+            while op.serving:  # until Ctrl-C / SIGTERM, or the server stops
+                time.sleep(0.2)
     except KeyboardInterrupt:
         typer.echo("stopped")
     finally:
         op.stop()
-    if json_out is not None:
-        with _output(json_out) as tmp:
-            tmp.write_text(json.dumps({str(r): res.to_json() for r, res in sorted(results.items())}, indent=1))
+        signal.signal(signal.SIGTERM, previous_sigterm)
+    if not written:
+        write_results()
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
