@@ -72,6 +72,7 @@ def console_cmd(
     try:
         signal.signal(signal.SIGTERM, _interrupt)  # stop like Ctrl-C: the server shuts down, results are kept
         for r, s in enumerate(scenes):
+            op.label(r, paths[r].name)
             op.update(r, "planning", s)
         typer.echo(f"console: {op.url}  ({len(scenes)} robots, planner {planner}; Ctrl-C to stop)")
         solve_fleet(scenes, cfg, backend="native", seed=seed, operator=op, on_finish=finished,

@@ -129,12 +129,17 @@ class ConsoleOperator:
             future.cancel()  # no-op once answered; withdraws the request if the caller gave up
 
     def update(self, robot: int, phase: str, scene: Scene, plan=(), *, opening: float | None = None) -> None:
-        """Show ``robot`` in ``phase`` ("planning", "waiting", "executing", "done", "failed") with its live scene.
+        """Show ``robot`` in ``phase`` (one of `PHASES`: "planning", "executing", "backing-off", "waiting",
+        "done", "failed") with its live scene.
 
         ``plan`` is the current plan's (n, 2) end-effector points (m); ``opening``
         the finger opening drawn, 0 … 1 (open by default).
         """
         self.state.update(robot, phase, scene, plan, opening)
+
+    def label(self, robot: int, label: str | None) -> None:
+        """Name ``robot`` on the page next to its id (e.g. its scene file's name); None removes it."""
+        self.state.set_label(robot, label)
 
     def report(self, robot: int, action: HighLevelAction, outcome: str) -> None:
         """Show on every page what became of ``action`` (e.g. "failed: o3 did not move")."""

@@ -24,6 +24,7 @@ from ..scene.spec import Scene
 from .view import as_plan, scene_view
 
 MAX_REPORTS = 50  # outcomes kept for the page, newest last
+MAX_LABEL = 120  # characters of a robot's label
 
 
 @dataclass
@@ -96,6 +97,7 @@ class ConsoleState:
         self._version = 0
         self._clock = clock
         self._listener: Callable[[], None] | None = None
+        self._labels: dict[int, str] = {}
 
     # -- plumbing ------------------------------------------------------------
     def set_listener(self, listener: Callable[[], None] | None) -> None:
@@ -136,6 +138,23 @@ class ConsoleState:
             raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
         with self._lock:
             self._set(robot, phase, scene, plan, opening)
+        self._changed()
+
+    def set_label(self, robot: int, label: str | None) -> None:
+        """Name ``robot`` on the page (e.g. its scene file); None removes the name. May precede its first update."""
+        robot = _robot_id(robot)
+        if label is not None:
+            if not isinstance(label, str):
+                raise ValueError(f"label: expected a string, got {type(label).__name__}")
+            label = " ".join(label.split())
+            if not label or len(label) > MAX_LABEL:
+                raise ValueError(f"label: expected 1 … {MAX_LABEL} characters, got {len(label)}")
+        with self._lock:
+            if label is None:
+                self._labels.pop(robot, None)
+            else:
+                self._labels[robot] = label
+            self._version += 1
         self._changed()
 
     def open_request(self, request: HelpRequest) -> concurrent.futures.Future:
@@ -250,6 +269,7 @@ class ConsoleState:
                 p = r.pending
                 robots.append({
                     "robot": rid,
+                    "label": self._labels.get(rid),
                     "phase": r.phase,
                     "phase_s": now - r.since,
                     "waiting": p is not None,

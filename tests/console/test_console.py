@@ -154,7 +154,8 @@ def wall_point(scene, wall: str, clearance: float = 0.03) -> tuple[float, float]
     """The centre line of ``wall`` at a spot at least ``clearance`` from every object (m)."""
     w = scene.shelf.walls()[wall]
     for i in range(41):
-        x, y = (w.x + w.hx * (i / 20 - 1), w.y) if w.hx > w.hy else (w.x, w.y + w.hy * (i / 20 - 1))
+        f = 0.9 * (i / 20 - 1)  # inside the wall, never on its end
+        x, y = (w.x + w.hx * f, w.y) if w.hx > w.hy else (w.x, w.y + w.hy * f)
         if all(math.hypot(x - o.x, y - o.y) > o.radius + clearance for o in scene.objects):
             return x, y
     raise AssertionError(f"no free spot on {wall}")
@@ -192,9 +193,9 @@ def test_page_shows_the_waiting_robot(console, ask, open_page):
     assert page.locator("#robots li[data-robot='0'] .wait").inner_text().endswith(" s")
     # The live scene was drawn: the goal's fill, an object's fill, empty shelf floor, the gripper palm.
     goal = obj(SCENE, SCENE.goal)
-    assert pixel(page, goal.x + 0.7 * goal.radius, goal.y) == (0xff, 0xca, 0x28)
+    assert pixel(page, goal.x, goal.y + 0.7 * goal.radius) == (0xff, 0xca, 0x28)  # off the label
     o1 = obj(SCENE, "o1")
-    assert pixel(page, o1.x + 0.7 * o1.radius, o1.y) == (0x90, 0xa4, 0xae)
+    assert pixel(page, o1.x, o1.y + 0.7 * o1.radius) == (0x90, 0xa4, 0xae)
     assert pixel(page, *free_point(SCENE)) == (0xef, 0xe6, 0xd2)
     palm = pixel(page, 0.095, 0.04)
     assert palm[2] > palm[0] + 40, palm  # gripper blue, not background
@@ -573,3 +574,42 @@ def test_answering_a_robot_does_not_switch_the_view(console, ask, open_page):
     g1 = obj(OTHER, OTHER.goal)
     click_world(page, g1.x, g1.y)
     assert fut1.result(5).action == HighLevelAction(OTHER.goal)
+
+
+def test_labels_orientation_and_legend(console, ask, open_page):
+    console.label(6, "shelf_a.json")
+    console.update(6, "backing-off", OTHER)
+    console.label(0, "walled.json")
+    try:
+        fut = ask(0)
+        page = open_page()
+        show(page, 0)
+        li = page.locator("#robots li[data-robot='0']")
+        assert li.locator(".label").inner_text() == "walled.json"
+        assert page.inner_text("#info").startswith("robot 0 (walled.json) · waiting")
+        back = page.locator("#robots li[data-robot='6']")
+        assert back.get_attribute("data-phase") == "backing-off" and back.locator(".phase").inner_text() == "backing off"
+        legend = page.inner_text("#legend")
+        for item in ("goal object", "movable object", "wall", "gripper", "end effector",
+                     "current plan (end-effector path)", "open front of the shelf", "x → forward"):
+            assert item in legend, item
+        # As in the PNGs (render.py): x (forward) to the right, y upwards.
+        to = lambda x, y: page.evaluate("([x, y]) => window.rtcWorldToCanvas(x, y)", [x, y])  # noqa: E731
+        a, b, c = to(0.3, 0.0), to(0.5, 0.0), to(0.3, 0.1)
+        assert b["x"] > a["x"] and b["y"] == a["y"]
+        assert c["y"] < a["y"] and c["x"] == a["x"]
+        back_wall = SCENE.shelf.walls()["wall_back"]
+        assert pixel(page, back_wall.x, 0.0) == (0x8d, 0x8d, 0x8d)
+        assert to(back_wall.x, 0.0)["x"] > 0.8 * page.evaluate("document.getElementById('view').clientWidth")
+        page.click("#robots li[data-robot='6']")
+        page.wait_for_selector("#view[data-robot='6']")
+        assert page.inner_text("#info") == "robot 6 (shelf_a.json) · backing off"
+        assert "Backing off" in page.inner_text("#hint")
+        assert not fut.done()
+    finally:
+        console.label(0, None)
+    assert next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["label"] is None
+    with pytest.raises(ValueError, match="label"):
+        console.label(0, "")
+    with pytest.raises(ValueError, match="label"):
+        console.label(0, 3)

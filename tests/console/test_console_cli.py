@@ -101,6 +101,7 @@ def test_rtc_console_takes_a_persons_click_as_the_robots_action(tmp_path):
             page = b.new_page()
             page.goto(url)
             page.wait_for_selector("#robots li[data-robot='0'][data-phase='waiting']", timeout=60_000)
+            assert page.inner_text("#robots li[data-robot='0'] .label") == "walled.json"  # the scene file names it
             goal = WALLED.objects[0]
             click_world(page, goal.x, goal.y)           # the goal = reach now
             page.wait_for_selector("#robots li[data-robot='0']:not([data-phase='waiting'])", timeout=20_000)

@@ -1,6 +1,6 @@
 // rtc operator console: draws the live state from the websocket and turns clicks into actions.
-// World frame, metres: x points into the shelf (drawn upwards), y to the left (drawn leftwards),
-// so the view is what an operator standing at the open front sees from above.
+// World frame, metres, drawn as in the scene PNGs (rtcjax/scene/render.py): x (forward, into the
+// shelf) to the right, y upwards; the open front of the shelf is on the left.
 "use strict";
 (() => {
   const COLORS = {
@@ -19,12 +19,12 @@
   let shownId = null;        // the robot shown: set once at the start, then only by the person (list, Next)
   let selected = null;       // {robot, request, name}: the object of the first click
   let hover = null;          // world point under the mouse
-  let tf = { scale: 100, xHi: 1, yHi: 1 };  // world → canvas transform (CSS px)
+  let tf = { scale: 100, xLo: 0, yHi: 1 };  // world → canvas transform (CSS px)
   let ws = null;
 
   // -- coordinates -----------------------------------------------------------
-  function worldToCanvas(x, y) { return { x: (tf.yHi - y) * tf.scale, y: (tf.xHi - x) * tf.scale }; }
-  function canvasToWorld(u, v) { return { x: tf.xHi - v / tf.scale, y: tf.yHi - u / tf.scale }; }
+  function worldToCanvas(x, y) { return { x: (x - tf.xLo) * tf.scale, y: (tf.yHi - y) * tf.scale }; }
+  function canvasToWorld(u, v) { return { x: tf.xLo + u / tf.scale, y: tf.yHi - v / tf.scale }; }
   window.rtcWorldToCanvas = worldToCanvas;   // canvas CSS pixels from the canvas's top-left corner
   window.rtcCanvasToWorld = canvasToWorld;
   window.rtcState = () => state;
@@ -61,6 +61,16 @@
     const others = waitingRobots().filter((r) => r.robot !== shownId);
     return others[0] || null;
   }
+
+  // What the page says for each phase (data-phase keeps the raw name).
+  const PHASE_TEXT = { "backing-off": "backing off" };
+  const PHASE_HINT = {
+    planning: "Planning.", executing: "Executing its plan.",
+    "backing-off": "Backing off from the pushed object; it plans again next.",
+    waiting: "", done: "Done.", failed: "Failed.",
+  };
+  const phaseText = (p) => PHASE_TEXT[p] || p;
+  const robotName = (r) => (r.label ? `robot ${r.robot} (${r.label})` : `robot ${r.robot}`);
 
   function waitedS(r) { return r.waiting ? r.waiting_s + (performance.now() - receivedAt) / 1000 : null; }
 
@@ -121,9 +131,14 @@
       li.dataset.waiting = String(r.waiting);
       if (shown && shown.robot === r.robot) li.classList.add("current");
       const name = document.createElement("span"); name.className = "name"; name.textContent = `robot ${r.robot}`;
-      const phase = document.createElement("span"); phase.className = "phase"; phase.textContent = r.phase;
+      const phase = document.createElement("span"); phase.className = "phase"; phase.textContent = phaseText(r.phase);
       const wait = document.createElement("span"); wait.className = "wait";
       li.append(name, phase, wait);
+      if (r.label) {
+        const label = document.createElement("span"); label.className = "label"; label.textContent = r.label;
+        li.title = r.label;
+        li.append(label);
+      }
       li.addEventListener("click", () => showRobot(r.robot));
       return li;
     });
@@ -160,11 +175,12 @@
     let hint = "";
     if (r) {
       const s = waitedS(r);
-      info = `robot ${r.robot} · ${r.phase}` + (s === null ? "" : ` ${Math.floor(s)} s`);
+      info = `${robotName(r)} · ${phaseText(r.phase)}` + (s === null ? "" : ` ${Math.floor(s)} s`);
       if (r.reason) info += ` · ${r.reason}`;
       if (r.message) info += ` · ${r.message}`;
       if (!r.waiting) {
-        hint = r.last_action ? `last action: ${r.last_action}` : "Not waiting for help.";
+        hint = [PHASE_HINT[r.phase] || "Not waiting for help.", r.last_action ? `Last action: ${r.last_action}.` : ""]
+          .filter(Boolean).join(" ");
         const n = nextWaiting();
         if (n) hint += ` · robot ${n.robot} is waiting: press N or click it in the list`;
       }
@@ -191,10 +207,10 @@
     const box = $("stage").getBoundingClientRect();
     const top = canvas.getBoundingClientRect().top;
     const availW = Math.max(box.width - 32, 200);
-    const availH = Math.max(window.innerHeight - top - 70, 200);
-    const scale = Math.min(availW / (yHi - yLo), availH / (xHi - xLo));
-    const w = Math.round((yHi - yLo) * scale), h = Math.round((xHi - xLo) * scale);
-    tf = { scale, xHi, yHi };
+    const availH = Math.max(window.innerHeight - top - 110, 200);  // room for legend and controls
+    const scale = Math.min(availW / (xHi - xLo), availH / (yHi - yLo));
+    const w = Math.round((xHi - xLo) * scale), h = Math.round((yHi - yLo) * scale);
+    tf = { scale, xLo, yHi };
     const dpr = window.devicePixelRatio || 1;
     if (canvas.style.width !== `${w}px` || canvas.style.height !== `${h}px`) {
       canvas.style.width = `${w}px`;
