@@ -3,7 +3,9 @@
 `ConsoleOperator` is the real-person `Operator`: ``await ask(request)`` shows
 the robot on every connected page and returns the action the operator clicks
 (an object, then a target point; the goal object = reach now). ``update`` and
-``report`` keep the page's robot list and outcomes current.
+``report`` keep the page's robot list and outcomes current; ``label`` names a
+robot (e.g. by its scene file). The websocket takes only the console's own page
+(``Origin`` checked) and bounded messages; see `rtcjax.console.server`.
 """
 
 from .operator import ConsoleOperator, is_loopback
