@@ -21,7 +21,7 @@ import uvicorn
 from ..human.operator import Answer, HelpRequest
 from ..optim.subgoal import HighLevelAction
 from ..scene.spec import Scene
-from .server import create_app
+from .server import HARD_MAX_MESSAGE, create_app
 from .state import ConsoleState
 
 log = logging.getLogger(__name__)
@@ -76,10 +76,12 @@ class ConsoleOperator:
         """Serve in a background thread; returns once the server accepts connections."""
         if self._thread is not None:
             raise RuntimeError("console already started")
-        config = uvicorn.Config(create_app(self.state, self.token), host=self.host, port=self.port,
-                                log_level="warning", timeout_graceful_shutdown=2)
+        config = uvicorn.Config(None, host=self.host, port=self.port, log_level="warning",
+                                timeout_graceful_shutdown=2, ws_max_size=HARD_MAX_MESSAGE)
         sock = config.bind_socket()
         self.port = sock.getsockname()[1]
+        # The app learns the bound port for its Origin check.
+        config.app = create_app(self.state, self.token, host=self.host, port=self.port)
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]},
                                         name=f"rtc-console:{self.port}", daemon=True)
@@ -127,12 +129,17 @@ class ConsoleOperator:
             future.cancel()  # no-op once answered; withdraws the request if the caller gave up
 
     def update(self, robot: int, phase: str, scene: Scene, plan=(), *, opening: float | None = None) -> None:
-        """Show ``robot`` in ``phase`` ("planning", "waiting", "executing", "done", "failed") with its live scene.
+        """Show ``robot`` in ``phase`` (one of `PHASES`: "planning", "executing", "backing-off", "waiting",
+        "done", "failed") with its live scene.
 
         ``plan`` is the current plan's (n, 2) end-effector points (m); ``opening``
         the finger opening drawn, 0 … 1 (open by default).
         """
         self.state.update(robot, phase, scene, plan, opening)
+
+    def label(self, robot: int, label: str | None) -> None:
+        """Name ``robot`` on the page next to its id (e.g. its scene file's name); None removes it."""
+        self.state.set_label(robot, label)
 
     def report(self, robot: int, action: HighLevelAction, outcome: str) -> None:
         """Show on every page what became of ``action`` (e.g. "failed: o3 did not move")."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import itertools
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -18,10 +19,12 @@ from typing import Callable
 from ..optim.phases import PHASES
 from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from ..human.operator import HelpRequest
+from ..scene.geometry import Circle, separation
 from ..scene.spec import Scene
 from .view import as_plan, scene_view
 
 MAX_REPORTS = 50  # outcomes kept for the page, newest last
+MAX_LABEL = 120  # characters of a robot's label
 
 
 @dataclass
@@ -50,6 +53,33 @@ def describe(action: HighLevelAction, scene: Scene | None) -> str:
     return f"push {action.object} to ({action.x:.3f}, {action.y:.3f})"
 
 
+def check_push(scene: Scene, action: HighLevelAction) -> None:
+    """Refuse, with `ActionError`, a push that does nothing or lands on another object.
+
+    Beyond `validate_action`: the object's footprint at the target must not
+    cover its own current centre (a push by less than its size is a no-op) nor
+    another object's centre. A reach passes.
+    """
+    if action.is_reach(scene):
+        return
+    o = scene.objects[scene.names.index(action.object)]
+    fp = o.footprint(x=action.x, y=action.y)
+    at = f"({action.x:.3f}, {action.y:.3f})"
+    if separation(fp, Circle(o.x, o.y, 0.0)) < 0:
+        moved = math.hypot(action.x - o.x, action.y - o.y)
+        raise ActionError(f"pushing {o.name} to {at} moves it only {moved:.3f} m, less than its own size: "
+                          f"click farther from it")
+    for other in scene.objects:
+        if other.name != o.name and separation(fp, Circle(other.x, other.y, 0.0)) < 0:
+            raise ActionError(f"{o.name} at {at} would land on {other.name}: pick a free spot")
+
+
+def _short(value, limit: int = 40) -> str:
+    """``repr(value)``, cut to ``limit`` characters (for one-line messages)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _robot_id(robot) -> int:
     if isinstance(robot, bool) or not isinstance(robot, int):
         raise ValueError(f"robot: expected an integer id, got {robot!r}")
@@ -67,6 +97,7 @@ class ConsoleState:
         self._version = 0
         self._clock = clock
         self._listener: Callable[[], None] | None = None
+        self._labels: dict[int, str] = {}
 
     # -- plumbing ------------------------------------------------------------
     def set_listener(self, listener: Callable[[], None] | None) -> None:
@@ -107,6 +138,23 @@ class ConsoleState:
             raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
         with self._lock:
             self._set(robot, phase, scene, plan, opening)
+        self._changed()
+
+    def set_label(self, robot: int, label: str | None) -> None:
+        """Name ``robot`` on the page (e.g. its scene file); None removes the name. May precede its first update."""
+        robot = _robot_id(robot)
+        if label is not None:
+            if not isinstance(label, str):
+                raise ValueError(f"label: expected a string, got {type(label).__name__}")
+            label = " ".join(label.split())
+            if not label or len(label) > MAX_LABEL:
+                raise ValueError(f"label: expected 1 … {MAX_LABEL} characters, got {len(label)}")
+        with self._lock:
+            if label is None:
+                self._labels.pop(robot, None)
+            else:
+                self._labels[robot] = label
+            self._version += 1
         self._changed()
 
     def open_request(self, request: HelpRequest) -> concurrent.futures.Future:
@@ -176,21 +224,31 @@ class ConsoleState:
         On success the asker's future gets the action and the robot goes to
         "planning" (until the planner's next `update`).
         """
+        if isinstance(robot, bool) or not isinstance(robot, int):
+            raise ActionError(f"robot: expected an integer id, got {_short(robot)}")
+        if isinstance(request_id, bool) or not isinstance(request_id, int):
+            raise ActionError(f"request: expected an integer id, got {_short(request_id)}")
         if not isinstance(obj, str):
-            raise ActionError(f"object: expected a name, got {obj!r}")
+            raise ActionError(f"object: expected a name, got {_short(obj)}")
         with self._lock:
-            r = self._robots.get(robot) if isinstance(robot, int) else None
-            p = r.pending if r is not None else None
-            if p is None or p.id != request_id:
+            r = self._robots.get(robot)
+            if r is None:
+                known = ", ".join(map(str, sorted(self._robots))) or "none yet"
+                raise ActionError(f"robot {robot} does not exist (robots: {known})")
+            p = r.pending
+            if p is None:
+                raise ActionError(f"robot {robot} is not waiting for help")
+            if p.id != request_id:
                 raise ActionError(f"robot {robot} is not waiting for this request any more (answered elsewhere?)")
             scene = r.scene
             if obj == scene.goal:
                 action = HighLevelAction(obj)
             elif any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in (x, y)):
-                raise ActionError(f"target ({x}, {y}) is not a point")
+                raise ActionError(f"target ({_short(x)}, {_short(y)}) is not a point")
             else:
                 action = HighLevelAction(obj, float(x), float(y))
             validate_action(scene, action)
+            check_push(scene, action)
             if not p.future.set_running_or_notify_cancel():
                 raise ActionError(f"robot {robot} stopped waiting")
             p.future.set_result(action)
@@ -211,6 +269,7 @@ class ConsoleState:
                 p = r.pending
                 robots.append({
                     "robot": rid,
+                    "label": self._labels.get(rid),
                     "phase": r.phase,
                     "phase_s": now - r.since,
                     "waiting": p is not None,
@@ -231,4 +290,4 @@ class ConsoleState:
         return [rid for _, rid in sorted(items)]
 
 
-__all__ = ["PHASES", "ConsoleState", "describe"]
+__all__ = ["PHASES", "ConsoleState", "check_push", "describe"]

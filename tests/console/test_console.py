@@ -9,6 +9,7 @@ the page's own world→canvas mapping (``window.rtcWorldToCanvas``).
 from __future__ import annotations
 
 import asyncio
+import json
 import concurrent.futures
 import math
 import os
@@ -153,7 +154,8 @@ def wall_point(scene, wall: str, clearance: float = 0.03) -> tuple[float, float]
     """The centre line of ``wall`` at a spot at least ``clearance`` from every object (m)."""
     w = scene.shelf.walls()[wall]
     for i in range(41):
-        x, y = (w.x + w.hx * (i / 20 - 1), w.y) if w.hx > w.hy else (w.x, w.y + w.hy * (i / 20 - 1))
+        f = 0.9 * (i / 20 - 1)  # inside the wall, never on its end
+        x, y = (w.x + w.hx * f, w.y) if w.hx > w.hy else (w.x, w.y + w.hy * f)
         if all(math.hypot(x - o.x, y - o.y) > o.radius + clearance for o in scene.objects):
             return x, y
     raise AssertionError(f"no free spot on {wall}")
@@ -191,9 +193,9 @@ def test_page_shows_the_waiting_robot(console, ask, open_page):
     assert page.locator("#robots li[data-robot='0'] .wait").inner_text().endswith(" s")
     # The live scene was drawn: the goal's fill, an object's fill, empty shelf floor, the gripper palm.
     goal = obj(SCENE, SCENE.goal)
-    assert pixel(page, goal.x + 0.7 * goal.radius, goal.y) == (0xff, 0xca, 0x28)
+    assert pixel(page, goal.x, goal.y + 0.7 * goal.radius) == (0xff, 0xca, 0x28)  # off the label
     o1 = obj(SCENE, "o1")
-    assert pixel(page, o1.x + 0.7 * o1.radius, o1.y) == (0x90, 0xa4, 0xae)
+    assert pixel(page, o1.x, o1.y + 0.7 * o1.radius) == (0x90, 0xa4, 0xae)
     assert pixel(page, *free_point(SCENE)) == (0xef, 0xe6, 0xd2)
     palm = pixel(page, 0.095, 0.04)
     assert palm[2] > palm[0] + 40, palm  # gripper blue, not background
@@ -252,13 +254,16 @@ def test_invalid_clicks_show_the_reason_and_keep_waiting(console, ask, open_page
     click_world(page, s.x_min - 0.06, 0.25)
     assert "outside the shelf interior" in message(page, "outside the shelf")
     # An object, then a target inside the back wall.
+    click_world(page, o2.x, o2.y)
     click_world(page, *wall_point(SCENE, "wall_back"))
     assert "inside wall_back" in message(page, "inside wall_back")
     time.sleep(0.2)
     assert not fut.done()
     assert page.get_attribute("#robots li[data-robot='0']", "data-waiting") == "true"
     assert console.state.waiting() == [0]
-    # Nothing was lost: the object is still selected and a valid point finishes the push.
+    # A refused target ends the selection (the next click picks an object again); a valid push still goes through.
+    assert page.get_attribute("#view", "data-selected") == ""
+    click_world(page, o2.x, o2.y)
     assert page.get_attribute("#view", "data-selected") == "o2"
     click_world(page, 0.33, -0.05)
     action = fut.result(5).action
@@ -283,7 +288,10 @@ def test_every_tab_sees_the_same_state(console, ask, open_page):
     assert fut3.result(5).action == HighLevelAction(OTHER.goal)
     for page in (a, b):
         page.wait_for_selector("#robots li[data-robot='3'][data-waiting='false']")
-        show(page, 0)
+    show(a, 0)
+    assert b.get_attribute("#view", "data-robot") == "3"  # the view stays where the person put it
+    b.click("#robots li[data-robot='0']")
+    show(b, 0)
     assert not fut0.done()
     # Tab a answers robot 0; tab b sees it stop waiting.
     o1 = obj(SCENE, "o1")
@@ -359,3 +367,249 @@ def test_token_is_enforced(browser, planner_loop):
     # Stopping the console fails the open request instead of leaving it hanging.
     with pytest.raises(RuntimeError, match="stopped"):
         fut.result(5)
+
+
+# -- hardening: origins, message limits, ids ------------------------------------------
+
+
+def _ws(op: ConsoleOperator, origin: str | None = None, **kw):
+    headers = {"Origin": origin} if origin is not None else None
+    return websockets.sync.client.connect(f"ws://127.0.0.1:{op.port}/ws", origin=None, additional_headers=headers,
+                                          open_timeout=5, proxy=None, **kw)
+
+
+def _refused(op: ConsoleOperator, origin: str) -> int:
+    with pytest.raises(InvalidStatus) as e:
+        _ws(op, origin)
+    return e.value.response.status_code
+
+
+def test_websocket_origin_must_be_the_consoles_own(console):
+    port = console.port
+    for own in (f"http://127.0.0.1:{port}", f"http://localhost:{port}", f"http://[::1]:{port}",
+                f"http://LOCALHOST:{port}/"):
+        with _ws(console, own) as c:
+            assert json.loads(c.recv(5))["type"] == "state", own
+    for other in (f"http://127.0.0.1:{port + 1}", f"http://127.0.0.1", f"https://127.0.0.1:{port}",
+                  f"http://evil.example:{port}", "null", "file://", f"http://127.0.0.1:{port}.evil.example",
+                  f"http://user@127.0.0.1:{port}", "not a url"):
+        assert _refused(console, other) == 403, other
+    # No Origin at all: not a browser (browsers always send one), so nothing a web page can abuse.
+    with _ws(console) as c:
+        assert json.loads(c.recv(5))["type"] == "state"
+
+
+def test_origin_off_loopback_is_the_host_the_browser_used():
+    from rtcjax.console.server import origin_allowed
+
+    assert origin_allowed("http://robots.lab:8000", "robots.lab:8000", "0.0.0.0", 8000)
+    assert origin_allowed("http://192.168.1.5:8000", "192.168.1.5:8000", "192.168.1.5", 8000)
+    assert not origin_allowed("http://evil.example:8000", "robots.lab:8000", "0.0.0.0", 8000)
+    assert not origin_allowed("http://robots.lab:8001", "robots.lab:8001", "0.0.0.0", 8000)
+    # On loopback the Host header is not trusted (DNS rebinding: evil.example resolving to 127.0.0.1).
+    assert not origin_allowed("http://evil.example:8000", "evil.example:8000", "127.0.0.1", 8000)
+
+
+ATTACK_PAGE = """<!doctype html><title>loading</title><script>
+const ws = new WebSocket("ws://127.0.0.1:%(port)d/ws");
+ws.onopen = () => { document.title = "open";
+  ws.send(JSON.stringify({type: "action", robot: 0, request: %(request)d, object: "%(goal)s", x: 0, y: 0})); };
+ws.onclose = (e) => { if (document.title !== "open") document.title = "refused " + e.code; };
+</script>"""
+
+
+def test_a_page_from_another_origin_cannot_open_the_websocket(console, ask, open_page):
+    import http.server
+
+    fut = ask(0)
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    body = (ATTACK_PAGE % {"port": console.port, "request": req, "goal": SCENE.goal}).encode()
+
+    class Page(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *a):
+            pass
+
+    other = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Page)
+    thread = threading.Thread(target=other.serve_forever, daemon=True)
+    thread.start()
+    try:
+        page = open_page()  # the console's own page still works
+        show(page, 0)
+        evil = page.context.new_page()
+        evil.goto(f"http://127.0.0.1:{other.server_address[1]}/")
+        evil.wait_for_function("() => document.title.startsWith('refused') || document.title === 'open'")
+        assert evil.title().startswith("refused"), evil.title()
+        evil.close()
+    finally:
+        other.shutdown()
+        other.server_close()
+        thread.join(5)
+    time.sleep(0.2)
+    assert not fut.done() and console.state.waiting() == [0]
+    # The console's own page can still answer.
+    goal = obj(SCENE, SCENE.goal)
+    click_world(page, goal.x, goal.y)
+    assert fut.result(5).action == HighLevelAction(SCENE.goal)
+
+
+def test_bad_messages_get_an_error_and_the_connection_stays(console, ask):
+    from rtcjax.console.server import MAX_MESSAGE
+
+    fut = ask(0)
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    with _ws(console, f"http://127.0.0.1:{console.port}") as c:
+        assert json.loads(c.recv(5))["type"] == "state"
+
+        def reply(data) -> dict:
+            c.send(data)
+            for _ in range(50):  # skip state broadcasts
+                m = json.loads(c.recv(5))
+                if m["type"] != "state":
+                    return m
+            raise AssertionError("no reply")
+
+        cases = [
+            (b"\x00\x01binary", "binary frames are not accepted"),
+            ("[" * 100000, "message too large"),
+            ("[" * 1000, "nested too deeply"),
+            ('{"a": ' * 20 + "1" + "}" * 20, "nested too deeply"),
+            ("x" * (MAX_MESSAGE + 1), "message too large"),
+            ("{not json", "not JSON"),
+            ("[1, 2]", "expected an action"),
+            ('{"type": "action", "s": "[[[[[[[[[[[[[[[[[[[[[["}', "robot: expected an integer id"),
+        ]
+        for data, expect in cases:
+            m = reply(data)
+            assert m["type"] == "error" and expect in m["message"], (data[:20], m)
+            assert "\n" not in m["message"]
+        # Still usable: a valid action goes through on the same connection.
+        m = reply(json.dumps({"type": "action", "robot": 0, "request": req, "object": SCENE.goal, "x": 0, "y": 0}))
+        assert m["type"] == "accepted", m
+    assert fut.result(5).action == HighLevelAction(SCENE.goal)
+
+
+def test_unknown_or_mistyped_robot_ids_say_so(console, ask):
+    fut = ask(0)
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    console.update(4, "executing", OTHER)
+    with pytest.raises(ActionError, match=r"^robot 99 does not exist"):
+        console.state.submit(99, req, SCENE.goal, 0, 0)
+    for bad in ("0", 0.0, True, None, [0]):
+        with pytest.raises(ActionError, match=r"^robot: expected an integer id, got "):
+            console.state.submit(bad, req, SCENE.goal, 0, 0)
+    with pytest.raises(ActionError, match=r"^request: expected an integer id, got '1'"):
+        console.state.submit(0, "1", SCENE.goal, 0, 0)
+    with pytest.raises(ActionError, match=r"^robot 4 is not waiting for help"):
+        console.state.submit(4, req, OTHER.goal, 0, 0)
+    with pytest.raises(ActionError, match="not waiting for this request any more"):
+        console.state.submit(0, req + 1000, SCENE.goal, 0, 0)
+    assert not fut.done()
+
+
+def test_no_op_and_overlapping_pushes_are_refused(console, ask, open_page):
+    fut = ask(0)
+    page = open_page()
+    show(page, 0)
+    o1, o2 = obj(SCENE, "o1"), obj(SCENE, "o2")
+    # o1 onto its own position: refused, and the selection ends, so a second click selects instead of re-sending.
+    click_world(page, o1.x, o1.y)
+    assert page.get_attribute("#view", "data-selected") == "o1"
+    click_world(page, o1.x + 0.3 * o1.radius, o1.y)
+    text = message(page, "moves it only")
+    assert text.startswith("pushing o1 to (") and "less than its own size" in text
+    page.wait_for_function("() => document.getElementById('view').dataset.selected === ''")
+    click_world(page, o1.x, o1.y)
+    assert page.get_attribute("#view", "data-selected") == "o1"
+    # o1 onto o2's centre: refused.
+    click_world(page, o2.x, o2.y)
+    assert message(page, "would land on").startswith("o1 at (") and "would land on o2" in page.inner_text("#message")
+    time.sleep(0.2)
+    assert not fut.done() and console.state.waiting() == [0]
+    req = next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["request"]
+    with pytest.raises(ActionError, match="moves it only 0.000 m"):
+        console.state.submit(0, req, "o1", o1.x, o1.y)
+    with pytest.raises(ActionError, match=f"would land on {SCENE.goal}"):
+        goal = obj(SCENE, SCENE.goal)
+        console.state.submit(0, req, "o1", goal.x + 0.5 * o1.radius, goal.y)
+    assert not fut.done()
+    assert page.get_attribute("#view", "data-selected") == ""
+    click_world(page, o1.x, o1.y)
+    click_world(page, 0.33, -0.05)
+    assert fut.result(5).action.object == "o1"
+
+
+def test_answering_a_robot_does_not_switch_the_view(console, ask, open_page):
+    fut0 = ask(0)
+    fut1 = ask(1, scene=OTHER)
+    page = open_page()
+    show(page, 0)  # the longest-waiting robot is shown first
+    assert page.inner_text("#next") == "Next waiting: robot 1 (N)"
+    goal = obj(SCENE, SCENE.goal)
+    click_world(page, goal.x, goal.y)
+    assert fut0.result(5).action == HighLevelAction(SCENE.goal)
+    page.wait_for_selector("#robots li[data-robot='0'][data-waiting='false']")
+    time.sleep(0.3)
+    assert page.get_attribute("#view", "data-robot") == "0"
+    assert "robot 1 is waiting: press N" in page.inner_text("#hint")
+    # A second click lands in robot 0's view, which is not waiting: nothing is sent for robot 1.
+    click_world(page, goal.x, goal.y)
+    assert "robot 0 is not waiting" in message(page, "not waiting")
+    time.sleep(0.2)
+    assert not fut1.done() and console.state.waiting() == [1]
+    # Switching is explicit: the N key (or the button, or the list).
+    page.keyboard.press("n")
+    show(page, 1)
+    assert page.is_disabled("#next")
+    page.click("#robots li[data-robot='0']")
+    page.wait_for_selector("#view[data-robot='0']")
+    page.click("#next")
+    show(page, 1)
+    g1 = obj(OTHER, OTHER.goal)
+    click_world(page, g1.x, g1.y)
+    assert fut1.result(5).action == HighLevelAction(OTHER.goal)
+
+
+def test_labels_orientation_and_legend(console, ask, open_page):
+    console.label(6, "shelf_a.json")
+    console.update(6, "backing-off", OTHER)
+    console.label(0, "walled.json")
+    try:
+        fut = ask(0)
+        page = open_page()
+        show(page, 0)
+        li = page.locator("#robots li[data-robot='0']")
+        assert li.locator(".label").inner_text() == "walled.json"
+        assert page.inner_text("#info").startswith("robot 0 (walled.json) · waiting")
+        back = page.locator("#robots li[data-robot='6']")
+        assert back.get_attribute("data-phase") == "backing-off" and back.locator(".phase").inner_text() == "backing off"
+        legend = page.inner_text("#legend")
+        for item in ("goal object", "movable object", "wall", "gripper", "end effector",
+                     "current plan (end-effector path)", "open front of the shelf", "x → forward"):
+            assert item in legend, item
+        # As in the PNGs (render.py): x (forward) to the right, y upwards.
+        to = lambda x, y: page.evaluate("([x, y]) => window.rtcWorldToCanvas(x, y)", [x, y])  # noqa: E731
+        a, b, c = to(0.3, 0.0), to(0.5, 0.0), to(0.3, 0.1)
+        assert b["x"] > a["x"] and b["y"] == a["y"]
+        assert c["y"] < a["y"] and c["x"] == a["x"]
+        back_wall = SCENE.shelf.walls()["wall_back"]
+        assert pixel(page, back_wall.x, 0.0) == (0x8d, 0x8d, 0x8d)
+        assert to(back_wall.x, 0.0)["x"] > 0.8 * page.evaluate("document.getElementById('view').clientWidth")
+        page.click("#robots li[data-robot='6']")
+        page.wait_for_selector("#view[data-robot='6']")
+        assert page.inner_text("#info") == "robot 6 (shelf_a.json) · backing off"
+        assert "Backing off" in page.inner_text("#hint")
+        assert not fut.done()
+    finally:
+        console.label(0, None)
+    assert next(r for r in console.state.snapshot()["robots"] if r["robot"] == 0)["label"] is None
+    with pytest.raises(ValueError, match="label"):
+        console.label(0, "")
+    with pytest.raises(ValueError, match="label"):
+        console.label(0, 3)

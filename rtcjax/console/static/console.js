@@ -1,6 +1,6 @@
 // rtc operator console: draws the live state from the websocket and turns clicks into actions.
-// World frame, metres: x points into the shelf (drawn upwards), y to the left (drawn leftwards),
-// so the view is what an operator standing at the open front sees from above.
+// World frame, metres, drawn as in the scene PNGs (rtcjax/scene/render.py): x (forward, into the
+// shelf) to the right, y upwards; the open front of the shelf is on the left.
 "use strict";
 (() => {
   const COLORS = {
@@ -16,33 +16,61 @@
 
   let state = null;          // last {"type": "state"} snapshot
   let receivedAt = 0;        // performance.now() when it came
-  let chosen = null;         // {robot, request} picked in the list, or null: the longest-waiting robot
+  let shownId = null;        // the robot shown: set once at the start, then only by the person (list, Next)
   let selected = null;       // {robot, request, name}: the object of the first click
   let hover = null;          // world point under the mouse
-  let tf = { scale: 100, xHi: 1, yHi: 1 };  // world → canvas transform (CSS px)
+  let tf = { scale: 100, xLo: 0, yHi: 1 };  // world → canvas transform (CSS px)
   let ws = null;
 
   // -- coordinates -----------------------------------------------------------
-  function worldToCanvas(x, y) { return { x: (tf.yHi - y) * tf.scale, y: (tf.xHi - x) * tf.scale }; }
-  function canvasToWorld(u, v) { return { x: tf.xHi - v / tf.scale, y: tf.yHi - u / tf.scale }; }
+  function worldToCanvas(x, y) { return { x: (x - tf.xLo) * tf.scale, y: (tf.yHi - y) * tf.scale }; }
+  function canvasToWorld(u, v) { return { x: tf.xLo + u / tf.scale, y: tf.yHi - v / tf.scale }; }
   window.rtcWorldToCanvas = worldToCanvas;   // canvas CSS pixels from the canvas's top-left corner
   window.rtcCanvasToWorld = canvasToWorld;
   window.rtcState = () => state;
   window.rtcCurrentRobot = () => { const r = current(); return r ? r.robot : null; };
 
   // -- which robot is shown ----------------------------------------------------
+  // The view never switches by itself (a click meant for one robot must not land in another's view):
+  // the first robot shown is the longest-waiting one (else the first); then only a click in the robot
+  // list or "Next waiting" (N) changes it.
+  function waitingRobots() {
+    return state.robots.filter((r) => r.waiting).sort((a, b) => b.waiting_s - a.waiting_s || a.robot - b.robot);
+  }
+
   function current() {
     if (!state) return null;
-    const robots = state.robots;
-    if (chosen) {
-      const r = robots.find((r) => r.robot === chosen.robot);
-      // A pick of a waiting robot lasts until that request is answered.
-      if (r && (chosen.request === null || r.request === chosen.request)) return r;
-      chosen = null;
+    if (shownId === null) {
+      const first = waitingRobots()[0] || state.robots[0];
+      if (!first) return null;
+      shownId = first.robot;
     }
-    const waiting = robots.filter((r) => r.waiting).sort((a, b) => b.waiting_s - a.waiting_s || a.robot - b.robot);
-    return waiting[0] || robots[0] || null;
+    return state.robots.find((r) => r.robot === shownId) || null;
   }
+
+  function showRobot(id) {
+    if (id === shownId) return;
+    shownId = id;
+    selected = null;
+    say("", "info");
+    render();
+  }
+
+  // The next waiting robot after the shown one (longest-waiting first), or null.
+  function nextWaiting() {
+    const others = waitingRobots().filter((r) => r.robot !== shownId);
+    return others[0] || null;
+  }
+
+  // What the page says for each phase (data-phase keeps the raw name).
+  const PHASE_TEXT = { "backing-off": "backing off" };
+  const PHASE_HINT = {
+    planning: "Planning.", executing: "Executing its plan.",
+    "backing-off": "Backing off from the pushed object; it plans again next.",
+    waiting: "", done: "Done.", failed: "Failed.",
+  };
+  const phaseText = (p) => PHASE_TEXT[p] || p;
+  const robotName = (r) => (r.label ? `robot ${r.robot} (${r.label})` : `robot ${r.robot}`);
 
   function waitedS(r) { return r.waiting ? r.waiting_s + (performance.now() - receivedAt) / 1000 : null; }
 
@@ -67,7 +95,10 @@
       if (selected && (!r || r.robot !== selected.robot || r.request !== selected.request)) selected = null;
       render();
     } else if (msg.type === "error") {
+      // A refused target ends the selection: the next click picks an object again, never re-sends a push.
+      selected = null;
       say(msg.message, "error");
+      if (state) { renderInfo(); draw(); }
     } else if (msg.type === "accepted") {
       selected = null;
       say(`sent: ${msg.message}`, "ok");
@@ -100,10 +131,15 @@
       li.dataset.waiting = String(r.waiting);
       if (shown && shown.robot === r.robot) li.classList.add("current");
       const name = document.createElement("span"); name.className = "name"; name.textContent = `robot ${r.robot}`;
-      const phase = document.createElement("span"); phase.className = "phase"; phase.textContent = r.phase;
+      const phase = document.createElement("span"); phase.className = "phase"; phase.textContent = phaseText(r.phase);
       const wait = document.createElement("span"); wait.className = "wait";
       li.append(name, phase, wait);
-      li.addEventListener("click", () => { chosen = { robot: r.robot, request: r.request }; selected = null; render(); });
+      if (r.label) {
+        const label = document.createElement("span"); label.className = "label"; label.textContent = r.label;
+        li.title = r.label;
+        li.append(label);
+      }
+      li.addEventListener("click", () => showRobot(r.robot));
       return li;
     });
     $("robots").replaceChildren(...items);
@@ -139,16 +175,24 @@
     let hint = "";
     if (r) {
       const s = waitedS(r);
-      info = `robot ${r.robot} · ${r.phase}` + (s === null ? "" : ` ${Math.floor(s)} s`);
+      info = `${robotName(r)} · ${phaseText(r.phase)}` + (s === null ? "" : ` ${Math.floor(s)} s`);
       if (r.reason) info += ` · ${r.reason}`;
       if (r.message) info += ` · ${r.message}`;
-      if (!r.waiting) hint = r.last_action ? `last action: ${r.last_action}` : "Not waiting for help.";
+      if (!r.waiting) {
+        hint = [PHASE_HINT[r.phase] || "Not waiting for help.", r.last_action ? `Last action: ${r.last_action}.` : ""]
+          .filter(Boolean).join(" ");
+        const n = nextWaiting();
+        if (n) hint += ` · robot ${n.robot} is waiting: press N or click it in the list`;
+      }
       else if (selected) hint = `Now click where ${selected.name} should go (Esc cancels).`;
       else hint = `Click an object to push, or the goal (${r.scene.goal}) to reach now.`;
     }
     $("info").textContent = info;
     $("hint").textContent = hint;
     $("cancel").disabled = !selected;
+    const next = state ? nextWaiting() : null;
+    $("next").disabled = !next;
+    $("next").textContent = next ? `Next waiting: robot ${next.robot} (N)` : "Next waiting (N)";
     canvas.classList.toggle("idle", !(r && r.waiting));
     canvas.dataset.robot = r ? String(r.robot) : "";
     canvas.dataset.selected = selected ? selected.name : "";
@@ -163,10 +207,10 @@
     const box = $("stage").getBoundingClientRect();
     const top = canvas.getBoundingClientRect().top;
     const availW = Math.max(box.width - 32, 200);
-    const availH = Math.max(window.innerHeight - top - 70, 200);
-    const scale = Math.min(availW / (yHi - yLo), availH / (xHi - xLo));
-    const w = Math.round((yHi - yLo) * scale), h = Math.round((xHi - xLo) * scale);
-    tf = { scale, xHi, yHi };
+    const availH = Math.max(window.innerHeight - top - 110, 200);  // room for legend and controls
+    const scale = Math.min(availW / (xHi - xLo), availH / (yHi - yLo));
+    const w = Math.round((xHi - xLo) * scale), h = Math.round((yHi - yLo) * scale);
+    tf = { scale, xLo, yHi };
     const dpr = window.devicePixelRatio || 1;
     if (canvas.style.width !== `${w}px` || canvas.style.height !== `${h}px`) {
       canvas.style.width = `${w}px`;
@@ -310,8 +354,14 @@
   canvas.addEventListener("contextmenu", (e) => { e.preventDefault(); cancel(); });
   canvas.addEventListener("mousemove", (e) => { hover = eventWorld(e); if (selected) draw(); });
   canvas.addEventListener("mouseleave", () => { hover = null; if (selected) draw(); });
-  document.addEventListener("keydown", (e) => { if (e.key === "Escape") cancel(); });
+  function showNext() { const n = state ? nextWaiting() : null; if (n) showRobot(n.robot); }
+  document.addEventListener("keydown", (e) => {
+    if (e.ctrlKey || e.metaKey || e.altKey) return;
+    if (e.key === "Escape") cancel();
+    else if (e.key === "n" || e.key === "N") showNext();
+  });
   $("cancel").addEventListener("click", cancel);
+  $("next").addEventListener("click", showNext);
   window.addEventListener("resize", () => { if (state) { layout(); draw(); } });
   setInterval(tick, 250);
   connect();
