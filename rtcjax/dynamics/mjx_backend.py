@@ -160,16 +160,46 @@ class MjxRollout:
         # cores). So on a CPU every (robot, sample) runs in a `lax.map`.
         # Warp batches worlds itself, on a CPU too.
         self.sequential = (jax.default_backend() == "cpu" if sequential is None else sequential) and impl == "jax"
-        if impl == "warp":
-            mxs = [_warp_model(self.mjx, m) for m in bm.models]
-        else:
-            mxs = [self.mjx.put_model(m) for m in bm.models]
-        self.mx, self.mx_axes = stack_models(mxs)
-        if impl == "warp":
+        self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
+        self._key = self._static_key()
+
+    def _static_key(self) -> tuple:
+        """What a compiled rollout depends on: the models' static structure and which fields are per robot."""
+        import jax
+
+        if self.impl == "warp":
             _check_warp_batchable(self.mx_axes)
-        treedef = jax.tree_util.tree_structure(self.mx)
-        self._key = (impl, treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype,
-                     self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
+        bm, treedef = self.bm, jax.tree_util.tree_structure(self.mx)
+        return (self.impl, treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, self.dtype,
+                self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
+
+    def _put(self, m):
+        return _warp_model(self.mjx, m) if self.impl == "warp" else self.mjx.put_model(m)
+
+    def replaced(self, bm: BatchModel, robots) -> "MjxRollout":
+        """This rollout moved onto ``bm`` (same layout, ``robots``' scenes replaced).
+
+        A field batched per robot takes the new robots' values; a shared field
+        the new scene changes makes the models stack anew (a new static structure,
+        so one new compile). The old object is no longer valid afterwards.
+        """
+        import jax
+        import jax.numpy as jnp
+
+        leaves, treedef = jax.tree_util.tree_flatten(self.mx)
+        axes = treedef.flatten_up_to(self.mx_axes)
+        new = {r: jax.tree_util.tree_leaves(_harmonize([self._put(bm.models[r])])[0]) for r in robots}
+        for r, nl in new.items():
+            for i, (leaf, ax) in enumerate(zip(leaves, axes)):
+                if ax == 0:
+                    leaves[i] = leaf.at[r].set(jnp.asarray(nl[i]))
+                elif not (np.shape(nl[i]) == np.shape(leaf) and np.array_equal(np.asarray(nl[i]), np.asarray(leaf), equal_nan=True)):
+                    self.bm = bm
+                    self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
+                    self._key = self._static_key()
+                    return self
+        self.bm, self.mx = bm, jax.tree_util.tree_unflatten(treedef, leaves)
+        return self
 
     def _fn(self):
         """The compiled rollout for the current contact pool (shared through _FN_CACHE)."""

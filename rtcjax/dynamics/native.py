@@ -34,6 +34,14 @@ class NativeRollout:
         self.chunk = chunk
         self._batches: dict[int, mjbatch.Batch] = {}
 
+    def replaced(self, bm: BatchModel, robots) -> "NativeRollout":
+        """This rollout moved onto ``bm`` (same layout, some robots' scenes replaced): the engine's
+        batches keep their simulations and take the new models."""
+        self.bm = bm
+        for K, b in self._batches.items():
+            b.set_models([bm.models[r] for r in range(bm.R) for _ in range(K)])
+        return self
+
     @classmethod
     def cached(cls, bm: BatchModel, **kw) -> "NativeRollout":
         key = ("native", tuple(sorted(kw.items())))

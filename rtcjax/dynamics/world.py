@@ -125,7 +125,7 @@ class World:
         bm, d = self.bm, self.data
         if self.real == "planar":
             return np.concatenate([d.qpos, d.qvel]).copy()
-        x = bm.initial_state()[self.robot].copy()
+        x = bm.robot(self.robot).initial_state()[0]   # parked slots at rest; the rest is overwritten
         idx, nq = bm.idx, bm.nq
         x[idx.robot_qpos] = d.qpos[:3]
         x[idx.finger_qpos] = d.qpos[3:5]

@@ -41,7 +41,8 @@ from ..optim.planners import PLANNERS, PlannerConfig, load
 from ..optim.subgoal import ActionError, validate_action
 from ..scene.spec import Scene
 
-__all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "solve", "solve_fleet", "load", "order_id"]
+__all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "FleetRun", "OperatorPool", "fcfs", "solve", "solve_fleet",
+           "load", "order_id"]
 
 
 @dataclass
@@ -61,6 +62,7 @@ class SolveResult:
     seed: int
     world_noise: float
     human_time_s: float = 0.0          # simulated for a simulated operator, measured for a person
+    queued_time_s: float = 0.0         # waiting for a free operator (simulated; warehouse runs with several robots)
     human_inputs: int = 0
     failed_inputs: int = 0             # rejected or failed actions
     first_help_iteration: int | None = None
@@ -112,6 +114,7 @@ class HelpDesk:
     def __init__(self, fleet: S.Fleet, operator, backend: str, seed: int, orders, robot_ids, clock, log):
         self.fleet, self.operator, self.backend, self.clock, self.log = fleet, operator, backend, clock, log
         self.orders, self.robot_ids = list(orders), list(robot_ids)
+        self.seed = seed
         self.rngs = [np.random.default_rng([seed, o, 7919]) for o in self.orders]
         self.pending: dict[int, _Pending] = {}
         self.done: list = []
@@ -124,6 +127,11 @@ class HelpDesk:
         if self.operator is None:
             return None
         return "simulated" if self.operator.simulated else "person"
+
+    def set_order(self, r: int, order: int) -> None:
+        """Robot r works on a new order: its heuristic draws restart from (seed, order)."""
+        self.orders[r] = order
+        self.rngs[r] = np.random.default_rng([self.seed, order, 7919])
 
     def _loop_(self):
         if self._loop is None:
@@ -222,6 +230,204 @@ def _iteration_line(e: S.Iterated, prefix: str) -> str:
             + ("  local-min" if e.stuck else ""))
 
 
+class OperatorPool:
+    """H operators in simulated time: a request made at simulated time t (s, on its robot's
+    timeline) that takes d s is served by the operator free soonest, from max(t, free);
+    the wait is the time the robot queued. Requests are served in the order the
+    allocator gives them (first-come-first-served: by request time)."""
+
+    def __init__(self, n: int = 1):
+        if n < 1:
+            raise ValueError(f"operators: need at least one, got {n}")
+        self.free = [0.0] * n
+        self.busy: list[tuple[int, float, float, int]] = []   # (operator, start, end, robot)
+        self.on_book: Callable | None = None                  # on_book(operator, start, end, robot)
+
+    def serve(self, t: float, d: float, robot: int) -> float:
+        """Book the request; returns its queueing time (s)."""
+        h = min(range(len(self.free)), key=lambda i: (max(self.free[i], t), i))
+        start = max(self.free[h], t)
+        self.free[h] = start + d
+        self.busy.append((h, start, start + d, robot))
+        if self.on_book is not None:
+            self.on_book(h, start, start + d, robot)
+        return start - t
+
+
+def fcfs(requests: list[tuple[int, float]]) -> list[int]:
+    """The OR-HITL allocator: (robot, request time s) pairs served first come, first served."""
+    return [r for r, _ in sorted(requests, key=lambda q: (q[1], q[0]))]
+
+
+class FleetRun:
+    """The driver loop over `rtcjax.optim.step` (see `solve_fleet`); ``refill`` lets robots take new orders.
+
+    ``refill(robots) -> {robot: (scene, order_id)}`` is called with the robots that just
+    finished; each robot named gets the new scene (same layout) and starts afresh.
+    ``on_effect(run, effect)`` hears every effect (event logs); ``pool`` books simulated
+    operators' time (their answers then also cost the robot the time it queued);
+    ``base_s[r]``: where robot r's current order starts on its simulated timeline.
+    """
+
+    def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
+                 world_real: str = "planar", mismatch: Mismatch | None = None, log=None, clock=time.perf_counter, bm=None,
+                 operator=None, orders=None, robot_ids=None, on_update=None, on_finish=None, pool: OperatorPool | None = None,
+                 allocator=fcfs, on_effect=None, layout=None):
+        from ..dynamics.rollout import default_backend
+
+        scenes = list(scenes)
+        if cfg.policy.answerer == "operator" and operator is None:
+            raise ValueError(f"planner {cfg.planner} needs an operator")
+        self.cfg, self.seed, self.log, self.clock = cfg, seed, log, clock
+        self.world_noise, self.world_real, self.mismatch = world_noise, world_real, mismatch
+        self.backend = default_backend() if backend == "auto" else backend
+        self.bm = bm or make_batch_model(scenes, layout=layout)
+        R = self.bm.R
+        self.orders = [order_id(s) for s in scenes] if orders is None else list(orders)
+        self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
+        self.on_update, self.on_finish, self.on_effect = on_update, on_finish, on_effect
+        self.pool, self.allocator = pool, allocator
+        self.fleet = S.Fleet.make(self.bm, cfg, self.backend)
+        self.worlds = [self._world(r) for r in range(R)]
+        self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
+        S.warm_up(self.fleet, self.fs)   # compile before the clock runs
+        self.fleet.core.rollouts = 0
+        self.steps = 0
+        self.desk = HelpDesk(self.fleet, operator, self.backend, seed, self.orders, self.robot_ids, clock, log)
+        self.frames = [self._frames0(r) for r in range(R)]
+        self.results: list[SolveResult | None] = [None] * R
+        self.base_s = np.zeros(R)
+        self.asked_at: dict[int, float] = {}
+        # more hooks: on_answer(robot, action, human_s, queued_s, inputs, failed), on_phase(robot, phase, t_s),
+        # after_step() (the event log syncs there)
+        self.on_answer = self.on_phase = self.after_step = None
+        self._shown = np.full(R, -1)
+        self._prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {self.robot_ids[r]}: ")
+
+    def _world(self, r: int) -> World:
+        return World(self.bm, robot=r, noise_std=self.world_noise, seed=[self.seed, self.orders[r]], real=self.world_real,
+                     mismatch=self.mismatch)
+
+    def _frames0(self, r: int):
+        x = self.fs.robots.x[r]
+        return ([self.bm.robot_pose(x).tolist()], [self.bm.object_poses(x)[self.bm.slots[r]].tolist()], [0.0], [])
+
+    def now_s(self, r: int) -> float:
+        """Robot r's simulated time: its order's start plus the time the order has taken so far."""
+        return float(self.base_s[r] + self.fs.robots.elapsed()[r])
+
+    def _notify(self) -> None:
+        if self.on_update is None and self.on_phase is None:
+            return
+        fs = self.fs
+        for r in np.nonzero(fs.robots.phase != self._shown)[0]:
+            self._shown[r] = fs.robots.phase[r]
+            label = Phase(self._shown[r]).label
+            if self.on_phase is not None:
+                self.on_phase(r, label, self.now_s(r))
+            if self.on_update is not None:
+                plan = S.ee_path(self.bm, fs.robots.x[r], fs.robots.traj[r], self.bm.knot_dt)
+                self.on_update(self.robot_ids[r], label, self.worlds[r].snapshot(), [tuple(map(float, p)) for p in plan])
+
+    def _handle(self, effects) -> dict:
+        reports, fs, bm = {}, self.fs, self.bm
+        for e in effects:
+            if self.on_effect is not None:
+                self.on_effect(self, e)
+            if isinstance(e, S.Execute):
+                rep = self.worlds[e.robot].step(e.control)
+                reports[e.robot] = rep
+                fr = self.frames[e.robot]
+                fr[0].append(bm.robot_pose(rep.x).tolist())
+                fr[1].append(bm.object_poses(rep.x)[bm.slots[e.robot]].tolist())
+                fr[2].append(float(e.control[3]))
+                fr[3].append(np.asarray(e.control, float).tolist())
+            elif isinstance(e, S.Ask):
+                r = e.robot
+                self.asked_at[r] = self.now_s(r)
+                self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r])
+            elif isinstance(e, S.Report):
+                self.desk.report(e.robot, e.action, e.outcome)
+            elif isinstance(e, S.Iterated) and self.log:
+                self.log(_iteration_line(e, self._prefix(e.robot)))
+            elif isinstance(e, S.Finished):
+                res = _result(self.fleet, fs, e.robot, self.frames[e.robot], self.backend, self.seed, self.world_noise,
+                              self.desk.source)
+                self.results[e.robot] = res
+                if self.on_finish is not None:
+                    self.on_finish(e.robot, res)
+        return reports
+
+    def _answers(self, block_s: float) -> None:
+        got = self.desk.poll(block_s)
+        if not got:
+            return
+        by_robot = {a[0]: a for a in got}
+        order = self.allocator([(r, self.asked_at.get(r, 0.0)) for r in by_robot])
+        for r in order:
+            _, action, human_s, inputs, failed = by_robot[r]
+            queued = 0.0
+            if self.pool is not None and self.desk.source == "simulated":
+                queued = self.pool.serve(self.asked_at.get(r, 0.0), human_s, r)
+            if self.on_answer is not None:
+                self.on_answer(r, action, human_s, queued, inputs, failed)
+            self.fs, eff = S.answer(self.fleet, self.fs, r, action, human_s, inputs, failed, queued_s=queued)
+            self._handle(eff)
+
+    def _refill(self, refill) -> None:
+        done = [r for r in np.nonzero(~S.active(self.fs))[0] if self.results[r] is not None]
+        if not done:
+            return
+        new = refill(done)
+        if not new:
+            return
+        for r in new:
+            self.base_s[r] += self.fs.robots.elapsed()[r]
+        self.bm = self.bm.with_scenes({r: sc for r, (sc, _) in new.items()})
+        self.fleet = self.fleet.with_model(self.bm)
+        mask = np.zeros(self.bm.R, bool)
+        for r, (_, oid) in new.items():
+            self.orders[r] = oid
+            self.desk.set_order(r, oid)
+            self.worlds[r] = self._world(r)
+            mask[r] = True
+            self.results[r] = None
+        for r in range(self.bm.R):   # worlds keep their own model; they read poses through the batch model
+            self.worlds[r].bm = self.bm
+        x = np.stack([self.worlds[r].observe() if mask[r] else self.fs.robots.x[r] for r in range(self.bm.R)])
+        self.fs = S.reset_robots(self.fleet, self.fs, x, self.orders, self.seed, mask)
+        for r in new:
+            self.frames[r] = self._frames0(r)
+            self._shown[r] = -1
+        self.fs, eff = S.initial_checks(self.fleet, self.fs)
+        self._handle(eff)
+
+    def run(self, refill=None) -> list:
+        """Run until every robot is done (and ``refill`` gives no more orders); returns the last results."""
+        try:
+            self.fs, eff = S.initial_checks(self.fleet, self.fs)
+            self._handle(eff)
+            self._notify()
+            while True:
+                if refill is not None:
+                    self._refill(refill)
+                if not S.active(self.fs).any():
+                    break
+                self.fs, eff = S.step(self.fleet, self.fs, self.clock)
+                self.steps += 1
+                reports = self._handle(eff)
+                self.fs, eff = S.observe(self.fleet, self.fs, reports)
+                self._handle(eff)
+                busy = np.isin(self.fs.robots.phase, (Phase.PLANNING, Phase.EXECUTING, Phase.BACKING_OFF)).any()
+                self._answers(0.0 if busy else 0.05)
+                self._notify()
+                if self.after_step is not None:
+                    self.after_step()
+        finally:
+            self.desk.close()
+        return self.results
+
+
 def solve_fleet(
     scenes: Sequence[Scene],
     cfg: PlannerConfig = PlannerConfig(),
@@ -249,85 +455,16 @@ def solve_fleet(
     0 … R−1); ``on_update(robot, phase, scene, plan)`` hears each phase change
     ("planning", "waiting", "executing", "backing-off", "done", "failed") with
     the live scene and the plan's ee points (n+1, 2); ``on_finish(robot,
-    result)`` hears each robot's result as it ends.
+    result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
+    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``.
     """
-    from ..dynamics.rollout import default_backend
-
-    scenes = list(scenes)
-    pol = cfg.policy
-    if pol.answerer == "operator" and operator is None:
-        raise ValueError(f"planner {cfg.planner} needs an operator")
-    backend = default_backend() if backend == "auto" else backend
-    bm = bm or make_batch_model(scenes)
-    R = bm.R
-    orders = [order_id(s) for s in scenes] if orders is None else list(orders)
-    robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
-    fleet = S.Fleet.make(bm, cfg, backend)
-    worlds = [World(bm, robot=r, noise_std=world_noise, seed=[seed, orders[r]], real=world_real, mismatch=mismatch)
-              for r in range(R)]
-    fs = S.init(fleet, np.stack([w.observe() for w in worlds]), orders, seed)
-    S.warm_up(fleet, fs)   # compile before the clock runs
-    fleet.core.rollouts = 0
-    steps = 0
-    desk = HelpDesk(fleet, operator, backend, seed, orders, robot_ids, clock, log)
-    frames = [([bm.robot_pose(fs.robots.x[r]).tolist()], [bm.object_poses(fs.robots.x[r])[bm.slots[r]].tolist()], [0.0], [])
-              for r in range(R)]
-    results: list[SolveResult | None] = [None] * R
-    prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {robot_ids[r]}: ")
-    shown = np.full(R, -1)
-
-    def notify(fs):
-        if on_update is None:
-            return
-        for r in np.nonzero(fs.robots.phase != shown)[0]:
-            shown[r] = fs.robots.phase[r]
-            plan = S.ee_path(bm, fs.robots.x[r], fs.robots.traj[r], bm.knot_dt)
-            on_update(robot_ids[r], Phase(shown[r]).label, worlds[r].snapshot(), [tuple(map(float, p)) for p in plan])
-
-    def handle(fs, effects):
-        reports = {}
-        for e in effects:
-            if isinstance(e, S.Execute):
-                rep = worlds[e.robot].step(e.control)
-                reports[e.robot] = rep
-                fr = frames[e.robot]
-                fr[0].append(bm.robot_pose(rep.x).tolist())
-                fr[1].append(bm.object_poses(rep.x)[bm.slots[e.robot]].tolist())
-                fr[2].append(float(e.control[3]))
-                fr[3].append(np.asarray(e.control, float).tolist())
-            elif isinstance(e, S.Ask):
-                r = e.robot
-                desk.submit(e, worlds[r].snapshot(), fs.robots.x[r], cfg.time_limit - fs.robots.elapsed()[r])
-            elif isinstance(e, S.Report):
-                desk.report(e.robot, e.action, e.outcome)
-            elif isinstance(e, S.Iterated) and log:
-                log(_iteration_line(e, prefix(e.robot)))
-            elif isinstance(e, S.Finished):
-                results[e.robot] = _result(fleet, fs, e.robot, frames[e.robot], backend, seed, world_noise, desk.source)
-                if on_finish is not None:
-                    on_finish(e.robot, results[e.robot])
-        return reports
-
+    run = FleetRun(scenes, cfg, backend, seed, world_noise, world_real, mismatch, log, clock, bm, operator, orders,
+                   robot_ids, on_update, on_finish)
     try:
-        fs, eff = S.initial_checks(fleet, fs)
-        handle(fs, eff)
-        notify(fs)
-        while S.active(fs).any():
-            fs, eff = S.step(fleet, fs, clock)
-            steps += 1
-            reports = handle(fs, eff)
-            fs, eff = S.observe(fleet, fs, reports)
-            handle(fs, eff)
-            busy = np.isin(fs.robots.phase, (Phase.PLANNING, Phase.EXECUTING, Phase.BACKING_OFF)).any()
-            for r, action, human_s, inputs, failed in desk.poll(0.0 if busy else 0.05):
-                fs, eff = S.answer(fleet, fs, r, action, human_s, inputs, failed)
-                handle(fs, eff)
-            notify(fs)
+        return run.run()
     finally:
-        desk.close()
         if stats is not None:
-            stats.update(rollouts=fleet.core.rollouts, steps=steps)
-    return results
+            stats.update(rollouts=run.fleet.core.rollouts, steps=run.steps)
 
 
 def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed: int, world_noise: float,
@@ -350,6 +487,7 @@ def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed
         seed=seed,
         world_noise=world_noise,
         human_time_s=float(rb.human_s[r]),
+        queued_time_s=float(rb.queued_s[r]),
         human_inputs=int(rb.inputs[r]),
         failed_inputs=int(rb.failed_inputs[r]),
         first_help_iteration=None if rb.first_help[r] < 0 else int(rb.first_help[r]),

@@ -111,7 +111,8 @@ class Robots(NamedTuple):
     knots of ``traj`` being executed; iterations, replans, restarts: totals;
     spent: iterations of this episode; phase_iters: iterations since the task
     last changed; minima: local minima in a row; knots: knots executed;
-    planning_s (wall), exec_s (simulated), human_s; since_help_s: planning
+    planning_s (wall), exec_s (simulated), human_s (the answers' response times),
+    queued_s (waiting for a free operator, simulated); since_help_s: planning
     since the last help or success; feasible_executed: part of a plan ran;
     failure / reason: indices into `FAILURES` / `REASONS`; inputs,
     failed_inputs: human inputs given and rejected or failed;
@@ -135,6 +136,7 @@ class Robots(NamedTuple):
     planning_s: np.ndarray
     exec_s: np.ndarray
     human_s: np.ndarray
+    queued_s: np.ndarray
     since_help_s: np.ndarray
     feasible_executed: np.ndarray
     failure: np.ndarray
@@ -147,8 +149,8 @@ class Robots(NamedTuple):
         return Robots(*(a.copy() for a in self))
 
     def elapsed(self) -> np.ndarray:
-        """(R,) s counted against the time limit: planning + execution + human."""
-        return self.planning_s + self.exec_s + self.human_s
+        """(R,) s counted against the time limit: planning + execution + human + queued for an operator."""
+        return self.planning_s + self.exec_s + self.human_s + self.queued_s
 
 
 class FleetState(NamedTuple):
@@ -177,6 +179,11 @@ class Fleet:
     def make(bm, cfg: PlannerConfig, backend: str = "auto") -> "Fleet":
         return Fleet(bm, Core(bm, backend, cfg.cost, cfg.opt, cfg.stall), cfg)
 
+    def with_model(self, bm) -> "Fleet":
+        """The same fleet on ``bm`` (`BatchModel.with_scenes` of this one's: the compiled core carries over)."""
+        self.core.bm = bm
+        return Fleet(bm, self.core, self.cfg)
+
     @property
     def policy(self) -> Policy:
         return self.cfg.policy
@@ -203,7 +210,7 @@ def init(fleet: Fleet, x0, order_ids, seed: int) -> FleetState:
         phase=np.full(R, int(Phase.PLANNING), np.int8), fresh=np.ones(R, bool), x=x0.copy(), traj=traj,
         deadline=np.full(R, -1, np.int64), cursor=zi.copy(), end=zi.copy(), iterations=zi.copy(), replans=zi.copy(),
         restarts=zi.copy(), spent=zi.copy(), phase_iters=zi.copy(), minima=zi.copy(), knots=zi.copy(),
-        planning_s=zf.copy(), exec_s=zf.copy(), human_s=zf.copy(), since_help_s=zf.copy(),
+        planning_s=zf.copy(), exec_s=zf.copy(), human_s=zf.copy(), queued_s=zf.copy(), since_help_s=zf.copy(),
         feasible_executed=np.zeros(R, bool), failure=np.zeros(R, np.int8), reason=np.zeros(R, np.int8),
         inputs=zi.copy(), failed_inputs=zi.copy(), first_help=np.full(R, -1, np.int64),
     )
@@ -449,14 +456,16 @@ def observe(fleet: Fleet, fs: FleetState, reports: dict) -> tuple[FleetState, li
 
 
 def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, inputs: int = 0, failed: int = 0,
-           message: str | None = None) -> tuple[FleetState, list]:
+           message: str | None = None, queued_s: float = 0.0) -> tuple[FleetState, list]:
     """Robot r's help request is answered with ``action`` (None: no valid answer in time → it fails).
 
     ``human_s``: the time the answer took (simulated or measured); ``inputs``/``failed``:
-    answers given and rejected on the way; ``message``: feedback for a later request.
+    answers given and rejected on the way; ``message``: feedback for a later request;
+    ``queued_s``: how long the request waited for a free operator (simulated).
     """
     rb, effects = fs.robots.copy(), []
     rb.human_s[r] += human_s
+    rb.queued_s[r] += queued_s
     rb.inputs[r] += inputs
     rb.failed_inputs[r] += failed
     rb.since_help_s[r] = 0.0
@@ -467,6 +476,32 @@ def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, i
         return fs._replace(robots=rb), effects
     fs = _take(fleet, fs._replace(messages=_set(fs.messages, r, message)), rb, r, action)
     return fs._replace(robots=rb), effects
+
+
+def reset_robots(fleet: Fleet, fs: FleetState, x0, order_ids, seed: int, robots) -> FleetState:
+    """``fs`` with ``robots`` (R,) bool starting afresh (a new order each: ``fleet.bm`` holds their scenes).
+
+    x0: (R, nx) observed states (rows of other robots are ignored); order_ids:
+    (R,) the new orders' ids (keys come from ``seed`` and these).
+    """
+    robots = np.asarray(robots, bool)
+    x = np.where(robots[:, None], np.asarray(x0, np.float64), fs.robots.x)
+    new = init(fleet, x, order_ids, seed)
+    m = jnp.asarray(robots)
+
+    def rows(a, b):
+        return np.where(robots.reshape((-1,) + (1,) * (np.ndim(a) - 1)), a, b)
+
+    pick = lambda a, b: jnp.where(m.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+    return FleetState(
+        robots=Robots(*(rows(a, b) for a, b in zip(new.robots, fs.robots))),
+        task=C.Task(*(rows(a, b) for a, b in zip(new.task, fs.task))),
+        opt=jax.tree_util.tree_map(pick, new.opt, fs.opt),
+        stall=jax.tree_util.tree_map(pick, new.stall, fs.stall),
+        keys=pick(new.keys, fs.keys),
+        actions=tuple(None if robots[r] else a for r, a in enumerate(fs.actions)),
+        messages=tuple(None if robots[r] else a for r, a in enumerate(fs.messages)),
+    )
 
 
 def warm_up(fleet: Fleet, fs: FleetState) -> None:
@@ -500,4 +535,4 @@ def active(fs: FleetState) -> np.ndarray:
 
 
 __all__ = ["Execute", "Ask", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
-           "answer", "initial_checks", "warm_up", "active", "ee_path", "breakdown_of", "world_checks"]
+           "answer", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdown_of", "world_checks"]

@@ -1,0 +1,70 @@
+"""`rtc warehouse`: a fleet of robots fulfilling orders with simulated operators; report in the run folder.
+
+Exit status: 0 when the run ends (whatever its successes), 2 bad input (nothing run, nothing overwritten).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+from .common import _check_backend, _fail
+from .solve import parse_mismatch
+
+
+def warehouse_cmd(
+    robots: int = typer.Option(6, help="robots R in the fleet"),
+    orders: int = typer.Option(50, help="orders N (at least R); a robot that finishes one takes the next"),
+    preset: str = typer.Option("ch4", help="scene preset of the orders: order i is preset's scene for seed (seed, i)"),
+    seed: int = typer.Option(0, help="seed of the orders, optimisers, world noise and simulated operators (≥ 0)"),
+    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
+    operator: str = typer.Option("simulated", help="who helps: simulated (the console is not wired to the warehouse yet)"),
+    operators: int = typer.Option(1, help="operators H (each helps one robot at a time)"),
+    allocator: str = typer.Option("fcfs", help="which waiting robot an operator serves next: fcfs"),
+    time_limit: float = typer.Option(180.0, help="seconds per order: planning (wall) + human + queued + execution (simulated)"),
+    world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
+    world: str = typer.Option("planar", help="the executing world: planar or 3d"),
+    mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
+    backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
+    out: Path = typer.Option(..., "--out", help="run folder: config.json, events.jsonl, summary.json, report.md, *.png"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run in --out (finished orders are kept)"),
+):
+    """Run a warehouse: R robots, N orders, H simulated operators; summary.json, report.md and pictures in --out."""
+    from tqdm import tqdm
+
+    from ..fleet.warehouse import WarehouseConfig, WarehouseError, run_warehouse
+
+    _check_backend(backend)
+    mm = parse_mismatch(mismatch)
+    try:
+        cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
+                              operator=operator, allocator=allocator, time_limit=time_limit, world_noise=world_noise,
+                              world=world, mass_scale=mm.mass_scale if mm else 1.0,
+                              friction_scale=mm.friction_scale if mm else 1.0, backend=backend)
+    except WarehouseError as e:
+        _fail(str(e))
+    bars = []
+
+    def progress(c):
+        if not bars:
+            bars.append(tqdm(total=orders, desc="orders done", unit="order", file=sys.stderr))
+        bar = bars[0]
+        bar.n = c["orders"]
+        bar.set_postfix(successes=c["successes"])
+        bar.refresh()
+
+    try:
+        s = run_warehouse(cfg, out, resume=resume, progress=progress)
+    except WarehouseError as e:
+        _fail(str(e))
+    finally:
+        for b in bars:
+            b.close()
+    typer.echo(f"{s['successes']}/{s['orders']} orders fulfilled; optimisation {s['optimisation_time_s']['mean']:.2f} s, "
+               f"human {s['human_time_per_order_s']['mean']:.2f} s (simulated operator), total "
+               f"{s['mean_total_time_s']:.2f} s per order; {s['orders_per_sim_hour']:.0f} orders per simulated hour; "
+               f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s")
+    typer.echo(f"wrote {out}/summary.json, report.md, timeline.png, successes.png, times.png")

@@ -1,0 +1,166 @@
+"""The warehouse report: ``report.md`` and the pictures people look at first.
+
+* ``timeline.png`` — every robot's phases over simulated time (planning,
+  waiting for an operator, executing a knot), the operators' busy
+  stretches below them, order boundaries as thin lines;
+* ``successes.png`` — cumulative fulfilled and failed orders over simulated time;
+* ``times.png`` — histograms of each order's total, planning and human time.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+COLOURS = {"planning": "#1f77b4", "waiting": "#ff7f0e", "executing": "#2ca02c"}
+THESIS_44 = {  # Table 4.4: 6 robots, 50 orders, one person, 180 s per order
+    "or-hitl-adaptive": "37/50 successes, optimisation 94.7 ± 15.1 s, human 5.5 ± 1.0 s",
+    "autonomous": "16/50 successes, optimisation 149.7 ± 15.9 s",
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def phase_spans(events: list[dict], knot_s: float = 0.375) -> dict[int, list[tuple[float, float, str]]]:
+    """Per robot, (start s, end s, phase) stretches of simulated time.
+
+    Executing: each logged knot (``knot_s`` long; a back-off knot too); waiting:
+    from a request until its answer (queued + response); planning: the rest of
+    each order, from its start to its end.
+    """
+    spans: dict[int, list[tuple[float, float, str]]] = {}
+    for e in events:
+        r = e.get("robot")
+        if e["type"] == "knot":
+            spans.setdefault(r, []).append((e["t_s"], e["t_s"] + knot_s, "executing"))
+        elif e["type"] == "answer" and "t_s" in e:
+            spans.setdefault(r, []).append((e["t_s"] - e["human_s"] - e["queued_s"], e["t_s"], "waiting"))
+        elif e["type"] == "outcome":
+            spans.setdefault(r, []).append((e["start_s"], e["end_s"], "planning"))
+    # planning underneath, the rest drawn over it
+    return {r: sorted(v, key=lambda s: (s[2] != "planning", s[0])) for r, v in spans.items()}
+
+
+def timeline(events: list[dict], path: Path, operators: int) -> None:
+    plt = _plt()
+    spans = phase_spans(events)
+    robots = sorted(spans)
+    booked = [e for e in events if e["type"] == "operator"]
+    outs = [e for e in events if e["type"] == "outcome"]
+    rows = len(robots) + operators
+    fig, ax = plt.subplots(figsize=(10, 1.2 + 0.28 * min(rows, 60)))
+    for i, r in enumerate(robots):
+        for a, b, ph in spans[r]:
+            ax.barh(i, b - a, left=a, height=0.8, color=COLOURS[ph], linewidth=0)
+    for e in outs:
+        if e["robot"] in robots:
+            i = robots.index(e["robot"])
+            ax.plot([e["end_s"]] * 2, [i - 0.45, i + 0.45], color="k" if e["success"] else "#d62728", lw=0.8)
+    for e in booked:
+        ax.barh(len(robots) + e["operator"], e["end_s"] - e["start_s"], left=e["start_s"], height=0.8, color="#9467bd")
+    ax.set_yticks(range(rows), [f"robot {r}" for r in robots] + [f"operator {h}" for h in range(operators)],
+                  fontsize=7 if rows > 20 else 9)
+    ax.invert_yaxis()
+    ax.set_xlabel("simulated time (s)")
+    ax.set_title("Warehouse timeline (operator simulated); order ends: black = fulfilled, red = failed")
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=c, label=p) for p, c in COLOURS.items()] + [Patch(color="#9467bd", label="operator helping")]
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def successes(events: list[dict], path: Path) -> None:
+    plt = _plt()
+    outs = sorted((e for e in events if e["type"] == "outcome"), key=lambda e: e["end_s"])
+    t = [e["end_s"] for e in outs]
+    ok = np.cumsum([bool(e["success"]) for e in outs])
+    bad = np.cumsum([not e["success"] for e in outs])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.step(t, ok, where="post", label="fulfilled", color="#2ca02c")
+    ax.step(t, bad, where="post", label="failed", color="#d62728")
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel("orders")
+    ax.set_title("Orders over simulated time (operator simulated)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def times(events: list[dict], path: Path) -> None:
+    plt = _plt()
+    outs = [e for e in events if e["type"] == "outcome"]
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    for ax, key, title in zip(axes, ("total_time_s", "planning_time_s", "human_time_s"),
+                              ("total per order", "planning (wall, charged)", "human (simulated)")):
+        xs = [e[key] for e in outs]
+        ax.hist(xs, bins=min(20, max(3, len(xs) // 2)), color="#1f77b4")
+        ax.set_title(title)
+        ax.set_xlabel("s")
+    axes[0].set_ylabel("orders")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _f(x, d=2):
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
+
+
+def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
+    out = Path(out)
+    timeline(events, out / "timeline.png", cfg.operators)
+    successes(events, out / "successes.png")
+    times(events, out / "times.png")
+    s = summary
+    thesis = THESIS_44.get(cfg.planner, "—") if (cfg.preset, cfg.robots, cfg.orders) == ("ch4", 6, 50) else "—"
+    lines = [
+        f"# Warehouse: {cfg.robots} robots, {cfg.orders} `{cfg.preset}` orders, planner `{cfg.planner}`",
+        "",
+        f"**The operator{'s are' if cfg.operators > 1 else ' is'} simulated** ({cfg.operators}, allocator `{cfg.allocator}`); "
+        f"no person took part. Seed {cfg.seed}, time limit {cfg.time_limit:g} s per order, world noise {cfg.world_noise:g} m/s, "
+        f"world `{cfg.world}`, backend `{cfg.backend}`.",
+        "",
+        "Time: planning is measured wall time (each batched iteration charged to every robot in it); human response, "
+        "queueing and execution are simulated.",
+        "",
+        "| metric | value |",
+        "|---|---:|",
+        f"| orders finished | {s['orders']} |",
+        f"| fulfilled | {s['successes']} ({_f(100 * s['success_rate'], 1)} %) |",
+        f"| failures (optimisation / execution / timeout / unstable) | "
+        + " / ".join(str(s["failures"][k]) for k in ("optimisation", "execution", "timeout", "unstable")) + " |",
+        f"| optimisation time per order, s (mean ± 95 % CI) | {_f(s['optimisation_time_s']['mean'])} ± {_f(s['optimisation_time_s']['ci95'])} |",
+        f"| human time per order, s (mean ± 95 % CI) | {_f(s['human_time_per_order_s']['mean'])} ± {_f(s['human_time_per_order_s']['ci95'])} |",
+        f"| total time per order, s (mean ± 95 % CI) | {_f(s['total_time_s']['mean'])} ± {_f(s['total_time_s']['ci95'])} |",
+        f"| robots' time queued for an operator, s (sum) | {_f(s['queued_time_s'])} |",
+        f"| requests for help (mean iteration) | {s['requests']} ({_f(s['request_iteration_mean'], 1)}) |",
+        f"| operator utilisation | {_f(100 * s['operator_utilisation'], 1)} % |",
+        f"| orders per simulated hour | {_f(s['orders_per_sim_hour'], 1)} |",
+        f"| ROHE ({s['rohe_definition']}) | {_f(s['rohe'])} |",
+        f"| thesis Table 4.4 (one person, 6 robots, 50 orders) | {thesis} |",
+        "",
+        "![timeline](timeline.png)",
+        "",
+        "![successes](successes.png)",
+        "",
+        "![times](times.png)",
+        "",
+    ]
+    (out / "report.md").write_text("\n".join(lines))
+
+
+__all__ = ["write_report", "timeline", "successes", "times", "phase_spans"]

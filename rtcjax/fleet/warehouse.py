@@ -1,0 +1,345 @@
+"""The warehouse: R robots fulfil N orders one after another while H operators help (thesis §4.5.5).
+
+Orders: order i is the random scene of ``preset`` seeded with (seed, i); a robot
+that finishes one (success or failure) takes the next unassigned order. Every
+order has the per-problem limit (default 180 s) counting planning, waiting for
+and receiving help, and execution, as the thesis did.
+
+The clock (simulated time, per robot): each robot has its own timeline. An
+order's time is its planning compute — every batched iteration's measured wall
+time charged in full to each robot that took part (the robot waited that long
+for its plan; robots in one call overlap, so the fleet's wall time is far below
+the sum) — plus the operator's response time (simulated for a simulated
+operator), plus the time the request queued for a free operator, plus the
+simulated execution (knots × 0.375 s). The order starts on its robot's
+timeline where the robot's previous order ended. Operators are a pool in the
+same simulated time (`OperatorPool`): a request made at time t that takes d s
+is served by the operator free soonest, from max(t, free); requests of one
+step are served in the order the allocator gives (`fcfs`: first come, first
+served — the thesis's OR-HITL rule; the predictor issue's PGF allocator plugs
+in the same way).
+
+Event log (``events.jsonl`` in the run folder, schema `SCHEMA`): one JSON
+object a line, appended and fsynced after every step; fields ``v`` (schema),
+``type`` and, per type:
+
+* ``iteration`` robot, order, iteration, reach, push, outside, force, static,
+  blocker, total (the best trajectory's cost terms), mean_cost, stuck, planning_s;
+* ``request`` robot, order, reason, iteration, t_s (the robot's simulated time);
+* ``answer`` robot, order, human_s, queued_s, t_s (when it arrived), action (or
+  null), inputs, failed;
+* ``operator`` operator, robot, start_s, end_s (a booked stretch of help);
+* ``knot`` robot, order, t_s (its start), control [vx, vy, ω, open];
+* ``outcome`` robot, order, start_s, end_s and the `SolveResult` fields.
+
+A killed run resumes from its log (``resume=True``): finished orders are kept,
+never re-run; unfinished ones start again from scratch.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..optim import step as S
+from ..optim.planners import PLANNERS, load
+from ..scene.random import PRESETS, random_scene
+from .solve import FleetRun, OperatorPool, fcfs
+
+SCHEMA = 1
+ALLOCATORS = {"fcfs": fcfs}
+
+
+class WarehouseError(ValueError):
+    """A warehouse run that cannot start (bad configuration, a run folder of another configuration)."""
+
+
+@dataclass(frozen=True)
+class WarehouseConfig:
+    robots: int = 6
+    orders: int = 50
+    preset: str = "ch4"
+    seed: int = 0
+    planner: str = "or-hitl-adaptive"
+    operators: int = 1
+    operator: str = "simulated"
+    allocator: str = "fcfs"
+    time_limit: float = 180.0
+    world_noise: float = 0.0
+    world: str = "planar"
+    mass_scale: float = 1.0
+    friction_scale: float = 1.0
+    backend: str = "auto"
+
+    def __post_init__(self):
+        if self.planner not in PLANNERS:
+            raise WarehouseError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+        if self.preset not in PRESETS:
+            raise WarehouseError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
+        if self.allocator not in ALLOCATORS:
+            raise WarehouseError(f"unknown allocator {self.allocator!r}; choose one of {', '.join(ALLOCATORS)}")
+        if self.operator != "simulated":
+            raise WarehouseError(f"operator {self.operator!r}: the warehouse runs simulated operators only for now")
+        if self.robots < 1:
+            raise WarehouseError(f"--robots must be at least 1, got {self.robots}")
+        if self.orders < self.robots:
+            raise WarehouseError(f"--orders ({self.orders}) must be at least --robots ({self.robots})")
+        if self.operators < 1:
+            raise WarehouseError(f"--operators must be at least 1, got {self.operators}")
+        if self.seed < 0:
+            raise WarehouseError(f"--seed must be a non-negative integer, got {self.seed}")
+        if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
+            raise WarehouseError(f"--time-limit must be a positive number of seconds, got {self.time_limit}")
+        if not (self.world_noise >= 0 and math.isfinite(self.world_noise)):
+            raise WarehouseError(f"--world-noise must be a non-negative number (m/s), got {self.world_noise}")
+        if self.world not in ("planar", "3d"):
+            raise WarehouseError(f"--world must be planar or 3d, got {self.world!r}")
+
+    def same_run(self, other: "WarehouseConfig") -> bool:
+        """Whether ``other`` continues this run (the backend may differ)."""
+        a, b = asdict(self), asdict(other)
+        a.pop("backend"), b.pop("backend")
+        return a == b
+
+
+def order_scene(preset: str, seed: int, i: int):
+    """Order i's scene: the random ``preset`` scene seeded with (seed, i)."""
+    return random_scene(preset, int(np.random.SeedSequence([seed, i]).generate_state(1)[0]))
+
+
+class EventLog:
+    """Append-only JSON lines, flushed and fsynced on `sync` (after each fleet step)."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._f = open(self.path, "a", encoding="utf-8")
+        self._dirty = False
+
+    def write(self, type_: str, **fields) -> None:
+        self._f.write(json.dumps({"v": SCHEMA, "type": type_, **fields}, default=_plain) + "\n")
+        self._dirty = True
+
+    def sync(self) -> None:
+        if self._dirty:
+            self._f.flush()
+            os.fsync(self._f.fileno())
+            self._dirty = False
+
+    def close(self) -> None:
+        self.sync()
+        self._f.close()
+
+    @staticmethod
+    def read(path: Path) -> list[dict]:
+        """Every complete event of ``path`` (a line cut short by a kill is dropped)."""
+        out = []
+        if not Path(path).exists():
+            return out
+        with open(path, encoding="utf-8") as f:
+            for line in f:
+                try:
+                    ev = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                if ev.get("v") != SCHEMA:
+                    raise WarehouseError(f"{path}: event schema {ev.get('v')!r}, this rtcjax reads {SCHEMA}")
+                out.append(ev)
+        return out
+
+
+def _plain(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if hasattr(o, "to_json"):
+        return o.to_json()
+    raise TypeError(f"not JSON: {type(o).__name__}")
+
+
+def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
+    """Check the run folder; returns the events of earlier parts (resume)."""
+    out = Path(out)
+    conf = out / "config.json"
+    if resume:
+        if not conf.exists():
+            raise WarehouseError(f"--resume: {out} holds no warehouse run (no config.json)")
+        try:
+            old = WarehouseConfig(**json.loads(conf.read_text()))
+        except (ValueError, TypeError) as e:
+            raise WarehouseError(f"--resume: {conf} is not a warehouse configuration ({e})") from None
+        if not old.same_run(cfg):
+            diff = [k for k, v in asdict(cfg).items() if k != "backend" and asdict(old)[k] != v]
+            raise WarehouseError(f"--resume: {out} belongs to another run ({', '.join(diff)} differ)")
+        return EventLog.read(out / "events.jsonl")
+    if conf.exists() or (out / "events.jsonl").exists():
+        raise WarehouseError(f"{out} already holds a warehouse run; pass --resume to continue it, or another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = out / ".config.json.tmp"
+        tmp.write_text(json.dumps(asdict(cfg), indent=1))
+        os.replace(tmp, conf)
+    except OSError as e:
+        raise WarehouseError(f"{out}: cannot write ({e.strerror or e})") from None
+    return []
+
+
+def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Callable[[str], None] | None = None,
+                  progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter) -> dict:
+    """Run (or resume) the warehouse ``cfg`` into the folder ``out``; returns the summary (also in summary.json)."""
+    from ..dynamics.world import Mismatch
+    from ..human.simulated import SimulatedOperator
+    from ..scene.layout import Layout
+
+    out = Path(out)
+    events = _prepare(cfg, out, resume)
+    finished = {ev["order"]: ev for ev in events if ev["type"] == "outcome"}
+    pending = [i for i in range(cfg.orders) if i not in finished]
+    t_wall = time.perf_counter()
+    if pending:
+        R = min(cfg.robots, len(pending))
+        # a robot resumes its timeline where its last logged order ended
+        base = np.zeros(R)
+        for ev in finished.values():
+            if ev["robot"] < R:
+                base[ev["robot"]] = max(base[ev["robot"]], ev["end_s"])
+        queue = list(pending)
+        first = [queue.pop(0) for _ in range(R)]
+        scenes = [order_scene(cfg.preset, cfg.seed, i) for i in first]
+        layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
+        planner = load(cfg.planner, {"time_limit": cfg.time_limit})
+        mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
+        operator = SimulatedOperator(seed=cfg.seed, backend="native") if planner.policy.answerer == "operator" else None
+        elog = EventLog(out / "events.jsonl")
+        pool = OperatorPool(cfg.operators)
+        pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
+        counts = {"orders": len(finished), "successes": sum(bool(e["success"]) for e in finished.values()),
+                  "total": cfg.orders}
+        run = None
+        last = [None]
+
+        def on_finish(r, res):
+            start = float(run.base_s[r])
+            d = res.to_json()
+            elog.write("outcome", robot=int(r), order=int(run.orders[r]), start_s=start, end_s=start + res.total_time_s, **d)
+            counts["orders"] += 1
+            counts["successes"] += bool(res.success)
+
+        def on_effect(run_, e):
+            r = getattr(e, "robot", None)
+            o = int(run_.orders[r]) if r is not None else None
+            if isinstance(e, S.Iterated):
+                elog.write("iteration", robot=r, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
+                           planning_s=e.planning_s, **e.breakdown)
+            elif isinstance(e, S.Ask):
+                elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r))
+            elif isinstance(e, S.Execute):
+                elog.write("knot", robot=r, order=o, t_s=run_.now_s(r), control=np.asarray(e.control, float).round(6).tolist())
+
+        def on_answer(r, action, human_s, queued_s, inputs, failed):
+            elog.write("answer", robot=int(r), order=int(run.orders[r]), human_s=human_s, queued_s=queued_s,
+                       t_s=run.asked_at.get(r, 0.0) + queued_s + human_s,
+                       action=None if action is None else action.to_json(), inputs=inputs, failed=failed)
+
+        def refill(done):
+            new = {}
+            for r in done:
+                if queue:
+                    i = queue.pop(0)
+                    new[r] = (order_scene(cfg.preset, cfg.seed, i), i)
+            elog.sync()
+            if progress is not None and counts != last[0]:
+                progress(dict(counts))
+                last[0] = dict(counts)
+            return new
+
+        run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
+                       operator=operator, orders=first, pool=pool, allocator=ALLOCATORS[cfg.allocator],
+                       on_finish=on_finish, on_effect=on_effect, layout=layout)
+        run.base_s[:] = base
+        run.on_answer, run.after_step = on_answer, elog.sync
+        try:
+            run.run(refill)
+        finally:
+            elog.close()
+        if progress is not None:
+            progress(dict(counts))
+    wall = time.perf_counter() - t_wall
+    events = EventLog.read(out / "events.jsonl")
+    summary = summarise(cfg, events, wall, resumed=resume)
+    from .report import write_report
+
+    tmp = out / ".summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    os.replace(tmp, out / "summary.json")
+    write_report(cfg, summary, events, out)
+    return summary
+
+
+def ci95(xs) -> float:
+    """Half-width of the normal 95 % confidence interval of the mean."""
+    xs = list(xs)
+    return 1.96 * statistics.stdev(xs) / math.sqrt(len(xs)) if len(xs) > 1 else float("nan")
+
+
+def rohe(successes: int, human_s: float) -> float:
+    """Return on human effort: successes per minute of human time, plus one minute.
+
+    After Fleet-DAgger (Hoque et al., CoRL 2022), which defines ROHE as the
+    fleet's return divided by (1 + the human effort); here the return is the
+    number of orders fulfilled and the effort the human time in minutes.
+    """
+    return successes / (1.0 + human_s / 60.0)
+
+
+def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: bool = False) -> dict:
+    """The run's metrics from its event log (every part of a resumed run)."""
+    outs = sorted((e for e in events if e["type"] == "outcome"), key=lambda e: e["order"])
+    n = len(outs)
+    succ = sum(bool(e["success"]) for e in outs)
+    human = sum(e["human_time_s"] for e in outs)
+    reqs = [e for e in events if e["type"] == "request"]
+    booked = [e for e in events if e["type"] == "operator"]
+    makespan = max((e["end_s"] for e in outs), default=0.0)
+    busy = sum(e["end_s"] - e["start_s"] for e in booked)
+
+    def stats(key):
+        xs = [float(e[key]) for e in outs]
+        return {"mean": statistics.fmean(xs) if xs else float("nan"), "ci95": ci95(xs),
+                "median": statistics.median(xs) if xs else float("nan")}
+
+    return {
+        "config": asdict(cfg),
+        "operator_kind": "simulated",
+        "orders": n,
+        "successes": succ,
+        "success_rate": succ / n if n else float("nan"),
+        "failures": {f: sum(e["failure"] == f for e in outs) for f in ("optimisation", "execution", "timeout", "unstable")},
+        "optimisation_time_s": stats("planning_time_s"),
+        "human_time_s": human,
+        "human_time_per_order_s": stats("human_time_s"),
+        "queued_time_s": sum(e.get("queued_time_s", 0.0) for e in outs),
+        "mean_total_time_s": stats("total_time_s")["mean"],
+        "total_time_s": stats("total_time_s"),
+        "makespan_s": makespan,
+        "orders_per_sim_hour": n / makespan * 3600.0 if makespan > 0 else float("nan"),
+        "operator_utilisation": busy / (cfg.operators * makespan) if makespan > 0 else float("nan"),
+        "requests": len(reqs),
+        "request_iteration_mean": statistics.fmean(e["iteration"] for e in reqs) if reqs else float("nan"),
+        "rohe": rohe(succ, human),
+        "rohe_definition": "successes / (1 + human minutes) (after Fleet-DAgger's return on human effort)",
+        "wall_s_last_part": wall_s,
+        "resumed": resumed,
+    }
+
+
+__all__ = ["SCHEMA", "WarehouseConfig", "WarehouseError", "EventLog", "order_scene", "run_warehouse", "summarise", "rohe",
+           "ALLOCATORS"]

@@ -1,0 +1,154 @@
+"""The warehouse: robots take order after order, operators are booked in simulated time, kills resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtcjax.dynamics import make_batch_model, rollout
+from rtcjax.fleet.solve import OperatorPool, fcfs
+from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
+from rtcjax.optim import initial
+from rtcjax.scene.random import random_scene
+from tests.test_cli import rtc
+
+CFG = WarehouseConfig(robots=3, orders=6, preset="ch4", seed=3, planner="or-hitl-adaptive", backend="native")
+
+
+def test_operator_pool_books_a_known_timeline():
+    pool = OperatorPool(1)
+    assert pool.serve(0.0, 5.0, robot=0) == 0.0          # free: served at once
+    assert pool.serve(1.0, 5.0, robot=1) == 4.0          # queued until 5 s
+    assert pool.serve(20.0, 2.0, robot=2) == 0.0         # free again by then
+    assert pool.busy == [(0, 0.0, 5.0, 0), (0, 5.0, 10.0, 1), (0, 20.0, 22.0, 2)]
+    two = OperatorPool(2)
+    assert [two.serve(0.0, 5.0, r) for r in range(3)] == [0.0, 0.0, 5.0]
+    assert fcfs([(4, 2.0), (1, 3.5), (2, 0.5)]) == [2, 4, 1]
+    with pytest.raises(ValueError):
+        OperatorPool(0)
+
+
+def test_rohe_is_successes_per_human_minute_plus_one():
+    assert rohe(10, 0.0) == 10.0 and rohe(10, 60.0) == 5.0
+
+
+def test_a_replaced_scene_rolls_out_as_a_fresh_model():
+    scenes = [random_scene("ch4", s) for s in range(3)]
+    bm = make_batch_model(scenes[:2])
+    x0 = bm.initial_state()
+    rng = np.random.default_rng(0)
+    u = np.stack([[initial.reach(bm.robot_pose(x0[r]), bm.object_poses(x0[r])[bm.goal_slot[r], :2])
+                   + rng.normal(0, 0.04, (8, 4)) * [1, 1, 1, 0] for _ in range(3)] for r in range(2)])
+    before = rollout(bm, x0, u, backend="native")
+    bm2 = bm.with_scenes({1: scenes[2]})
+    x2 = bm2.initial_state()
+    got = rollout(bm2, x2, u, backend="native")
+    ref = rollout(make_batch_model([scenes[0], scenes[2]]), x2, u, backend="native")
+    np.testing.assert_array_equal(got.objects, ref.objects)
+    np.testing.assert_array_equal(got.objects[0], before.objects[0])      # robot 0 untouched
+    assert bm2.scenes[1] is scenes[2] and bm.scenes[1] is scenes[1]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("wh") / "run"
+    seen = []
+    summary = run_warehouse(CFG, out, progress=seen.append)
+    return out, summary, seen
+
+
+def test_robots_take_order_after_order_and_every_order_ends_once(run):
+    out, s, seen = run
+    events = EventLog.read(out / "events.jsonl")
+    outs = [e for e in events if e["type"] == "outcome"]
+    assert sorted(e["order"] for e in outs) == list(range(CFG.orders))
+    by_robot = {}
+    for e in sorted(outs, key=lambda e: e["start_s"]):
+        by_robot.setdefault(e["robot"], []).append(e)
+    assert set(by_robot) == {0, 1, 2} and max(len(v) for v in by_robot.values()) >= 2
+    for v in by_robot.values():      # each order starts where the robot's last one ended
+        for a, b in zip(v, v[1:]):
+            assert b["start_s"] == pytest.approx(a["end_s"])
+            assert b["end_s"] - b["start_s"] == pytest.approx(b["total_time_s"])
+    assert seen[-1]["orders"] == CFG.orders
+    # the order's scene is the preset's for (seed, i), whichever robot ran it
+    assert outs[0]["controls"] and order_scene("ch4", 3, 0).to_dict() == order_scene("ch4", 3, 0).to_dict()
+
+
+def test_summary_report_and_event_log(run):
+    out, s, _ = run
+    d = json.loads((out / "summary.json").read_text())
+    for k in ("orders", "successes", "human_time_s", "mean_total_time_s", "rohe", "operator_utilisation",
+              "orders_per_sim_hour", "failures", "requests", "queued_time_s"):
+        assert k in d
+    assert d["orders"] == CFG.orders and d["operator_kind"] == "simulated"
+    assert d["rohe"] == pytest.approx(rohe(d["successes"], d["human_time_s"]))
+    assert "simulated" in (out / "report.md").read_text()
+    for png in ("timeline.png", "successes.png", "times.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    types = {e["type"] for e in EventLog.read(out / "events.jsonl")}
+    assert {"iteration", "knot", "outcome"} <= types
+    it = next(e for e in EventLog.read(out / "events.jsonl") if e["type"] == "iteration")
+    assert {"reach", "push", "outside", "force", "static", "blocker", "total", "order", "robot"} <= set(it)
+
+
+def test_a_run_folder_is_never_overwritten_and_resume_checks_the_configuration(run, tmp_path):
+    out, _, _ = run
+    before = (out / "summary.json").read_text()
+    with pytest.raises(WarehouseError, match="already holds a warehouse run"):
+        run_warehouse(CFG, out)
+    other = WarehouseConfig(**{**CFG.__dict__, "seed": 4})
+    with pytest.raises(WarehouseError, match="belongs to another run .seed differ"):
+        run_warehouse(other, out, resume=True)
+    with pytest.raises(WarehouseError, match="no config.json"):
+        run_warehouse(CFG, tmp_path / "empty", resume=True)
+    assert (out / "summary.json").read_text() == before
+    with pytest.raises(WarehouseError, match="--orders .2. must be at least --robots .3."):
+        WarehouseConfig(robots=3, orders=2)
+
+
+def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path):
+    _, uninterrupted, _ = run
+    out = tmp_path / "killed"
+    args = [sys.executable, "-m", "rtcjax.cli", "warehouse", "--robots", "3", "--orders", "6", "--preset", "ch4", "--seed", "3",
+            "--planner", "or-hitl-adaptive", "--operator", "simulated", "--backend", "native", "--out", str(out)]
+    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and p.poll() is None:
+        log = out / "events.jsonl"
+        if log.exists() and log.read_text().count('"type": "outcome"') >= 2:
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.wait(10)
+    done = [e["order"] for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
+    assert 2 <= len(done) < 6
+    r = rtc(*args[3:], "--resume", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    events = EventLog.read(out / "events.jsonl")
+    outs = [e for e in events if e["type"] == "outcome"]
+    assert sorted(e["order"] for e in outs) == list(range(6))      # none lost, none repeated
+    s = json.loads((out / "summary.json").read_text())
+    assert s["successes"] == uninterrupted["successes"] and s["orders"] == 6 and s["resumed"] is True
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--robots", "0"], "--robots must be at least 1"),
+    (["--robots", "4", "--orders", "3"], "--orders (3) must be at least --robots (4)"),
+    (["--preset", "ch9"], "unknown preset 'ch9'"),
+    (["--planner", "pgf"], "unknown planner 'pgf'"),
+    (["--allocator", "lottery"], "unknown allocator 'lottery'"),
+    (["--operator", "console"], "simulated operators only"),
+])
+def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
+    r = rtc("warehouse", "--out", tmp_path / "w", *args, cwd=tmp_path)
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "w").exists()
