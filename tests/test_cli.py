@@ -341,7 +341,7 @@ def test_mjx_warp_without_warp_lang_is_a_one_line_error(bad, tmp_path):
 
 
 def test_demo_native(tmp_path):
-    res = ok(rtc("demo", "--backend", "native", "--samples", "8", "-o", "outdir", cwd=tmp_path))
+    res = ok(rtc("demo", "--backend", "native", "--samples", "8", "--robots", "2", "--orders", "3", "-o", "outdir", cwd=tmp_path))
     out = tmp_path / "outdir"
     load(out / "scene.json")
     png = (out / "rollouts.png").read_bytes()
@@ -351,6 +351,10 @@ def test_demo_native(tmp_path):
     assert any(line.startswith("solve (autonomous") for line in res.stdout.splitlines())
     assert json.loads((out / "solve.json").read_text())["planner"] == "autonomous"
     assert (out / "solve.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    w = json.loads((out / "warehouse" / "summary.json").read_text())
+    assert w["orders"] == 3 and w["operator_kind"] == "simulated"
+    assert (out / "warehouse" / "timeline.png").read_bytes()[:8] == PNG_MAGIC
+    assert "orders fulfilled" in res.stdout
 
 
 def test_bench_rollout_json(tmp_path):

@@ -19,8 +19,11 @@ def demo(
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     out: Path = typer.Option(Path("out"), "-o", "--out", help="folder for scene.json, rollouts.png, best.gif, solve.json, solve.gif"),
     solve_too: bool = typer.Option(True, "--solve/--no-solve", help="also solve the scene with the autonomous planner"),
+    robots: int = typer.Option(4, help="warehouse: robots (0: no warehouse)"),
+    orders: int = typer.Option(8, help="warehouse: orders"),
 ):
-    """Generate a random scene, roll out a batch of noisy reaches (throughput), then solve it and render the motion."""
+    """Generate a random scene, roll out a batch of noisy reaches (throughput), solve it and render the motion;
+    then run a small warehouse (robots × orders, one simulated operator) with its report in OUT/warehouse."""
     import numpy as np
     from tqdm import tqdm
 
@@ -86,3 +89,42 @@ def demo(
         typer.echo(f"solve (autonomous, online replanning): {verdict} — planning {res.planning_time_s:.2f} s (wall), "
                    f"execution {res.execution_time_s:.2f} s (simulated), {res.iterations} iterations; "
                    f"wrote {out}/solve.json, solve.gif")
+    if robots > 0:
+        _warehouse(out / "warehouse", robots, orders, preset, seed, backend)
+
+
+def _warehouse(folder: Path, robots: int, orders: int, preset: str, seed: int, backend: str) -> None:
+    """The small warehouse of the main job: a fresh run folder each time (the demo's outputs are scratch)."""
+    import shutil
+
+    from tqdm import tqdm
+
+    from ..fleet.warehouse import WarehouseConfig, WarehouseError, run_warehouse
+
+    try:
+        cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner="or-hitl-adaptive",
+                              operators=1, backend=backend)
+    except WarehouseError as e:
+        _fail(str(e))
+    shutil.rmtree(folder, ignore_errors=True)
+    bar = tqdm(total=orders, desc="warehouse orders", unit="order", file=sys.stderr)
+
+    def progress(c):
+        bar.n = c["orders"]
+        bar.set_postfix(fulfilled=c["successes"])
+        bar.refresh()
+
+    s = run_warehouse(cfg, folder, progress=progress)
+    bar.close()
+    typer.echo(f"\nwarehouse: {robots} robots, {orders} {preset} orders, planner or-hitl-adaptive, one simulated operator")
+    rows = [("orders fulfilled", f"{s['successes']}/{s['orders']}"),
+            ("optimisation s per order (mean)", f"{s['optimisation_time_s']['mean']:.2f}"),
+            ("human s per order (mean, simulated)", f"{s['human_time_per_order_s']['mean']:.2f}"),
+            ("total s per order (mean)", f"{s['mean_total_time_s']:.2f}"),
+            ("requests for help", str(s["requests"])),
+            ("orders per simulated hour", f"{s['orders_per_sim_hour']:.0f}"),
+            ("wall time s", f"{s['wall_s_last_part']:.1f}")]
+    w = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        typer.echo(f"  {k:<{w}}  {v:>8}")
+    typer.echo(f"wrote {folder}/summary.json, report.md, timeline.png, successes.png, times.png")
