@@ -25,6 +25,7 @@ def warehouse_cmd(
     operators: int = typer.Option(1, help="operators H (each helps one robot at a time)"),
     allocator: str = typer.Option("fcfs", help="which waiting robot an operator serves next: fcfs"),
     time_limit: float = typer.Option(180.0, help="seconds per order: planning (wall) + human + queued + execution (simulated)"),
+    help_after: float = typer.Option(20.0, help="or-hitl-fixed: planning seconds without success before asking"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -41,7 +42,7 @@ def warehouse_cmd(
     mm = parse_mismatch(mismatch)
     try:
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
-                              operator=operator, allocator=allocator, time_limit=time_limit, world_noise=world_noise,
+                              operator=operator, allocator=allocator, time_limit=time_limit, help_after=help_after, world_noise=world_noise,
                               world=world, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend)
     except WarehouseError as e:

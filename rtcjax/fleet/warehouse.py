@@ -73,6 +73,7 @@ class WarehouseConfig:
     operator: str = "simulated"
     allocator: str = "fcfs"
     time_limit: float = 180.0
+    help_after: float = 20.0          # or-hitl-fixed: planning seconds without success before asking
     world_noise: float = 0.0
     world: str = "planar"
     mass_scale: float = 1.0
@@ -98,6 +99,8 @@ class WarehouseConfig:
             raise WarehouseError(f"--seed must be a non-negative integer, got {self.seed}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
             raise WarehouseError(f"--time-limit must be a positive number of seconds, got {self.time_limit}")
+        if not (self.help_after > 0 and math.isfinite(self.help_after)):
+            raise WarehouseError(f"--help-after must be a positive number of seconds, got {self.help_after}")
         if not (self.world_noise >= 0 and math.isfinite(self.world_noise)):
             raise WarehouseError(f"--world-noise must be a non-negative number (m/s), got {self.world_noise}")
         if self.world not in ("planar", "3d"):
@@ -204,6 +207,7 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     finished = {ev["order"]: ev for ev in events if ev["type"] == "outcome"}
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()
+    work = {"rollouts": 0, "steps": 0}
     if pending:
         R = min(cfg.robots, len(pending))
         # a robot resumes its timeline where its last logged order ended
@@ -215,7 +219,7 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
         first = [queue.pop(0) for _ in range(R)]
         scenes = [order_scene(cfg.preset, cfg.seed, i) for i in first]
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
-        planner = load(cfg.planner, {"time_limit": cfg.time_limit})
+        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after})
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = SimulatedOperator(seed=cfg.seed, backend="native") if planner.policy.answerer == "operator" else None
         elog = EventLog(out / "events.jsonl")
@@ -270,11 +274,13 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
             run.run(refill)
         finally:
             elog.close()
+            work.update(rollouts=run.fleet.core.rollouts, steps=run.steps)
         if progress is not None:
             progress(dict(counts))
     wall = time.perf_counter() - t_wall
     events = EventLog.read(out / "events.jsonl")
     summary = summarise(cfg, events, wall, resumed=resume)
+    summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"])
     from .report import write_report
 
     tmp = out / ".summary.json.tmp"

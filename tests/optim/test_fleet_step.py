@@ -132,3 +132,49 @@ def test_robots_that_end_early_leave_the_others_running():
     res = solve_fleet([FREE, BLOCKED], PlannerConfig(time_limit=30.0), backend="native", clock=ticking())
     assert res[0].success and res[0].iterations == 0 and res[0].execution_time_s == pytest.approx(3.0)
     assert res[1].success and res[1].iterations >= 1
+
+
+def test_a_robot_whose_world_goes_unstable_fails_that_order_and_the_others_go_on():
+    from tests.optim.test_planner import FREE
+
+    bm = make_batch_model([FREE, FREE])
+    fleet = S.Fleet.make(bm, PlannerConfig(time_limit=30.0), "native")
+    fs = S.init(fleet, bm.initial_state(), [1, 2], 0)
+    fs, eff = S.step(fleet, fs, ticking())
+    ex = {e.robot: e for e in eff if isinstance(e, S.Execute)}
+    assert set(ex) == {0, 1}
+    from rtcjax.dynamics.world import World
+
+    worlds = [World(bm, robot=r) for r in range(2)]
+    reports = {r: worlds[r].step(ex[r].control) for r in (0, 1)}
+    bad = reports[0]
+    reports[0] = type(bad)(**{**bad.__dict__, "unstable": True})
+    fs, eff = S.observe(fleet, fs, reports)
+    assert [(e.robot, e.failure) for e in eff if isinstance(e, S.Finished)] == [(0, "unstable")]
+    assert fs.robots.phase[0] == Phase.FAILED and fs.robots.phase[1] == Phase.PLANNING
+    fs, eff = S.step(fleet, fs, ticking())
+    assert [e.robot for e in eff if isinstance(e, S.Execute)] == [1]
+
+
+class NeverAnswers:
+    """An operator who closed the console: the request never comes back."""
+
+    simulated = False
+
+    async def ask(self, request):
+        await asyncio.Event().wait()
+
+    def report(self, robot, action, outcome):
+        pass
+
+
+def test_an_operator_who_never_answers_costs_the_robot_its_time_limit_not_the_fleet_its_progress():
+    from tests.optim.test_planner import FREE
+
+    t0 = time.monotonic()
+    cfg = load("or-hitl-adaptive", {"time_limit": 3.0, "ask_min_iterations": 2})
+    walled, free = solve_fleet([WALLED, FREE], cfg, backend="native", operator=NeverAnswers())
+    assert free.success and not walled.success and walled.failure == "timeout"
+    assert walled.first_help_iteration is not None and walled.human_time_s > 0
+    assert walled.total_time_s == pytest.approx(3.0, abs=0.5)
+    assert time.monotonic() - t0 < 30
