@@ -173,6 +173,8 @@ def bad(work):
     obj = dict(s["objects"][1], colour="red")
     write_json(work / "unknown_key.json", {**s, "objects": [s["objects"][0], obj, *s["objects"][2:]]})
     write_json(work / "overlap.json", scene_dict([cyl("goal", 0.45, 0.0), cyl("o1", 0.47, 0.01)]))
+    (work / "null.json").write_text("null\n")
+    write_json(work / "heavy.json", {**s, "objects": [dict(s["objects"][0], mass=1e30), *s["objects"][1:]]})
     u = np.zeros((6, 4, 4))
     u[..., 0] = 0.1
     np.save(work / "good.npy", u)
@@ -192,11 +194,15 @@ BAD_CASES = {
     "unknown-version": (["scene", "validate", "v2.json"], ["v2.json", "version"], None),
     "unknown-key": (["scene", "validate", "unknown_key.json"], ["unknown_key.json", "objects[1].colour"], None),
     "overlap": (["scene", "validate", "overlap.json"], ["overlap.json", "objects[1]", "overlaps"], None),
+    "null-scene": (["scene", "validate", "null.json"], ["null.json", "must hold one JSON object", "got null"], None),
+    "mass-huge": (["scene", "validate", "heavy.json"], ["heavy.json", "objects[0].mass", "1000 kg"], None),
     "export-malformed": (["scene", "export", "malformed.json", "-o", "bad.xml"], ["malformed.json"], "bad.xml"),
     "render-missing": (["scene", "render", "nope.json", "-o", "bad.png"], ["nope.json"], "bad.png"),
     "unknown-preset": (["scene", "random", "--preset", "nope", "-o", "out.json"], ["preset", "nope"], "out.json"),
     "too-many-objects": (["scene", "random", "--preset", "ch4", "--objects", "200", "-o", "out.json"],
-                         ["objects", "200"], "out.json"),
+                         ["--objects", "200", "or fewer"], "out.json"),
+    "over-object-cap": (["scene", "random", "--preset", "ch4", "--objects", "201", "-o", "out.json"],
+                        ["--objects", "201", "at most 200"], "out.json"),
     "controls-wrong-shape": (["rollout", "s.json", "--controls", "wrong_shape.npy", "--backend", "native", "-o", "out.npz"],
                              ["wrong_shape.npy", "(6, 4, 3)"], "out.npz"),
     "controls-nan": (["rollout", "s.json", "--controls", "nan.npy", "--backend", "native", "-o", "out.npz"],
@@ -218,6 +224,7 @@ BAD_CASES = {
     "export-no-folder": (["scene", "export", "s.json", "-o", "no_such_dir/s.xml"], ["no_such_dir/s.xml"], "no_such_dir"),
     "render-no-folder": (["scene", "render", "s.json", "-o", "no_such_dir/s.png"], ["no_such_dir/s.png"], "no_such_dir"),
     "render-unknown-format": (["scene", "render", "s.json", "-o", "s.foo"], ["s.foo", "format"], "s.foo"),
+    "render-jpg": (["scene", "render", "s.json", "-o", "s.jpg"], ["s.jpg", "format", ".png, .svg or .pdf"], "s.jpg"),
     "render-no-suffix": (["scene", "render", "s.json", "-o", "picture"], ["picture", "format"], "picture"),
     "demo-out-is-a-file": (["demo", "--backend", "native", "--samples", "2", "-o", "s.json"], ["s.json"], None),
     "bench-too-many-objects": (["bench", "rollout", "--objects", "200", "--batches", "1", "--engines", "native",

@@ -9,6 +9,8 @@ import typer
 
 from .common import _fail, _load_scene, _output
 
+PICTURE_SUFFIXES = (".png", ".svg", ".pdf")  # what `rtc scene render` writes
+
 app = typer.Typer(no_args_is_help=True, help="Make, check, draw and export scene files.")
 
 
@@ -45,12 +47,9 @@ def scene_render(
     out: Path = typer.Option(..., "-o", "--out", help="picture to write (PNG, SVG, PDF)"),
 ):
     """Draw the scene top-down: shelf, objects with names, goal highlighted, gripper."""
-    from matplotlib.backend_bases import FigureCanvasBase
-
     from ..scene.render import render_scene
 
-    fmt = out.suffix.lower().lstrip(".")
-    if fmt not in FigureCanvasBase.get_supported_filetypes():  # no suffix: matplotlib would write `out`.png
+    if out.suffix.lower() not in PICTURE_SUFFIXES:  # no suffix: matplotlib would write `out`.png
         _fail(f"{out}: unknown picture format {out.suffix or '(no suffix)'!r} (use .png, .svg or .pdf)")
     scene = _load_scene(path)
     with _output(out) as tmp:

@@ -93,3 +93,29 @@ def bounds(f: Footprint) -> tuple[float, float, float, float]:
         return f.x - f.r, f.x + f.r, f.y - f.r, f.y + f.r
     c = f.corners()
     return float(c[:, 0].min()), float(c[:, 0].max()), float(c[:, 1].min()), float(c[:, 1].max())
+
+
+
+def overlapping_pairs(fps: list[Footprint], first_only: bool = False) -> list[tuple[int, int]]:
+    """Index pairs (i, j), i > j, of footprints that overlap (separation < 0), sorted.
+
+    Sweep and prune on the x extents of the bounding boxes finds the pairs
+    whose boxes meet (O(N log N + K) for K such pairs); the exact test then
+    runs on those in order, stopping at the first overlap with ``first_only``.
+    """
+    boxes = [bounds(f) for f in fps]
+    order = sorted(range(len(fps)), key=lambda k: boxes[k][0])
+    active: list[int] = []
+    candidates = []
+    for i in order:
+        x0, _, y0, y1 = boxes[i]
+        active = [j for j in active if boxes[j][1] >= x0]
+        candidates += [(max(i, j), min(i, j)) for j in active if boxes[j][2] <= y1 and y0 <= boxes[j][3]]
+        active.append(i)
+    pairs = []
+    for i, j in sorted(candidates):
+        if separation(fps[i], fps[j]) < 0.0:
+            pairs.append((i, j))
+            if first_only:
+                break
+    return pairs

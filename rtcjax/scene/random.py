@@ -13,7 +13,8 @@ Placement rules, for every object footprint (circle or rotated rectangle):
 
 The total work is bounded: ``max_tries`` is the number of candidate poses drawn
 over the whole call (restarts included). When it runs out, :class:`SceneError`
-says how many objects could be placed at best.
+says how many objects could be placed at best. A scene holds at most
+:data:`~rtcjax.scene.spec.MAX_OBJECTS` objects.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from . import gripper
 from .catalog import BOX, CYLINDER, HEAVY_CYLINDER, Kind
 from .geometry import Circle, Footprint, Rect, bounds, separation
-from .spec import RobotPose, Scene, SceneError, SceneObject, Shelf, validate
+from .spec import MAX_OBJECTS, RobotPose, Scene, SceneError, SceneObject, Shelf, validate
 
 CLEARANCE = 0.005     # gap kept between objects, and to walls and the robot (m)
 FRONT_MARGIN = 0.02   # gap kept behind the open front edge (m)
@@ -150,6 +151,8 @@ def random_scene(preset: str, seed: int, n_objects: int | None = None, max_tries
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise SceneError(f"n_objects: expected a positive integer (the goal counts), got {n_objects!r}")
     n = int(n)
+    if n > MAX_OBJECTS:
+        raise SceneError(f"n_objects: {n} objects; a scene holds at most {MAX_OBJECTS}")
     if isinstance(max_tries, bool) or not isinstance(max_tries, (int, np.integer)) or max_tries < 1:
         raise SceneError(f"max_tries: expected a positive integer, got {max_tries!r}")
 
@@ -196,5 +199,5 @@ def random_scene(preset: str, seed: int, n_objects: int | None = None, max_tries
             return validate(Scene(objects=objects, goal="goal", shelf=p.shelf, robot=p.robot))
     raise SceneError(
         f"n_objects: could place only {best} of {n} objects for preset {preset!r} "
-        f"(seed {seed}, {max_tries} tries over {attempts} attempt(s)); ask for fewer objects or more tries"
+        f"(seed {seed}, {max_tries} tries over {attempts} attempt(s)); the shelf is too full: ask for {best} or fewer"
     )

@@ -17,9 +17,19 @@ from typing import Any
 
 from . import gripper
 from .catalog import KINDS
-from .geometry import Circle, Footprint, Rect, bounds, separation
+from .geometry import Circle, Footprint, Rect, bounds, overlapping_pairs, separation
 
 VERSION = 1
+
+# Limits on what a scene may hold. The presets use at most 20 objects of 0.03–0.07 m, 1–10 kg,
+# friction 0.3–0.5; tests use 1000 kg boxes as immovable walls.
+MAX_OBJECTS = 200                # objects per scene
+MASS_RANGE = (0.01, 1000.0)      # kg
+FRICTION_RANGE = (0.01, 2.0)     # sliding friction coefficient
+SIZE_RANGE = (0.005, 0.3)        # radius, half height, half extents (m)
+
+_JSON_KIND = {type(None): "null", bool: "true/false", int: "a number", float: "a number", str: "a string",
+              list: "an array", dict: "an object"}
 
 
 class SceneError(ValueError):
@@ -137,6 +147,11 @@ class Scene:
 # Parsing
 
 
+def _json_kind(value: Any) -> str:
+    """What a JSON value is, in JSON's words (null, an array, …)."""
+    return _JSON_KIND.get(type(value), type(value).__name__)
+
+
 def _number(value: Any, where: str, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SceneError(f"{where}: expected a number, got {value!r}")
@@ -151,9 +166,28 @@ def _number(value: Any, where: str, positive: bool = False) -> float:
     return v
 
 
+def _in_range(value: Any, where: str, lo_hi: tuple[float, float], unit: str = "") -> float:
+    """A finite number within ``lo_hi`` (inclusive); the error names the field, range and unit."""
+    v = _number(value, where)
+    lo, hi = lo_hi
+    if not lo <= v <= hi:
+        raise SceneError(f"{where}: must be between {lo:g} and {hi:g}{unit}, got {value!r}")
+    return v
+
+
+def _size(value: Any, where: str) -> float:
+    _number(value, where, True)
+    return _in_range(value, where, SIZE_RANGE, " m")
+
+
+def _mass(value: Any, where: str) -> float:
+    _number(value, where, True)
+    return _in_range(value, where, MASS_RANGE, " kg")
+
+
 def _keys(d: Any, where: str, required: set[str], optional: set[str] = frozenset()) -> None:
     if not isinstance(d, dict):
-        raise SceneError(f"{where}: expected an object, got {type(d).__name__}")
+        raise SceneError(f"{where}: expected a JSON object, got {_json_kind(d)}")
     missing = sorted(required - d.keys(), key=str)
     if missing:
         raise SceneError(f"{where}.{missing[0]}: missing")
@@ -165,7 +199,7 @@ def _keys(d: Any, where: str, required: set[str], optional: set[str] = frozenset
 def _parse_object(d: Any, i: int) -> SceneObject:
     where = f"objects[{i}]"
     if not isinstance(d, dict):
-        raise SceneError(f"{where}: expected an object, got {type(d).__name__}")
+        raise SceneError(f"{where}: expected a JSON object, got {_json_kind(d)}")
     if "shape" not in d:
         raise SceneError(f"{where}.shape: missing")
     shape = d["shape"]
@@ -174,24 +208,23 @@ def _parse_object(d: Any, i: int) -> SceneObject:
     common = {"name", "shape", "mass", "friction", "x", "y"}
     if shape == "cylinder":
         _keys(d, where, common | {"radius", "half_height"}, {"yaw"})
-        size = (_number(d["radius"], f"{where}.radius", True), _number(d["half_height"], f"{where}.half_height", True))
+        size = (_size(d["radius"], f"{where}.radius"), _size(d["half_height"], f"{where}.half_height"))
     else:
         _keys(d, where, common | {"half_extents"}, {"yaw"})
         he = d["half_extents"]
         if not isinstance(he, list) or len(he) != 3:
             raise SceneError(f"{where}.half_extents: expected 3 numbers, got {he!r}")
-        size = tuple(_number(he[j], f"{where}.half_extents[{j}]", True) for j in range(3))
+        size = tuple(_size(he[j], f"{where}.half_extents[{j}]") for j in range(3))
     name = d["name"]
     if not isinstance(name, str) or not name or not name.replace("_", "").replace("-", "").isalnum():
         raise SceneError(f"{where}.name: expected a non-empty alphanumeric name, got {name!r}")
-    friction = _number(d["friction"], f"{where}.friction")
-    if friction < 0.0:
-        raise SceneError(f"{where}.friction: must be non-negative, got {friction!r}")
+    mass = _mass(d["mass"], f"{where}.mass")
+    friction = _in_range(d["friction"], f"{where}.friction", FRICTION_RANGE)
     return SceneObject(
         name=name,
         shape=shape,
         size=size,
-        mass=_number(d["mass"], f"{where}.mass", True),
+        mass=mass,
         friction=friction,
         x=_number(d["x"], f"{where}.x"),
         y=_number(d["y"], f"{where}.y"),
@@ -202,7 +235,7 @@ def _parse_object(d: Any, i: int) -> SceneObject:
 def from_dict(d: Any) -> Scene:
     """Parse and validate a scene dictionary; raises :class:`SceneError`."""
     if not isinstance(d, dict):
-        raise SceneError(f"scene: expected a JSON object, got {type(d).__name__}")
+        raise SceneError(f'scene: the file must hold one JSON object ({{"version": 1, "shelf": …}}), got {_json_kind(d)}')
     if "version" not in d:
         raise SceneError("version: missing")
     if isinstance(d["version"], bool) or d["version"] != VERSION:
@@ -223,6 +256,7 @@ def from_dict(d: Any) -> Scene:
     robot = RobotPose(**{k: _number(rd[k], f"robot.{k}") for k in ("x", "y", "yaw")})
     if not isinstance(d["objects"], list) or not d["objects"]:
         raise SceneError("objects: expected a non-empty list")
+    _check_count(len(d["objects"]))
     objects = tuple(_parse_object(o, i) for i, o in enumerate(d["objects"]))
     goal = d["goal"]
     if not isinstance(goal, str):
@@ -230,6 +264,11 @@ def from_dict(d: Any) -> Scene:
     scene = Scene(objects=objects, goal=goal, shelf=shelf, robot=robot)
     validate(scene)
     return scene
+
+
+def _check_count(n: int) -> None:
+    if n > MAX_OBJECTS:
+        raise SceneError(f"objects: {n} objects; a scene holds at most {MAX_OBJECTS}")
 
 
 def _check_values(scene: Scene) -> None:
@@ -247,6 +286,7 @@ def _check_values(scene: Scene) -> None:
         _number(getattr(scene.robot, k), f"robot.{k}")
     if not scene.objects:
         raise SceneError("objects: expected a non-empty list")
+    _check_count(len(scene.objects))
     for i, o in enumerate(scene.objects):
         where = f"objects[{i}]"
         if o.shape not in KINDS:
@@ -258,10 +298,9 @@ def _check_values(scene: Scene) -> None:
         if len(o.size) != len(fields):
             raise SceneError(f"{where}.size: expected {len(fields)} numbers for a {o.shape}, got {o.size!r}")
         for f, v in zip(fields, o.size):
-            _number(v, f"{where}.{f}", True)
-        _number(o.mass, f"{where}.mass", True)
-        if _number(o.friction, f"{where}.friction") < 0.0:
-            raise SceneError(f"{where}.friction: must be non-negative, got {o.friction!r}")
+            _size(v, f"{where}.{f}")
+        _mass(o.mass, f"{where}.mass")
+        _in_range(o.friction, f"{where}.friction", FRICTION_RANGE)
         for k in ("x", "y", "yaw"):
             _number(getattr(o, k), f"{where}.{k}")
 
@@ -270,16 +309,21 @@ def validate(scene: Scene) -> Scene:
     """Check the consistency of a scene (field values, then geometry); raises :class:`SceneError`."""
     _check_values(scene)
     names = [o.name for o in scene.objects]
+    seen: set[str] = set()
     for i, n in enumerate(names):
-        if n in names[:i]:
+        if n in seen:
             raise SceneError(f"objects[{i}].name: duplicate name {n!r}")
-    if scene.goal not in names:
+        seen.add(n)
+    if scene.goal not in seen:
         raise SceneError(f"goal: {scene.goal!r} is not among the objects")
     s = scene.shelf
     walls = s.walls()
+    fps = [o.footprint() for o in scene.objects]
+    pairs = overlapping_pairs(fps, first_only=True)  # reported when object i's own checks pass
+    first = pairs[0] if pairs else (-1, -1)
     for i, o in enumerate(scene.objects):
         where = f"objects[{i}] ({o.name})"
-        fp = o.footprint()
+        fp = fps[i]
         if not (s.x_min < o.x < s.x_max and s.y_min < o.y < s.y_max):
             raise SceneError(f"{where}: centre ({o.x:.3f}, {o.y:.3f}) is outside the shelf")
         for wname, w in walls.items():
@@ -287,9 +331,9 @@ def validate(scene: Scene) -> Scene:
                 raise SceneError(f"{where}: overlaps {wname}")
         if bounds(fp)[0] < s.x_min:
             raise SceneError(f"{where}: sticks out of the open front of the shelf (x < {s.x_min})")
-        for j in range(i):
-            if separation(fp, scene.objects[j].footprint()) < 0.0:
-                raise SceneError(f"{where}: overlaps objects[{j}] ({scene.objects[j].name})")
+        if i == first[0]:
+            j = first[1]
+            raise SceneError(f"{where}: overlaps objects[{j}] ({scene.objects[j].name})")
     r = scene.robot
     for part in gripper.footprint(r.x, r.y, r.yaw, opening=0.0):
         for wname, w in walls.items():

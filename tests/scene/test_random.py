@@ -11,6 +11,7 @@ import pytest
 from rtcjax.scene import SceneError, Shelf, from_dict, gripper, load, save, validate
 from rtcjax.scene.geometry import bounds, separation
 from rtcjax.scene.random import CLEARANCE, FRONT_MARGIN, PRESETS, random_scene
+from rtcjax.scene.spec import MAX_OBJECTS
 
 SEEDS = range(8)
 COUNTS = {"ch4": 10, "ch4-boxes": 10, "ch5": 20, "ch3": 10}
@@ -148,7 +149,7 @@ def test_ch3():
         assert g.x >= (sh.x_min + sh.x_max) / 2
 
 
-@pytest.mark.parametrize("preset, n", [("ch4", 200), ("ch5", 200), ("ch4-boxes", 100), ("ch3", 500)])
+@pytest.mark.parametrize("preset, n", [("ch4", 200), ("ch5", 200), ("ch4-boxes", 100), ("ch3", 150)])
 def test_impossible_request_raises(preset, n):
     t0 = time.perf_counter()
     with pytest.raises(SceneError) as e:
@@ -158,6 +159,13 @@ def test_impossible_request_raises(preset, n):
     assert m, str(e.value)
     placed, asked = int(m.group(1)), int(m.group(2))
     assert asked == n and 0 < placed < n
+    # Says what to do with what the caller can change (the CLI has no option for tries).
+    assert f"ask for {placed} or fewer" in str(e.value) and "more tries" not in str(e.value)
+
+
+def test_object_cap():
+    with pytest.raises(SceneError, match=f"n_objects: {MAX_OBJECTS + 1} objects; a scene holds at most {MAX_OBJECTS}"):
+        random_scene("ch4", 0, n_objects=MAX_OBJECTS + 1)
 
 
 def test_exhausted_tries_raise():

@@ -8,9 +8,14 @@ import math
 import re
 from dataclasses import replace
 
+import time
+
+import numpy as np
 import pytest
 
 from rtcjax.scene import RobotPose, Scene, SceneError, SceneObject, Shelf, from_dict, load, save, validate
+from rtcjax.scene.geometry import Circle, Rect, overlapping_pairs, separation
+from rtcjax.scene.spec import MAX_OBJECTS
 
 
 def base() -> dict:
@@ -72,7 +77,7 @@ BAD = {
     # shelf
     "shelf-missing": (lambda d: d["shelf"].pop("wall_height"), "shelf.wall_height: missing"),
     "shelf-unknown": (lambda d: d["shelf"].update(depth=0.4), "shelf.depth: unknown key"),
-    "shelf-not-object": (lambda d: d.update(shelf=[1, 2]), "shelf: expected an object"),
+    "shelf-not-object": (lambda d: d.update(shelf=[1, 2]), "shelf: expected a JSON object, got an array"),
     "shelf-x-order": (lambda d: d["shelf"].update(x_max=0.1), "shelf.x_max: must be greater"),
     "shelf-y-order": (lambda d: d["shelf"].update(y_max=-0.5), "shelf.y_max: must be greater"),
     "shelf-thickness-zero": (lambda d: d["shelf"].update(wall_thickness=0.0), "shelf.wall_thickness: must be positive"),
@@ -85,7 +90,7 @@ BAD = {
     # objects list
     "objects-empty": (lambda d: d.update(objects=[]), "objects: expected a non-empty list"),
     "objects-not-list": (lambda d: d.update(objects={"a": 1}), "objects: expected a non-empty list"),
-    "object-not-object": (lambda d: d["objects"].insert(0, "goal"), "objects[0]: expected an object"),
+    "object-not-object": (lambda d: d["objects"].insert(0, "goal"), "objects[0]: expected a JSON object, got a string"),
     # object keys
     "object-missing-mass": (lambda d: obj(d, 0).pop("mass"), "objects[0].mass: missing"),
     "object-missing-name": (lambda d: obj(d, 2).pop("name"), "objects[2].name: missing"),
@@ -113,7 +118,17 @@ BAD = {
     "mass-negative": (lambda d: put(d, 0, mass=-1.0), "objects[0].mass: must be positive"),
     "mass-string": (lambda d: put(d, 0, mass="1"), "objects[0].mass: expected a number"),
     "mass-bool": (lambda d: put(d, 0, mass=True), "objects[0].mass: expected a number"),
-    "friction-negative": (lambda d: put(d, 2, friction=-0.1), "objects[2].friction: must be non-negative"),
+    "friction-negative": (lambda d: put(d, 2, friction=-0.1), "objects[2].friction: must be between 0.01 and 2"),
+    # physically meaningful ranges
+    "mass-huge": (lambda d: put(d, 0, mass=1e30), "objects[0].mass: must be between 0.01 and 1000 kg, got 1e+30"),
+    "mass-tiny": (lambda d: put(d, 1, mass=0.001), "objects[1].mass: must be between 0.01 and 1000 kg"),
+    "friction-huge": (lambda d: put(d, 2, friction=1e9), "objects[2].friction: must be between 0.01 and 2, got"),
+    "friction-zero": (lambda d: put(d, 2, friction=0), "objects[2].friction: must be between 0.01 and 2"),
+    "radius-huge": (lambda d: put(d, 0, radius=0.5), "objects[0].radius: must be between 0.005 and 0.3 m"),
+    "radius-tiny": (lambda d: put(d, 2, radius=0.001), "objects[2].radius: must be between 0.005 and 0.3 m"),
+    "half-height-huge": (lambda d: put(d, 0, half_height=2.0), "objects[0].half_height: must be between"),
+    "half-extent-huge": (lambda d: put(d, 1, half_extents=[0.04, 7.0, 0.05]),
+                         "objects[1].half_extents[1]: must be between 0.005 and 0.3 m"),
     "mass-huge-int": (lambda d: put(d, 0, mass=10**400), "objects[0].mass: must be finite"),
     # names and goal
     "duplicate-name": (lambda d: put(d, 2, name="goal"), "objects[2].name: duplicate name 'goal'"),
@@ -129,10 +144,26 @@ def test_bad_field(name):
         from_dict(mutated(fn))
 
 
-@pytest.mark.parametrize("top", [[], "scene", None, 3])
-def test_top_level_not_object(top):
-    with raises_field("scene: expected a JSON object"):
+@pytest.mark.parametrize("top, kind", [([], "an array"), ("scene", "a string"), (None, "null"), (3, "a number")])
+def test_top_level_not_object(top, kind):
+    with raises_field(f"scene: the file must hold one JSON object") as e:
         from_dict(top)
+    assert str(e.value).endswith(f"got {kind}")
+
+
+def test_null_file_says_what_is_wrong(tmp_path):
+    p = tmp_path / "null.json"
+    p.write_text("null")
+    with pytest.raises(SceneError) as e:
+        load(p)
+    msg = str(e.value)
+    assert "must hold one JSON object" in msg and msg.endswith("got null") and "NoneType" not in msg
+
+
+def test_limits_accept_their_ends():
+    """The ranges are inclusive: 1000 kg walls, 0.01 kg, friction 0.01 and 2, sizes 0.005 and 0.3 m."""
+    from_dict(mutated(lambda d: (put(d, 1, mass=1000.0, friction=2.0), put(d, 2, mass=0.01, friction=0.01))))
+    from_dict(mutated(lambda d: (put(d, 2, radius=0.005, half_height=0.3))))
 
 
 NONFINITE_FIELDS = [
@@ -292,6 +323,76 @@ def test_robot_starts_outside_the_wall_lines(robot):
 
 
 # ---------------------------------------------------------------------------
+# Many objects: a cap, and validation that does not grow as N²
+
+
+def grid(n: int, r: float = 0.01, step: float = 0.025) -> dict:
+    """A valid scene of ``n`` small cylinders on a grid inside the ch4 shelf (the goal first)."""
+    d = base()
+    cols = int((0.40 - 0.25) / step) + 1
+    objs = []
+    for k in range(n):
+        x, y = 0.25 + step * (k % cols), -0.38 + step * (k // cols)
+        objs.append({"name": "goal" if k == 0 else f"c{k}", "shape": "cylinder", "radius": r, "half_height": 0.05,
+                     "mass": 1.0, "friction": 0.3, "x": round(x, 6), "y": round(y, 6), "yaw": 0.0})
+    assert objs[-1]["y"] < 0.38, "grid does not fit"
+    d["objects"] = objs
+    return d
+
+
+def test_many_objects_validate():
+    assert len(from_dict(grid(150)).objects) == 150
+    d = grid(150)
+    d["objects"][149].update(x=d["objects"][3]["x"] + 0.015, y=d["objects"][3]["y"])  # 0.015 apart, radii 0.01
+    with raises_field("objects[149] (c149): overlaps objects[3] (c3)"):
+        from_dict(d)
+
+
+def test_two_objects_overlap():
+    d = base()
+    d["objects"] = d["objects"][:1] + [dict(d["objects"][0], name="twin", x=0.52)]
+    with raises_field("objects[1] (twin): overlaps objects[0] (goal)"):
+        from_dict(d)
+
+
+def test_object_cap():
+    assert MAX_OBJECTS >= 200
+    d = grid(1)
+    d["objects"] = d["objects"] * (MAX_OBJECTS + 1)
+    with raises_field(f"objects: {MAX_OBJECTS + 1} objects; a scene holds at most {MAX_OBJECTS}"):
+        from_dict(d)
+    good = from_dict(grid(2))
+    with raises_field(f"a scene holds at most {MAX_OBJECTS}"):
+        validate(replace(good, objects=good.objects * (MAX_OBJECTS // 2 + 1)))
+
+
+def test_hostile_file_refused_quickly(tmp_path):
+    """A 100 001-object file is refused by the cap, not after N² overlap tests (took 98 s)."""
+    d = grid(1)
+    d["objects"] = d["objects"] * 100_001
+    p = tmp_path / "huge.json"
+    p.write_text(json.dumps(d))
+    t0 = time.perf_counter()
+    with raises_field("objects: 100001 objects; a scene holds at most"):
+        load(p)
+    assert time.perf_counter() - t0 < 10.0  # generous: well under a second on a quiet machine
+
+
+def test_overlapping_pairs_matches_all_pairs():
+    rng = np.random.default_rng(0)
+    fps = []
+    for _ in range(120):
+        x, y = rng.uniform(0.0, 1.0, 2)
+        if rng.random() < 0.5:
+            fps.append(Circle(x, y, rng.uniform(0.005, 0.06)))
+        else:
+            fps.append(Rect(x, y, rng.uniform(0.005, 0.08), rng.uniform(0.005, 0.08), rng.uniform(-3, 3)))
+    brute = sorted((i, j) for i in range(len(fps)) for j in range(i) if separation(fps[i], fps[j]) < 0.0)
+    assert len(brute) > 5
+    assert overlapping_pairs(fps) == brute
+
+
+# ---------------------------------------------------------------------------
 # Scenes built in code
 
 
@@ -367,7 +468,7 @@ def awkward() -> Scene:
     objs = (
         SceneObject("goal", "cylinder", (0.03, 0.05), 1.0, 0.3, 0.1 + 0.2 + 0.2, 1 / 3 - 0.2, 0.0),
         SceneObject("b-1", "box", (0.04, 0.07, 0.05), 2.0, 0.5, 0.40, -0.15, -math.pi + 1e-9),
-        SceneObject("c_2", "cylinder", (0.0301, 0.049999999999), 0.7, 0.0, 0.3, 0.0, 1e-17),
+        SceneObject("c_2", "cylinder", (0.0301, 0.049999999999), 0.7, 0.01, 0.3, 0.0, 1e-17),
     )
     return Scene(objects=objs, goal="goal", shelf=Shelf(), robot=RobotPose(-0.01, 0.002, 0.05))
 
