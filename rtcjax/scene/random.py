@@ -37,7 +37,10 @@ RESTART_AFTER = 1000  # failed draws for one object before the whole scene is re
 PRESETS = ("ch4", "ch4-boxes", "ch5", "ch3")
 
 
-CH3_SHELF = Shelf(x_min=1.19, x_max=1.79, y_min=-0.40, y_max=0.40, wall_thickness=0.01, wall_height=0.31)
+# Thesis ch. 3: an interior 0.59 m deep and 0.58 m wide starting 1.19 m ahead of the origin; the gripper
+# starts just in front of its open edge, as in ch. 4 (finger tips 0.015 m past the front line).
+CH3_SHELF = Shelf(x_min=1.19, x_max=1.78, y_min=-0.29, y_max=0.29, wall_thickness=0.01, wall_height=0.31)
+CH3_ROBOT = RobotPose(x=CH3_SHELF.x_min - 0.20, y=0.0, yaw=0.0)
 
 # A region is (x_lo, x_hi, y_lo, y_hi) for the centre; None = no limit beyond the shelf.
 _Region = tuple[float | None, float | None, float | None, float | None]
@@ -62,7 +65,7 @@ _PRESETS: dict[str, _Preset] = {
     ),
     "ch5": _Preset(Shelf(), RobotPose(), 20, CYLINDER, CYLINDER, lambda s: (0.50, 0.56, None, None)),
     "ch3": _Preset(
-        CH3_SHELF, RobotPose(), 10, HEAVY_CYLINDER, HEAVY_CYLINDER, lambda s: ((s.x_min + s.x_max) / 2.0, None, None, None)
+        CH3_SHELF, CH3_ROBOT, 10, HEAVY_CYLINDER, HEAVY_CYLINDER, lambda s: ((s.x_min + s.x_max) / 2.0, None, None, None)
     ),
 }
 assert tuple(_PRESETS) == PRESETS

@@ -139,9 +139,12 @@ def test_ch3():
     for seed in SEEDS:
         s = random_scene("ch3", seed)
         sh = s.shelf
+        # The thesis code's shelf: interior 0.59 m deep, 0.58 m wide; the gripper just in front of it.
         assert (sh.x_min, sh.x_max, sh.y_min, sh.y_max, sh.wall_thickness, sh.wall_height) == (
-            1.19, 1.79, -0.40, 0.40, 0.01, 0.31)
-        assert (s.robot.x, s.robot.y, s.robot.yaw) == (0.0, 0.0, 0.0)
+            1.19, 1.78, -0.29, 0.29, 0.01, 0.31)
+        assert (s.robot.x, s.robot.y, s.robot.yaw) == (pytest.approx(0.99), 0.0, 0.0)
+        tips = max(bounds(p)[1] for p in gripper.footprint(s.robot.x, s.robot.y, s.robot.yaw))
+        assert sh.x_min < tips < sh.x_min + 0.03
         assert len(s.objects) == 10
         for o in s.objects:
             assert o.shape == "cylinder" and o.size == (0.03, 0.05) and o.mass == 10.0 and o.friction == 0.3
