@@ -69,9 +69,11 @@ def demo(
     dgoal = np.hypot(*(r.ee[0, :, -1] - r.objects[0, :, -1, g, :2]).T)
     best = int(np.argmin(np.where(r.unstable[0], np.inf, dgoal)))
     render_scene(scene, path=out / "rollouts.png", robot_pose=r.robot[0, best, -1], object_poses=r.objects[0, best, -1][bm.slots[0]],
-                 opening=1.0, trail=r.robot[0, best], title=f"{preset} seed {seed}: best of {samples} (ee–goal {dgoal[best]*100:.1f} cm)")
+                 opening=1.0, trail=r.robot[0, best], samples=r.robot[0],
+                 title=f"{preset} seed {seed}: best of {samples} (ee–goal {dgoal[best]*100:.1f} cm)")
     render_frames_gif(scene, r.robot[0, best], r.objects[0, best][:, bm.slots[0]], u[best, np.r_[0, :N_KNOTS], 3].clip(0, 1),
-                      out / "best.gif")
+                      out / "best.gif", title=f"{preset} seed {seed}: best of {samples} rollouts",
+                      outcome=f"ee–goal {dgoal[best]*100:.1f} cm")
     typer.echo(f"first call {times[0]:.2f} s (includes compile/setup), steady {steady*1e3:.1f} ms per batch")
     typer.echo(f"throughput: {samples/steady:,.0f} rollouts/s, {steps/steady:,.0f} engine steps/s")
     typer.echo(f"best rollout {best}: end-effector {dgoal[best]*100:.1f} cm from the goal; max contact force "
@@ -82,7 +84,8 @@ def demo(
         res = solve(scene, PlannerConfig(time_limit=60.0), backend=backend, seed=seed, bm=bm)
         verdict = "success" if res.success else f"failure ({res.failure})"
         (out / "solve.json").write_text(json.dumps(res.to_json(), indent=1))
-        render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, out / "solve.gif")
+        render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, out / "solve.gif",
+                          title="autonomous (online replanning)", outcome=verdict)
         typer.echo(f"solve (autonomous, online replanning): {verdict} — planning {res.planning_time_s:.2f} s (wall), "
                    f"execution {res.execution_time_s:.2f} s (simulated), {res.iterations} iterations; "
                    f"wrote {out}/solve.json, solve.gif")
