@@ -178,7 +178,8 @@ def render_scene(
 
     # Where moved objects started: faint dashed outlines under everything else.
     for o in moved:
-        _draw_footprint(ax, o.footprint(), facecolor="none", edgecolor=GOAL_EDGE if o.name == scene.goal else OBJECT_EDGE,
+        edge = GOAL_EDGE if o.name == scene.goal else OBJECT_EDGE
+        _draw_footprint(ax, o.footprint(), facecolor="none", edgecolor=edge,
                         linewidth=0.9, linestyle="--", alpha=START_ALPHA, zorder=2, gid="start-outline")
 
     # Objects.
@@ -245,7 +246,8 @@ def _legend_handles(trail: bool, samples: int, moved: bool, goal: bool = True) -
     if samples:
         h.append(Line2D([], [], color=TRAIL_COLOR, linewidth=0.7, alpha=0.4, label=f"sampled rollouts ({samples})"))
     if moved:
-        h.append(Patch(facecolor="none", edgecolor=OBJECT_EDGE, linestyle="--", alpha=0.7, label="where objects started"))
+        h.append(Patch(facecolor="none", edgecolor=OBJECT_EDGE, linestyle="--", alpha=0.7,
+                       label="where objects started"))
     return h
 
 

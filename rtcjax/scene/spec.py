@@ -235,7 +235,8 @@ def _parse_object(d: Any, i: int) -> SceneObject:
 def from_dict(d: Any) -> Scene:
     """Parse and validate a scene dictionary; raises :class:`SceneError`."""
     if not isinstance(d, dict):
-        raise SceneError(f'scene: the file must hold one JSON object ({{"version": 1, "shelf": …}}), got {_json_kind(d)}')
+        raise SceneError(
+            f'scene: the file must hold one JSON object ({{"version": 1, "shelf": …}}), got {_json_kind(d)}')
     if "version" not in d:
         raise SceneError("version: missing")
     if isinstance(d["version"], bool) or d["version"] != VERSION:
