@@ -237,7 +237,7 @@ def _render(scene, res, render: Path, planner: str) -> None:
     verdict = "success" if res.success else f"failure ({res.failure})"
     with _output(render) as tmp:
         if render.suffix.lower() == ".gif":
-            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp)
+            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp, title=planner, outcome=verdict)
         else:
             render_scene(scene, path=tmp, robot_pose=res.robot_poses[-1], object_poses=np.asarray(res.object_poses[-1]),
                          opening=res.openings[-1], trail=np.asarray(res.robot_poses), title=f"{planner}: {verdict}")

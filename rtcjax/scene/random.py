@@ -13,7 +13,8 @@ Placement rules, for every object footprint (circle or rotated rectangle):
 
 The total work is bounded: ``max_tries`` is the number of candidate poses drawn
 over the whole call (restarts included). When it runs out, :class:`SceneError`
-says how many objects could be placed at best.
+says how many objects could be placed at best. A scene holds at most
+:data:`~rtcjax.scene.spec.MAX_OBJECTS` objects.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from . import gripper
 from .catalog import BOX, CYLINDER, HEAVY_CYLINDER, Kind
 from .geometry import Circle, Footprint, Rect, bounds, separation
-from .spec import RobotPose, Scene, SceneError, SceneObject, Shelf, validate
+from .spec import MAX_OBJECTS, RobotPose, Scene, SceneError, SceneObject, Shelf, validate
 
 CLEARANCE = 0.005     # gap kept between objects, and to walls and the robot (m)
 FRONT_MARGIN = 0.02   # gap kept behind the open front edge (m)
@@ -36,7 +37,10 @@ RESTART_AFTER = 1000  # failed draws for one object before the whole scene is re
 PRESETS = ("ch4", "ch4-boxes", "ch5", "ch3")
 
 
-CH3_SHELF = Shelf(x_min=1.19, x_max=1.79, y_min=-0.40, y_max=0.40, wall_thickness=0.01, wall_height=0.31)
+# Thesis ch. 3: an interior 0.59 m deep and 0.58 m wide starting 1.19 m ahead of the origin; the gripper
+# starts just in front of its open edge, as in ch. 4 (finger tips 0.015 m past the front line).
+CH3_SHELF = Shelf(x_min=1.19, x_max=1.78, y_min=-0.29, y_max=0.29, wall_thickness=0.01, wall_height=0.31)
+CH3_ROBOT = RobotPose(x=CH3_SHELF.x_min - 0.20, y=0.0, yaw=0.0)
 
 # A region is (x_lo, x_hi, y_lo, y_hi) for the centre; None = no limit beyond the shelf.
 _Region = tuple[float | None, float | None, float | None, float | None]
@@ -61,7 +65,7 @@ _PRESETS: dict[str, _Preset] = {
     ),
     "ch5": _Preset(Shelf(), RobotPose(), 20, CYLINDER, CYLINDER, lambda s: (0.50, 0.56, None, None)),
     "ch3": _Preset(
-        CH3_SHELF, RobotPose(), 10, HEAVY_CYLINDER, HEAVY_CYLINDER, lambda s: ((s.x_min + s.x_max) / 2.0, None, None, None)
+        CH3_SHELF, CH3_ROBOT, 10, HEAVY_CYLINDER, HEAVY_CYLINDER, lambda s: ((s.x_min + s.x_max) / 2.0, None, None, None)
     ),
 }
 assert tuple(_PRESETS) == PRESETS
@@ -150,6 +154,8 @@ def random_scene(preset: str, seed: int, n_objects: int | None = None, max_tries
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise SceneError(f"n_objects: expected a positive integer (the goal counts), got {n_objects!r}")
     n = int(n)
+    if n > MAX_OBJECTS:
+        raise SceneError(f"n_objects: {n} objects; a scene holds at most {MAX_OBJECTS}")
     if isinstance(max_tries, bool) or not isinstance(max_tries, (int, np.integer)) or max_tries < 1:
         raise SceneError(f"max_tries: expected a positive integer, got {max_tries!r}")
 
@@ -196,5 +202,5 @@ def random_scene(preset: str, seed: int, n_objects: int | None = None, max_tries
             return validate(Scene(objects=objects, goal="goal", shelf=p.shelf, robot=p.robot))
     raise SceneError(
         f"n_objects: could place only {best} of {n} objects for preset {preset!r} "
-        f"(seed {seed}, {max_tries} tries over {attempts} attempt(s)); ask for fewer objects or more tries"
+        f"(seed {seed}, {max_tries} tries over {attempts} attempt(s)); the shelf is too full: ask for {best} or fewer"
     )
