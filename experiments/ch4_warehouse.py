@@ -49,7 +49,7 @@ def main() -> None:
                                       backend=args.backend)
                 folder = args.out / "warehouse" / f"{preset}-{spec.replace(':', '')}-{noise:g}"
                 done = (folder / "summary.json").exists() and json.loads((folder / "summary.json").read_text())["orders"] == args.orders
-                s = json.loads((folder / "summary.json").read_text()) if done else \\
+                s = json.loads((folder / "summary.json").read_text()) if done else \
                     run_warehouse(cfg, folder, resume=(folder / "config.json").exists())
                 print(f"{preset:10s} {spec:20s} noise {noise:g}: {s['successes']}/{s['orders']}", flush=True)
                 rows.append((preset, spec, noise, s, folder))

@@ -39,18 +39,34 @@ def rollout_cmd(
     from ..dynamics import make_batch_model, rollout
 
     _check_backend(backend)
+    if not out.parent.is_dir():
+        _fail(f"--out: folder {str(out.parent)!r} does not exist")
     scene = _load_scene(path)
+    try:
+        with open(controls, "rb") as f:
+            magic = f.read(6)
+    except OSError as e:
+        _fail(f"{controls}: cannot read controls ({e.strerror or e})")
+    if magic != b"\x93NUMPY" and magic[:2] != b"PK":
+        _fail(f"{controls}: not a NumPy .npy file (save the controls with numpy.save as a (B, n, 4) float array)")
     try:
         u = np.load(controls, allow_pickle=False)
     except (OSError, ValueError) as e:
-        _fail(f"{controls}: cannot read controls ({e})")
+        msg = "it holds Python objects, not numbers" if "pickle" in str(e) else str(e)
+        _fail(f"{controls}: cannot read controls ({msg})")
     if not isinstance(u, np.ndarray):  # an .npz archive
         u.close()
         _fail(f"{controls}: controls must be one .npy array, not an .npz archive")
     if u.ndim != 3 or u.shape[-1] != 4 or u.shape[0] < 1 or u.shape[1] < 1:
         _fail(f"{controls}: controls must have shape (B, n, 4), got {u.shape}")
-    if u.dtype.kind not in "iuf" or not np.all(np.isfinite(u)):
-        _fail(f"{controls}: controls must be finite real numbers, got dtype {u.dtype} or non-finite values")
+    if u.dtype.kind not in "iuf":
+        _fail(f"{controls}: controls must be real numbers, got dtype {u.dtype}")
+    bad = np.argwhere(~np.isfinite(u))
+    if len(bad):
+        b, k, c = map(int, bad[0])
+        what = "NaN" if np.isnan(u[b, k, c]) else "infinity"
+        _fail(f"{controls}: {what} in controls[{b}, {k}, {c}] (rollout {b}, knot {k}, channel {'vx vy omega open'.split()[c]})"
+              f"{f' and {len(bad) - 1} more' if len(bad) > 1 else ''}")
     bm = make_batch_model(scene)
     t = time.perf_counter()
     r = rollout(bm, bm.initial_state(), u[None], backend=backend)

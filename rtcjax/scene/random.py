@@ -34,7 +34,7 @@ CLEARANCE = 0.005     # gap kept between objects, and to walls and the robot (m)
 FRONT_MARGIN = 0.02   # gap kept behind the open front edge (m)
 RESTART_AFTER = 1000  # failed draws for one object before the whole scene is redrawn
 
-PRESETS = ("ch4", "ch4-boxes", "ch5", "ch3")
+PRESETS = ("ch4", "ch4-boxes", "ch5", "ch3", "heavy", "heavy-corner")
 
 
 # Thesis ch. 3: an interior 0.59 m deep and 0.58 m wide starting 1.19 m ahead of the origin; the gripper
@@ -67,6 +67,12 @@ _PRESETS: dict[str, _Preset] = {
     "ch3": _Preset(
         CH3_SHELF, CH3_ROBOT, 10, HEAVY_CYLINDER, HEAVY_CYLINDER, lambda s: ((s.x_min + s.x_max) / 2.0, None, None, None)
     ),
+    # Harder than the thesis's ch. 4 (where our planner is at 100 %): difficulty from mass and walls.
+    # heavy: the ch4 shelf with 10 kg cylinders (as in ch. 3) clustered around the goal;
+    # heavy-corner: the same with the goal pressed into the back-left corner.
+    "heavy": _Preset(Shelf(), RobotPose(), 10, CYLINDER, HEAVY_CYLINDER, lambda s: (0.38, 0.56, -0.25, 0.25), near_goal=0.25),
+    "heavy-corner": _Preset(Shelf(), RobotPose(), 10, CYLINDER, HEAVY_CYLINDER,
+                            lambda s: (s.x_max - 0.07, None, s.y_max - 0.09, None), near_goal=0.25),
 }
 assert tuple(_PRESETS) == PRESETS
 

@@ -14,7 +14,7 @@ from rtcjax.scene.random import CLEARANCE, FRONT_MARGIN, PRESETS, random_scene
 from rtcjax.scene.spec import MAX_OBJECTS
 
 SEEDS = range(8)
-COUNTS = {"ch4": 10, "ch4-boxes": 10, "ch5": 20, "ch3": 10}
+COUNTS = {"ch4": 10, "ch4-boxes": 10, "ch5": 20, "ch3": 10, "heavy": 10, "heavy-corner": 10}
 
 
 def test_presets_listed():
@@ -133,6 +133,18 @@ def test_ch5():
     # "others anywhere": over a few seeds they cover the front and the back of the shelf.
     xs = [o.x for seed in SEEDS for o in random_scene("ch5", seed).objects[1:]]
     assert min(xs) < 0.30 and max(xs) > 0.50
+
+
+@pytest.mark.parametrize("preset", ["heavy", "heavy-corner"])
+def test_heavy_presets(preset):
+    """10 kg cylinders around a 1 kg goal; heavy-corner presses the goal into the back-left corner."""
+    for seed in SEEDS:
+        s = random_scene(preset, seed)
+        g = s.objects[s.goal_index]
+        assert g.mass == 1.0 and all(o.mass == 10.0 for o in s.objects if o is not g)
+        assert all(math.hypot(o.x - g.x, o.y - g.y) <= 0.25 + 1e-9 for o in s.objects)
+        if preset == "heavy-corner":
+            assert g.x >= s.shelf.x_max - 0.07 and g.y >= s.shelf.y_max - 0.09
 
 
 def test_ch3():

@@ -1,0 +1,110 @@
+"""Every sub-command with wrong types, out-of-range numbers, missing and unwritable paths: exit 2, one line, no traceback.
+
+All cases of one run go through one Python process (typer's app, as `rtc` runs it), so the suite pays the imports once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.test_cli_solve import FREE
+
+CASES = [
+    # (argv, what the one line must contain)
+    ("scene random --preset ch4 --seed x -o s.json", "Invalid value for '--seed'"),
+    ("scene random --preset ch9 -o s.json", "unknown preset"),
+    ("scene random --preset ch4 --objects 0 -o s.json", "--objects: expected a positive integer"),
+    ("scene random --preset ch4 -o /nonexistent/dir/s.json", "/nonexistent/dir"),
+    ("scene validate missing.json", "missing.json"),
+    ("scene validate text.txt", "text.txt"),
+    ("scene render SCENE -o out.jpg", "jpg"),
+    ("scene export SCENE -o /nonexistent/dir/s.xml", "/nonexistent/dir"),
+    ("rollout SCENE --controls nan.npy -o o.npz --backend native", "NaN in controls[0, 1, 2]"),
+    ("rollout SCENE --controls text.txt -o o.npz --backend native", "not a NumPy .npy file"),
+    ("rollout SCENE --controls missing.npy -o o.npz", "missing.npy"),
+    ("rollout SCENE --controls ok.npy -o /nonexistent/dir/o.npz --backend native", "/nonexistent/dir"),
+    ("rollout SCENE --controls ok.npy -o o.npz --backend gpu", "unknown backend 'gpu'"),
+    ("solve SCENE --seed -1", "--seed must be a non-negative integer"),
+    ("solve SCENE --seed abc", "Invalid value for '--seed'"),
+    ("solve SCENE --time-limit nan", "--time-limit must be a positive number"),
+    ("solve SCENE --samples 0", "--samples must be at least 1"),
+    ("solve SCENE --poor 2", "--poor must be a fraction"),
+    ("solve SCENE --planner or-hitl-adaptive --operator console --port 70000", "--port must be 0 … 65535"),
+    ("solve SCENE --json /nonexistent/dir/r.json", "--json: folder '/nonexistent/dir' does not exist"),
+    ("solve SCENE --render /nonexistent/dir/r.gif", "--render: folder '/nonexistent/dir' does not exist"),
+    ("solve SCENE --render r.jpg", "must end in .gif or .png"),
+    ("solve SCENE --costs ch9", "unknown cost preset"),
+    ("solve SCENE --bogus", "No such option: --bogus"),
+    ("solve", "Missing argument"),
+    ("console SCENE --port 80000", "port"),
+    ("console SCENE --planner autonomous", "--planner must be or-hitl-adaptive or or-hitl-fixed"),
+    ("console SCENE --seed -1", "--seed must be a non-negative integer"),
+    ("console SCENE --host 10.0.0.1", "token"),
+    ("warehouse --robots 0 --out w", "--robots must be at least 1"),
+    ("warehouse --robots two --out w", "Invalid value for '--robots'"),
+    ("warehouse --orders 1 --robots 2 --out w", "must be at least --robots"),
+    ("warehouse --time-limit -3 --out w", "--time-limit must be a positive number"),
+    ("warehouse --mismatch mass=abc --out w", "--mismatch: mass needs a number"),
+    ("warehouse --out w --resume", "no config.json"),
+    ("bench rollout --batches 0", "--batches: expected positive integers"),
+    ("bench rollout --engines warp9", "unknown engine"),
+    ("bench plan --robots x", "--robots: expected comma-separated integers"),
+    ("bench plan --preset ch9", "unknown preset"),
+    ("demo --samples 0", "--samples must be at least 1"),
+    ("nosuch", "No such command 'nosuch'"),
+]
+
+DRIVER = textwrap.dedent("""
+    import io, json, shlex, sys, contextlib
+    from rtcjax.cli import main
+    out = []
+    for argv in json.load(sys.stdin):
+        err, std = io.StringIO(), io.StringIO()
+        sys.argv = ["rtc", *shlex.split(argv)]
+        code = None
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
+            try:
+                main()
+            except SystemExit as e:
+                code = e.code
+            except BaseException as e:
+                code, err = "raised", io.StringIO(f"Traceback: {type(e).__name__}: {e}")
+        out.append([argv, code, err.getvalue()])
+    print(json.dumps(out))
+""")
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fuzz")
+    (d / "s.json").write_text(json.dumps(FREE))
+    (d / "text.txt").write_text("this is not a scene\n")
+    u = np.zeros((1, 3, 4))
+    np.save(d / "ok.npy", u)
+    u[0, 1, 2] = np.nan
+    np.save(d / "nan.npy", u)
+    argvs = [a.replace("SCENE", "s.json") for a, _ in CASES]
+    p = subprocess.run([sys.executable, "-c", DRIVER], input=json.dumps(argvs), capture_output=True, text=True, cwd=d,
+                       timeout=600, env={**os.environ, "COLUMNS": "200"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    return {argv: (code, err) for argv, code, err in json.loads(p.stdout.strip().splitlines()[-1])}, d
+
+
+@pytest.mark.parametrize("argv, message", CASES, ids=[a for a, _ in CASES])
+def test_bad_input_is_one_line_and_exit_2(outcomes, argv, message):
+    got, d = outcomes
+    code, err = got[argv.replace("SCENE", "s.json")]
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2, (code, err)
+    assert "Traceback" not in err
+    assert len(lines) == 1 and lines[0].startswith("rtc: error: "), err
+    assert message in lines[0]
+    assert not (d / "w").exists() and not (d / "o.npz").exists()
