@@ -23,7 +23,7 @@ cat "$OUT/gpu.txt"
 quiet() { grep -v "^Module\|^Warp\|^   \|it/s\]\|robot/s" "$1" | tail -"${2:-25}"; }
 rtc() { python3 -m rtcjax.cli "$@"; }
 rtc scene random --preset ch5 --seed 7 -o /tmp/ch5_7.json > /dev/null
-check() { for b in native mjx-warp; do echo "--- backend $b"; rtc solve /tmp/ch5_7.json --backend "$b" --costs ch5 --time-limit 60 -q; done; }
+check() { for b in native mjx-warp; do echo "--- backend $b"; rtc solve /tmp/ch5_7.json --backend "$b" --time-limit 60 -q; done; }
 stage ch5-seed7 "${CHECK_S:-150}" check > "$OUT/ch5_seed7.log" 2>&1; quiet "$OUT/ch5_seed7.log" 12
 stage plan-warp "${PLAN_S:-330}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1,16,128,1024}" --backend mjx-warp \
   --baseline-max "${BASE_MAX:-16}" --time-limit 60 --out "$OUT/plan_warp.json" > "$OUT/plan_warp.log" 2>&1
