@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..scene.controls import KNOT_DT
+
 COLOURS = {"planning": "#1f77b4", "waiting": "#ff7f0e", "executing": "#2ca02c"}
 THESIS_44 = {  # Table 4.4: 6 robots, 50 orders, one person, 180 s per order
     "or-hitl-adaptive": "37/50 successes, optimisation 94.7 ± 15.1 s, human 5.5 ± 1.0 s",
@@ -30,7 +32,7 @@ def _plt():
     return plt
 
 
-def phase_spans(events: list[dict], knot_s: float = 0.375) -> dict[int, list[tuple[float, float, str]]]:
+def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[tuple[float, float, str]]]:
     """Per robot, (start s, end s, phase) stretches of simulated time.
 
     Executing: each logged knot (``knot_s`` long; a back-off knot too); waiting:

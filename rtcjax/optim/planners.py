@@ -24,6 +24,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..scene.controls import N_KNOTS
 from . import costs as C
 from .stall import StallConfig
 from .trajopt import OptConfig
@@ -51,7 +52,7 @@ class PlannerConfig:
     restart_patience: int = 4          # local minima in a row before a restart
     help_after: float = 20.0           # s of planning without success before or-hitl-fixed asks (Fixed z)
     ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
-    n_knots: int = 8                   # knots per trajectory (0.375 s each: 3 s)
+    n_knots: int = N_KNOTS             # knots per trajectory (0.375 s each: 3 s)
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
