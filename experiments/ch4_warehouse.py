@@ -64,15 +64,15 @@ def main() -> None:
         f"Hardware: {hardware_line()}.",
         "",
         "| preset | planner | world noise σ | fulfilled | optimisation s / order | human s / order | queued s (sum) | requests "
-        "| operator busy | orders / sim. hour | ROHE | thesis (Table 4.4) | run |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|",
+        "| operator busy | orders / sim. hour | ROHE | wall s | thesis (Table 4.4) | run |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|",
     ]
     for preset, spec, noise, s, folder in rows:
         o, h = s["optimisation_time_s"], s["human_time_per_order_s"]
         lines.append(
             f"| {preset} | {spec} | {noise:g} | {s['successes']}/{s['orders']} | {o['mean']:.2f} ± {o['ci95']:.2f} "
             f"| {h['mean']:.2f} ± {h['ci95']:.2f} | {s['queued_time_s']:.1f} | {s['requests']} | {100 * s['operator_utilisation']:.1f} % "
-            f"| {s['orders_per_sim_hour']:.0f} | {s['rohe']:.2f} | {THESIS.get(spec, '—') if preset == 'ch4' and noise == 0 else '—'} "
+            f"| {s['orders_per_sim_hour']:.0f} | {s['rohe']:.2f} | {s['wall_s_last_part']:.0f} | {THESIS.get(spec, '—') if preset == 'ch4' and noise == 0 else '—'} "
             f"| `{folder}` |")
     (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out / (args.name + '.md')}")
