@@ -21,7 +21,8 @@ def warehouse_cmd(
     preset: str = typer.Option("ch4", help="scene preset of the orders: order i is preset's scene for seed (seed, i)"),
     seed: int = typer.Option(0, help="seed of the orders, optimisers, world noise and simulated operators (≥ 0)"),
     planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
-    operator: str = typer.Option("simulated", help="who helps: simulated (the console is not wired to the warehouse yet)"),
+    operator: str = typer.Option("simulated", help="who helps: simulated, or console (a person at a browser page)"),
+    port: int = typer.Option(8000, help="--operator console: port on 127.0.0.1 (0 picks a free one)"),
     operators: int = typer.Option(1, help="operators H (each helps one robot at a time)"),
     allocator: str = typer.Option("fcfs", help="which waiting robot an operator serves next: fcfs"),
     time_limit: float = typer.Option(180.0, help="seconds per order: planning (wall) + human + queued + execution (simulated)"),
@@ -57,15 +58,29 @@ def warehouse_cmd(
         bar.set_postfix(successes=c["successes"])
         bar.refresh()
 
+    person = None
+    if cfg.operator == "console":
+        from ..console import ConsoleOperator
+
+        if not 0 <= port <= 65535:
+            _fail(f"--port must be 0 … 65535, got {port}")
+        person = ConsoleOperator(port=port)
+        try:
+            person.start()
+        except OSError as e:
+            _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+        typer.echo(f"console: {person.url}  (a person answers every robot's requests)")
     try:
-        s = run_warehouse(cfg, out, resume=resume, progress=progress)
+        s = run_warehouse(cfg, out, resume=resume, progress=progress, person=person)
     except WarehouseError as e:
         _fail(str(e))
     finally:
         for b in bars:
             b.close()
+        if person is not None:
+            person.stop()
     typer.echo(f"{s['successes']}/{s['orders']} orders fulfilled; optimisation {s['optimisation_time_s']['mean']:.2f} s, "
-               f"human {s['human_time_per_order_s']['mean']:.2f} s (simulated operator), total "
+               f"human {s['human_time_per_order_s']['mean']:.2f} s ({s['operator_kind']} operator), total "
                f"{s['mean_total_time_s']:.2f} s per order; {s['orders_per_sim_hour']:.0f} orders per simulated hour; "
                f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s")
     typer.echo(f"wrote {out}/summary.json, report.md, timeline.png, successes.png, times.png")

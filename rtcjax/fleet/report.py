@@ -52,7 +52,7 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
     return {r: sorted(v, key=lambda s: (s[2] != "planning", s[0])) for r, v in spans.items()}
 
 
-def timeline(events: list[dict], path: Path, operators: int) -> None:
+def timeline(events: list[dict], path: Path, operators: int, who: str = "simulated") -> None:
     plt = _plt()
     spans = phase_spans(events)
     robots = sorted(spans)
@@ -73,7 +73,7 @@ def timeline(events: list[dict], path: Path, operators: int) -> None:
                   fontsize=7 if rows > 20 else 9)
     ax.invert_yaxis()
     ax.set_xlabel("simulated time (s)")
-    ax.set_title("Warehouse timeline (operator simulated); order ends: black = fulfilled, red = failed")
+    ax.set_title(f"Warehouse timeline (operator {who}); order ends: black = fulfilled, red = failed")
     from matplotlib.patches import Patch
 
     handles = [Patch(color=c, label=p) for p, c in COLOURS.items()] + [Patch(color="#9467bd", label="operator helping")]
@@ -83,7 +83,7 @@ def timeline(events: list[dict], path: Path, operators: int) -> None:
     plt.close(fig)
 
 
-def successes(events: list[dict], path: Path) -> None:
+def successes(events: list[dict], path: Path, who: str = "simulated") -> None:
     plt = _plt()
     outs = sorted((e for e in events if e["type"] == "outcome"), key=lambda e: e["end_s"])
     t = [e["end_s"] for e in outs]
@@ -94,7 +94,7 @@ def successes(events: list[dict], path: Path) -> None:
     ax.step(t, bad, where="post", label="failed", color="#d62728")
     ax.set_xlabel("simulated time (s)")
     ax.set_ylabel("orders")
-    ax.set_title("Orders over simulated time (operator simulated)")
+    ax.set_title(f"Orders over simulated time (operator {who})")
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -102,12 +102,12 @@ def successes(events: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def times(events: list[dict], path: Path) -> None:
+def times(events: list[dict], path: Path, who: str = "simulated") -> None:
     plt = _plt()
     outs = [e for e in events if e["type"] == "outcome"]
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     for ax, key, title in zip(axes, ("total_time_s", "planning_time_s", "human_time_s"),
-                              ("total per order", "planning (wall, charged)", "human (simulated)")):
+                              ("total per order", "planning (wall, charged)", f"human ({'measured' if who == 'a person' else 'simulated'})")):
         xs = [e[key] for e in outs]
         ax.hist(xs, bins=min(20, max(3, len(xs) // 2)), color="#1f77b4")
         ax.set_title(title)
@@ -124,16 +124,20 @@ def _f(x, d=2):
 
 def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
     out = Path(out)
-    timeline(events, out / "timeline.png", cfg.operators)
-    successes(events, out / "successes.png")
-    times(events, out / "times.png")
+    who = "a person" if cfg.operator == "console" else "simulated"
+    timeline(events, out / "timeline.png", cfg.operators, who)
+    successes(events, out / "successes.png", who)
+    times(events, out / "times.png", who)
     s = summary
     thesis = THESIS_44.get(cfg.planner, "—") if (cfg.preset, cfg.robots, cfg.orders) == ("ch4", 6, 50) else "—"
     lines = [
         f"# Warehouse: {cfg.robots} robots, {cfg.orders} `{cfg.preset}` orders, planner `{cfg.planner}`",
         "",
-        f"**The operator{'s are' if cfg.operators > 1 else ' is'} simulated** ({cfg.operators}, allocator `{cfg.allocator}`); "
-        f"no person took part. Seed {cfg.seed}, time limit {cfg.time_limit:g} s per order, world noise {cfg.world_noise:g} m/s, "
+        (f"**The operator was a person at the console** (allocator `{cfg.allocator}`); their times are measured. Seed"
+         if cfg.operator == "console" else
+         f"**The operator{'s are' if cfg.operators > 1 else ' is'} simulated** ({cfg.operators}, allocator `{cfg.allocator}`); "
+         f"no person took part. Seed")
+        + f" {cfg.seed}, time limit {cfg.time_limit:g} s per order, world noise {cfg.world_noise:g} m/s, "
         f"world `{cfg.world}`, backend `{cfg.backend}`.",
         "",
         "Time: planning is measured wall time (each batched iteration charged to every robot in it); human response, "

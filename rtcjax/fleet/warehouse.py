@@ -87,8 +87,10 @@ class WarehouseConfig:
             raise WarehouseError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
         if self.allocator not in ALLOCATORS:
             raise WarehouseError(f"unknown allocator {self.allocator!r}; choose one of {', '.join(ALLOCATORS)}")
-        if self.operator != "simulated":
-            raise WarehouseError(f"operator {self.operator!r}: the warehouse runs simulated operators only for now")
+        if self.operator not in ("simulated", "console"):
+            raise WarehouseError(f"unknown operator {self.operator!r}; choose simulated or console (a person)")
+        if self.operator == "console" and self.operators != 1:
+            raise WarehouseError("--operator console: one person at the console (--operators 1)")
         if self.robots < 1:
             raise WarehouseError(f"--robots must be at least 1, got {self.robots}")
         if self.orders < self.robots:
@@ -196,8 +198,16 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
 
 
 def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Callable[[str], None] | None = None,
-                  progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter) -> dict:
-    """Run (or resume) the warehouse ``cfg`` into the folder ``out``; returns the summary (also in summary.json)."""
+                  progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter,
+                  person=None) -> dict:
+    """Run (or resume) the warehouse ``cfg`` into the folder ``out``; returns the summary (also in summary.json).
+
+    ``person``: with ``cfg.operator == "console"``, the started `ConsoleOperator` (or any `Operator` that is not
+    simulated) who answers every robot's requests; the page shows each robot's phase and scene. A person's
+    times are measured wall time, never booked in simulated time.
+    """
+    if cfg.operator == "console" and person is None:
+        raise WarehouseError("--operator console needs the console (rtc warehouse starts it)")
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -221,7 +231,13 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
         planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after})
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
-        operator = SimulatedOperator(seed=cfg.seed, backend="native") if planner.policy.answerer == "operator" else None
+        operator = None
+        if planner.policy.answerer == "operator":
+            operator = person if cfg.operator == "console" else SimulatedOperator(seed=cfg.seed, backend="native")
+        on_update = None
+        if cfg.operator == "console" and hasattr(person, "update"):
+            def on_update(r, phase, scene, plan):
+                person.update(r, phase, scene, plan)
         elog = EventLog(out / "events.jsonl")
         pool = OperatorPool(cfg.operators)
         pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
@@ -267,7 +283,7 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
 
         run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                        operator=operator, orders=first, pool=pool, allocator=ALLOCATORS[cfg.allocator],
-                       on_finish=on_finish, on_effect=on_effect, layout=layout)
+                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
         try:
@@ -324,7 +340,7 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
 
     return {
         "config": asdict(cfg),
-        "operator_kind": "simulated",
+        "operator_kind": "person" if cfg.operator == "console" else "simulated",
         "orders": n,
         "successes": succ,
         "success_rate": succ / n if n else float("nan"),

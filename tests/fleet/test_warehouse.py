@@ -146,9 +146,47 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     (["--preset", "ch9"], "unknown preset 'ch9'"),
     (["--planner", "pgf"], "unknown planner 'pgf'"),
     (["--allocator", "lottery"], "unknown allocator 'lottery'"),
-    (["--operator", "console"], "simulated operators only"),
+    (["--operator", "person"], "unknown operator 'person'"),
+    (["--operator", "console", "--operators", "2"], "one person at the console"),
 ])
 def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("warehouse", "--out", tmp_path / "w", *args, cwd=tmp_path)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "w").exists()
+
+
+class Person:
+    """A person (not simulated) who answers every request with "reach now" after a short real wait."""
+
+    simulated = False
+
+    def __init__(self):
+        self.asked, self.shown = [], []
+
+    async def ask(self, request):
+        import asyncio
+
+        from rtcjax.human import Answer, HighLevelAction
+
+        self.asked.append(request.robot)
+        await asyncio.sleep(0.2)
+        return Answer(HighLevelAction(request.scene.goal), 0.2, "person")
+
+    def report(self, robot, action, outcome):
+        pass
+
+    def update(self, robot, phase, scene, plan):
+        self.shown.append((robot, phase))
+
+
+def test_a_person_answers_the_warehouse_and_the_report_says_so(tmp_path):
+    cfg = WarehouseConfig(robots=2, orders=2, preset="heavy-corner", seed=0, planner="or-hitl-adaptive", operator="console",
+                          time_limit=8.0, backend="native")
+    p = Person()
+    s = run_warehouse(cfg, tmp_path / "w", person=p)
+    assert s["operator_kind"] == "person" and s["orders"] == 2
+    assert p.asked and s["requests"] >= len(p.asked) and s["human_time_s"] > 0
+    assert {ph for _, ph in p.shown} >= {"planning", "waiting"}
+    assert "a person at the console" in (tmp_path / "w" / "report.md").read_text()
+    with pytest.raises(WarehouseError, match="needs the console"):
+        run_warehouse(cfg, tmp_path / "w2")
