@@ -38,6 +38,12 @@ IMPLS = ("jax", "warp")
 WARP_CONTACTS = 48
 WARP_CONTACTS_MAX = 1024
 
+# Who captures the CUDA graph of Warp's step on a GPU ("warp", "jax", "none",
+# "warp_staged", "warp_staged_ex"); None leaves MJX's default ("warp" on a
+# GPU, "jax" on a CPU, where no graph is captured).
+WARP_GRAPH_MODE: str | None = None
+GRAPH_MODES = ("warp", "jax", "none", "warp_staged", "warp_staged_ex")
+
 
 @functools.cache
 def warp_available() -> bool:
@@ -135,7 +141,7 @@ class MjxRollout:
     """Callable ``(x0, controls) -> Rollout`` on JAX's default device (GPU if any)."""
 
     def __init__(self, bm: BatchModel, dtype: str = "float32", sequential: bool | None = None, impl: str = "jax",
-                 warp_contacts: int = WARP_CONTACTS):
+                 warp_contacts: int | None = None, warp_graph: str | None = None):
         import jax
 
         if impl not in IMPLS:
@@ -144,8 +150,13 @@ class MjxRollout:
             raise RuntimeError("MJX impl 'warp' needs the warp-lang package: pip install 'rtcjax[warp]'")
         if impl == "warp" and dtype != "float32":
             raise ValueError("MJX impl 'warp' runs in float32 only")
+        warp_contacts = WARP_CONTACTS if warp_contacts is None else warp_contacts
         if warp_contacts < 1:
             raise ValueError(f"warp_contacts must be positive, got {warp_contacts}")
+        warp_graph = WARP_GRAPH_MODE if warp_graph is None else warp_graph
+        if warp_graph is not None and warp_graph not in GRAPH_MODES:
+            raise ValueError(f"unknown warp_graph {warp_graph!r}; choose one of {', '.join(GRAPH_MODES)}")
+        self.warp_graph = warp_graph
         enable_compilation_cache()
         self.mjx = _quiet_import_mjx()
         self.bm = bm
@@ -160,7 +171,7 @@ class MjxRollout:
         # Warp batches worlds itself, on a CPU too.
         self.sequential = (jax.default_backend() == "cpu" if sequential is None else sequential) and impl == "jax"
         if impl == "warp":
-            mxs = [_warp_model(self.mjx, m) for m in bm.models]
+            mxs = [_warp_model(self.mjx, m, warp_graph) for m in bm.models]
         else:
             mxs = [self.mjx.put_model(m) for m in bm.models]
         self.mx, self.mx_axes = stack_models(mxs)
@@ -168,7 +179,7 @@ class MjxRollout:
             _check_warp_batchable(self.mx_axes)
         treedef = jax.tree_util.tree_structure(self.mx)
         self._key = (impl, treedef, tuple(treedef.flatten_up_to(self.mx_axes)), bm.steps_per_knot, bm.nq, bm.N, dtype,
-                     self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes())
+                     self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes(), warp_graph)
 
     def _fn(self):
         """The compiled rollout for the current contact pool (shared through _FN_CACHE)."""
@@ -322,16 +333,22 @@ def warp_data(mjx, m, contacts: int, nworld: int):
     return mjx.make_data(m, impl="warp", naconmax=contacts * nworld, njmax=4 * contacts + m.nv + 8)
 
 
-def _warp_model(mjx, m):
+def _warp_model(mjx, m, graph: str | None = None):
     """``mjx.put_model(m, impl="warp")`` with Warp's solver-iteration warnings off.
 
     Overflow warnings (contact pool, constraint rows) stay on: they mean lost contacts.
+    ``graph``: the CUDA-graph mode (`GRAPH_MODES`), None for MJX's default.
     """
     import dataclasses
 
     from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
 
-    mx = mjx.put_model(m, impl="warp")
+    kw = {}
+    if graph is not None:
+        import warp as wp
+
+        kw["graph_mode"] = wp.JaxCallableGraphMode[graph.upper()]
+    mx = mjx.put_model(m, impl="warp", **kw)
     quiet = int(OverflowType.ALL & ~(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS))
     opt = mx.opt.replace(_impl=dataclasses.replace(mx.opt._impl, warn_overflow=quiet))
     return mx.replace(opt=opt)
