@@ -31,7 +31,11 @@ Variants (``--variants``, comma-separated; those not available here are skipped)
   mjx                 MJX's JAX code (float32)
   mjx-highest         MJX's JAX code under jax_default_matmul_precision='highest'
 
-  python benchmarks/gpu_planning_diag.py [--variants ...] [--scenes ch5:7,ch4:3] [--deadline 300]
+and, with ``--onestep N``, one engine step from N contact states of native's
+first batch on mjx-warp and mjx: how far apart the engines step from the same
+state (the planar model's line search decides it, benchmarks/RESULTS.md session 9).
+
+  python benchmarks/gpu_planning_diag.py [--variants ...] [--scenes ch5:7,ch4:3] [--onestep 512] [--deadline 300]
 """
 
 from __future__ import annotations
@@ -162,6 +166,51 @@ def fmt_bd(bd, k: int = 0) -> str:
     return f"total {float(np.asarray(bd.total)[0, k]):.1f}" + (" (" + ", ".join(parts) + ")" if parts else "")
 
 
+def onestep(preset: str, seed: int, n: int, backends=("warp", "mjx")):
+    """One engine step from the same native states, on each backend: how far apart do the engines step?
+
+    States: every engine step of the planner's first batch on native where some object is in contact
+    (n of them, evenly spaced); each backend takes one step from each (one call of n worlds)."""
+    import mujoco
+
+    from rtcjax.dynamics import make_batch_model, rollout
+    from rtcjax.dynamics.rollout import to_ctrl
+    from rtcjax.scene.build import DEFAULT_TIMESTEP
+    from rtcjax.scene.random import random_scene
+
+    bm, x0, u = first_batch(preset, seed)
+    bm1 = make_batch_model(random_scene(preset, seed), knot_dt=DEFAULT_TIMESTEP)
+    steps = np.repeat(u, bm.steps_per_knot, axis=2)
+    nat = rollout(bm1, x0, steps, backend="native")
+    m, d = bm1.model, mujoco.MjData(bm1.model)
+    K, T = steps.shape[1], steps.shape[2]
+    states = np.empty((K, T + 1, bm1.nx))
+    ctrl = to_ctrl(steps[0])
+    for k in range(K):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:], d.qvel[:] = x0[0, : bm1.nq], x0[0, bm1.nq:]
+        states[k, 0] = np.concatenate([d.qpos, d.qvel])
+        for t in range(T):
+            d.ctrl[:] = ctrl[k, t]
+            mujoco.mj_step(m, d)
+            states[k, t + 1] = np.concatenate([d.qpos, d.qvel])
+    ks, ts = np.nonzero(nat.contact_force[0].max(axis=-1) > 1.0)
+    pick = np.linspace(0, len(ks) - 1, n).astype(int)
+    ks, ts = ks[pick], ts[pick]
+    xs, us = states[ks, ts][None], steps[0, ks, ts][None, :, None]
+    ref = rollout(bm1, xs, us, backend="native")
+    rows = []
+    for b in backends:
+        if not available(b):
+            continue
+        r = rollout(bm1, xs, us, backend={"warp": "mjx-warp"}.get(b, b))
+        obj = np.abs(r.objects[0, :, 1, :, :2] - ref.objects[0, :, 1, :, :2]).max(axis=(-1, -2))
+        q = np.abs(r.final_state[0, :, : bm.nq] - ref.final_state[0, :, : bm.nq]).max(axis=-1)
+        rows.append((f"{preset}:{seed}", b, len(ks), n, np.median(obj), np.percentile(obj, 99), obj.max(), np.percentile(q, 99), q.max(),
+                     int(np.asarray(r.unstable).sum())))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--variants", default=",".join(ALL))
@@ -169,6 +218,9 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=16, help="reach + samples-1 noisy copies")
     ap.add_argument("--deadline", type=float, default=1e9, help="seconds: no new variant starts after this")
     ap.add_argument("--json", default=None, help="write the table's rows here (rewritten after each variant)")
+    ap.add_argument("--onestep", type=int, default=0, help="also: one engine step from this many contact states of "
+                    "native's first batch, on mjx-warp and mjx (0: skip)")
+    ap.add_argument("--onestep-backends", default="warp,mjx")
     args = ap.parse_args()
 
     from rtcjax.bench.rollout import hardware
@@ -178,6 +230,20 @@ def main() -> None:
     hw = hardware()
     print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}, "
           f"python {hw['python']}", flush=True)
+    if args.onestep:
+        print("\n### One engine step from the same native state (contact steps of the first batch)\n")
+        print("| scene | backend | contact steps | sampled | objects Δ median (m) | p99 | max | all coordinates Δ p99 | max | unstable |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for spec in args.scenes.split(","):
+            if time.perf_counter() - t_start > args.deadline:
+                print(f"(onestep {spec}: skipped, deadline)")
+                continue
+            preset, seed = spec.split(":")
+            try:
+                for row in onestep(preset, int(seed), args.onestep, tuple(args.onestep_backends.split(","))):
+                    print("| {} | {} | {} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {} |".format(*row), flush=True)
+            except Exception as e:
+                print(f"(onestep {spec}: FAILED {type(e).__name__}: {str(e)[:200]})", flush=True)
     variants = [v for v in args.variants.split(",") if v]
     rows = []
     for spec in args.scenes.split(","):
