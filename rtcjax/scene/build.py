@@ -58,6 +58,17 @@ LOW_FRICTION = 0.1             # walls, floor and gripper: contacts take the lar
 # once (tests/dynamics/test_contact_cap.py); tests/dynamics/test_backends.py holds
 # MJX to the native engine with the cap active.
 MJX_MAX_CONTACTS = 48
+# Line-search iterations of the planar model's Newton solver. At 8, MuJoCo C's
+# line search stops short in contact-rich steps: from the same state its step
+# lands up to 1.6e-3 (m or rad; p99 1e-3) from MuJoCo Warp's, whose line search
+# converges, so plans judged on mjx-warp drift away from the native world they
+# execute in (chaotic contact turns that into centimetres within a reach). At
+# 20 object positions agree to p99 ≤ 5e-6 m (max 9e-5; what is left is mostly
+# object yaw, p99 ≤ 1.6e-4 rad), native 0–8 % slower (2-core CPU); the 8 Newton
+# iterations at tolerance 1e-8 are not what differs.
+# benchmarks/RESULTS.md (session 9), tests/dynamics/test_solver_agreement.py.
+PLANAR_LS_ITERATIONS = 20
+PLANAR_ITERATIONS = 8          # Newton iterations of the planar model's solver
 
 # contype / conaffinity bits
 _BIT_STATIC, _BIT_OBJECT, _BIT_ROBOT = 1, 2, 4
@@ -363,8 +374,8 @@ def _spec_common(timestep: float, planar: bool) -> mujoco.MjSpec:
     o.gravity = [0.0, 0.0, 0.0] if planar else [0.0, 0.0, -GRAVITY]
     o.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL if planar else mujoco.mjtCone.mjCONE_ELLIPTIC
     o.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    o.iterations = 8 if planar else 50
-    o.ls_iterations = 8 if planar else 50
+    o.iterations = PLANAR_ITERATIONS if planar else 50
+    o.ls_iterations = PLANAR_LS_ITERATIONS if planar else 50
     spec.compiler.degree = False
     return spec
 

@@ -115,15 +115,16 @@ def test_bad_planner_config_is_rejected():
 
 @pytest.mark.slow
 def test_online_replanning_succeeds_where_open_loop_fails_under_seeded_noise():
-    """ch4-boxes scene 26, world noise 0.05 m/s, seed 26: found by experiments/ch4_autonomous.py.
+    """ch4-boxes scene 23, world noise 0.05 m/s, seed 23: the first such scene of a search over seeds 0, 1, …
+    (scene 26 until the planar model's line search was made to converge, session 9: chaotic contact moved it).
 
     The planning clock ticks 0.1 s per reading, so the time limit binds at the
     same iteration on any machine.
     """
     from rtcjax.scene.random import random_scene
 
-    s = random_scene("ch4-boxes", 26)
-    kw = dict(backend="native", seed=26, world_noise=0.05)
+    s = random_scene("ch4-boxes", 23)
+    kw = dict(backend="native", seed=23, world_noise=0.05)
     online = solve(s, PlannerConfig(planner="autonomous", time_limit=18.0), clock=ticking(0.1), **kw)
     assert online.success, online.failure
     assert online.replanning_iterations >= 1          # the noise broke the plan and it was repaired
