@@ -195,6 +195,7 @@ def onestep(preset: str, seed: int, n: int, backends=("warp", "mjx")):
             mujoco.mj_step(m, d)
             states[k, t + 1] = np.concatenate([d.qpos, d.qvel])
     ks, ts = np.nonzero(nat.contact_force[0].max(axis=-1) > 1.0)
+    ncontact = len(ks)
     pick = np.linspace(0, len(ks) - 1, n).astype(int)
     ks, ts = ks[pick], ts[pick]
     xs, us = states[ks, ts][None], steps[0, ks, ts][None, :, None]
@@ -206,7 +207,7 @@ def onestep(preset: str, seed: int, n: int, backends=("warp", "mjx")):
         r = rollout(bm1, xs, us, backend={"warp": "mjx-warp"}.get(b, b))
         obj = np.abs(r.objects[0, :, 1, :, :2] - ref.objects[0, :, 1, :, :2]).max(axis=(-1, -2))
         q = np.abs(r.final_state[0, :, : bm.nq] - ref.final_state[0, :, : bm.nq]).max(axis=-1)
-        rows.append((f"{preset}:{seed}", b, len(ks), n, np.median(obj), np.percentile(obj, 99), obj.max(), np.percentile(q, 99), q.max(),
+        rows.append((f"{preset}:{seed}", b, ncontact, n, np.median(obj), np.percentile(obj, 99), obj.max(), np.percentile(q, 99), q.max(),
                      int(np.asarray(r.unstable).sum())))
     return rows
 

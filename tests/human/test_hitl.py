@@ -52,7 +52,9 @@ def test_heuristic_finds_the_blocker_and_a_place_outside_the_swept_volume():
 
 
 def test_an_action_makes_a_stalled_planner_succeed():
-    s = random_scene("ch4", 10)           # autonomous needs ~30 iterations and restarts on this one
+    # autonomous stalls within 8 iterations here and one simulated answer solves it: the first such ch4 scene
+    # of seeds 0, 1, … (scene 10 until the planar model's line search was made to converge, session 9)
+    s = random_scene("ch4", 63)
     bm = make_batch_model(s)
     lines = []
     auto = solve(s, PlannerConfig(time_limit=120, max_iterations=8), backend="native", bm=bm, log=lines.append)
