@@ -95,7 +95,7 @@ def main() -> None:
 
     from rtcjax.bench.rollout import hardware
     from rtcjax.optim.costs import CostConfig
-    from rtcjax.optim.replan import PlannerConfig, solve
+    from rtcjax.fleet.solve import PlannerConfig, solve
     from rtcjax.scene.random import random_scene
     from rtcjax.scene.spec import SceneError
 

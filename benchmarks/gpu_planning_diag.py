@@ -5,7 +5,7 @@ For ``random_scene("ch5", 7)`` and a ch4 scene, the planner's first batch is
 rolled out on ``native`` (the reference: the world the plans execute in) and on
 variants of ``mjx-warp`` (and ``mjx``): the straight-line reach
 (`rtcjax.optim.initial.reach`) as sample 0 plus 15 noisy samples
-(`rtcjax.optim.trajopt.propose`, the planner's first iteration). Printed per
+(`rtcjax.optim.trajopt.ask`, the planner's first iteration). Printed per
 variant:
 
 * the per-term cost breakdown (`rtcjax.optim.costs.breakdown`) of the reach and
@@ -54,19 +54,21 @@ ALL = ("native", "warp", "warp-again", "warp-c256", "warp-graph-jax", "warp-grap
 
 def first_batch(preset: str, seed: int, k: int = 16):
     """(bm, x0 (1, nx), controls (1, k, 8, 4)): the reach as sample 0 and k − 1 noisy copies, as the planner draws them."""
-    import jax
+    import numpy as np
 
     from rtcjax.dynamics import make_batch_model
+    from rtcjax.fleet.solve import order_id
     from rtcjax.optim import initial
-    from rtcjax.optim.trajopt import OptConfig, propose
+    from rtcjax.optim.trajopt import OptConfig, OptState, ask, robot_keys
     from rtcjax.scene.random import random_scene
 
     bm = make_batch_model(random_scene(preset, seed))
     x0 = bm.initial_state()
     goal = int(bm.goal_slot[0])
     u0 = initial.reach(bm.robot_pose(x0[0]), bm.object_poses(x0[0])[goal, :2], 8, bm.knot_dt)
-    _, k_it = jax.random.split(jax.random.PRNGKey(seed))
-    return bm, x0, propose(k_it, u0[None], OptConfig(k=k))
+    keys = robot_keys(seed, [order_id(bm.scenes[0])])
+    cand, _ = ask(keys, OptState(np.asarray(u0[None], np.float32), *([None] * 6)), OptConfig(k=k), np.ones(1, bool))
+    return bm, x0, np.asarray(cand, np.float64)
 
 
 def make_variant(name: str, bm, x0, u):
@@ -174,8 +176,8 @@ def onestep(preset: str, seed: int, n: int, backends=("warp", "mjx")):
     import mujoco
 
     from rtcjax.dynamics import make_batch_model, rollout
-    from rtcjax.dynamics.rollout import to_ctrl
-    from rtcjax.scene.build import DEFAULT_TIMESTEP
+    from rtcjax.dynamics.types import to_ctrl
+    from rtcjax.scene.physics import DEFAULT_TIMESTEP
     from rtcjax.scene.random import random_scene
 
     bm, x0, u = first_batch(preset, seed)
