@@ -108,3 +108,26 @@ def test_bad_input_is_one_line_and_exit_2(outcomes, argv, message):
     assert len(lines) == 1 and lines[0].startswith("rtc: error: "), err
     assert message in lines[0]
     assert not (d / "w").exists() and not (d / "o.npz").exists()
+
+
+def test_a_port_in_use_is_one_line_and_exit_2(outcomes):
+    import socket
+
+    from tests.test_cli import rtc
+
+    _, d = outcomes
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen(1)
+    port = str(busy.getsockname()[1])
+    try:
+        for args in (["console", "s.json", "--port", port],
+                     ["solve", "s.json", "--planner", "or-hitl-adaptive", "--operator", "console", "--port", port],
+                     ["warehouse", "--operator", "console", "--port", port, "--robots", "1", "--orders", "1", "--out", "wc"]):
+            r = rtc(*args, cwd=d)
+            lines = [line for line in r.stderr.splitlines() if line.strip()]
+            assert r.returncode == 2, (args, r.stderr)
+            assert len(lines) == 1 and "Address already in use" in lines[0] and "Traceback" not in r.stderr
+        assert not (d / "wc").exists()
+    finally:
+        busy.close()

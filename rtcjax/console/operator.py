@@ -37,6 +37,23 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def _listen(host: str, port: int):
+    """A listening TCP socket on (host, port); raises OSError with the reason (uvicorn's own bind exits the process)."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host.strip("[]"), port))
+        sock.listen(128)
+    except OSError:
+        sock.close()
+        raise
+    sock.set_inheritable(True)
+    return sock
+
+
 class ConsoleOperator:
     """The browser console as an `Operator`. ``port=0`` picks a free port.
 
@@ -78,7 +95,7 @@ class ConsoleOperator:
             raise RuntimeError("console already started")
         config = uvicorn.Config(None, host=self.host, port=self.port, log_level="warning",
                                 timeout_graceful_shutdown=2, ws_max_size=HARD_MAX_MESSAGE)
-        sock = config.bind_socket()
+        sock = _listen(self.host, self.port)   # an OSError (port in use, no such address) reaches the caller
         self.port = sock.getsockname()[1]
         # The app learns the bound port for its Origin check.
         config.app = create_app(self.state, self.token, host=self.host, port=self.port)

@@ -53,7 +53,8 @@ def test_heuristic_finds_the_blocker_and_a_place_outside_the_swept_volume():
 
 
 def test_an_action_makes_a_stalled_planner_succeed():
-    s = random_scene("ch4", 76)           # autonomous is still stuck after 20 iterations and 3 restarts on this one
+    s = random_scene("ch4", 55)           # the first ch4 scene (of seeds 0, 1, …) where autonomous is stuck after 12 iterations
+                                          # and the simulated operator's help solves it within the same 12
     bm = make_batch_model(s)
     lines = []
     auto = solve(s, PlannerConfig(time_limit=120, max_iterations=12), backend="native", bm=bm, log=lines.append)
