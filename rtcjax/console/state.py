@@ -180,13 +180,15 @@ class ConsoleState:
         return future
 
     def withdraw(self, robot: int, request_id: int) -> None:
-        """Drop an open request (its asker gave up); the robot goes back to "planning"."""
+        """Drop an open request (its asker gave up); a robot still shown waiting goes back to "planning"
+        (one the planner has meanwhile moved on, e.g. to "failed", keeps that phase)."""
         with self._lock:
             r = self._robots.get(robot)
             if r is None or r.pending is None or r.pending.id != request_id:
                 return
             r.pending = None
-            r.phase, r.since = "planning", self._clock()
+            if r.phase == "waiting":
+                r.phase, r.since = "planning", self._clock()
             self._version += 1
         self._changed()
 

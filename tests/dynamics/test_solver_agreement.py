@@ -22,10 +22,8 @@ from .conftest import require_warp
 
 
 def _first_batch(preset="ch4", seed=3, k=16):
-    import jax
-
     from rtcjax.optim import initial
-    from rtcjax.optim.trajopt import OptConfig, propose
+    from rtcjax.optim.trajopt import OptConfig, OptState, ask, robot_keys
     from rtcjax.scene.random import random_scene
 
     scene = random_scene(preset, seed)
@@ -33,8 +31,9 @@ def _first_batch(preset="ch4", seed=3, k=16):
     x0 = bm.initial_state()
     goal = int(bm.goal_slot[0])
     u0 = initial.reach(bm.robot_pose(x0[0]), bm.object_poses(x0[0])[goal, :2], 8, bm.knot_dt)
-    _, key = jax.random.split(jax.random.PRNGKey(seed))
-    return scene, bm, x0, propose(key, u0[None], OptConfig(k=k))
+    cand, _ = ask(robot_keys(seed, [0]), OptState(np.asarray(u0[None], np.float32), *([None] * 6)), OptConfig(k=k),
+                  np.ones(1, bool))
+    return scene, bm, x0, np.asarray(cand, np.float64)
 
 
 def test_native_and_warp_take_the_same_step_from_contact_rich_states():
@@ -71,7 +70,7 @@ def _native_step_states(bm1, x0, steps):
 
     m = bm1.model
     d = mujoco.MjData(m)
-    from rtcjax.dynamics.rollout import to_ctrl
+    from rtcjax.dynamics.types import to_ctrl
 
     K, T = steps.shape[1], steps.shape[2]
     out = np.empty((K, T + 1, bm1.nx))

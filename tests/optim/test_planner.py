@@ -128,15 +128,16 @@ def test_bad_planner_config_is_rejected():
 
 @pytest.mark.slow
 def test_online_replanning_succeeds_where_open_loop_fails_under_seeded_noise():
-    """ch4-boxes scene 17, world noise 0.1 m/s, seed 17: found by a search over seeds 0-17 (the first such case).
+    """ch4-boxes scene 42, world noise 0.1 m/s, seed 42: the first such case of a search over seeds 0, 1, …
+    (the converged line search of session 9 moved the earlier cases: chaotic contact).
 
     The planning clock ticks 0.1 s per reading, so the time limit binds at the
     same iteration on any machine.
     """
     from rtcjax.scene.random import random_scene
 
-    s = random_scene("ch4-boxes", 17)
-    kw = dict(backend="native", seed=17, world_noise=0.1)
+    s = random_scene("ch4-boxes", 42)
+    kw = dict(backend="native", seed=42, world_noise=0.1)
     online = solve(s, PlannerConfig(planner="autonomous", time_limit=18.0), clock=ticking(0.1), **kw)
     assert online.success, online.failure
     assert online.replanning_iterations >= 1          # the noise broke the plan and it was repaired
