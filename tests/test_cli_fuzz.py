@@ -59,6 +59,10 @@ CASES = [
     ("bench plan --robots x", "--robots: expected comma-separated integers"),
     ("bench plan --preset ch9", "unknown preset"),
     ("demo --samples 0", "--samples must be at least 1"),
+    ("train --generate-auto 0 --out t", "--generate-auto must be at least 1"),
+    ("train --epochs x --out t", "Invalid value for '--epochs'"),
+    ("train --seed -2 --out t", "--seed must be a non-negative integer"),
+    ("train --generate-auto 2 --generate-human 2 --out damaged", "damaged/data/auto belongs to another run"),
     ("nosuch", "No such command 'nosuch'"),
 ]
 
@@ -86,6 +90,8 @@ DRIVER = textwrap.dedent("""
 def outcomes(tmp_path_factory):
     d = tmp_path_factory.mktemp("fuzz")
     (d / "s.json").write_text(json.dumps(FREE))
+    (d / "damaged" / "data" / "auto").mkdir(parents=True)      # a train folder whose data belongs to another run
+    (d / "damaged" / "data" / "auto" / "config.json").write_text(json.dumps({"robots": 3, "orders": 9, "preset": "ch5"}))
     (d / "text.txt").write_text("this is not a scene\n")
     u = np.zeros((1, 3, 4))
     np.save(d / "ok.npy", u)

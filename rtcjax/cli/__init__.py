@@ -14,6 +14,7 @@ from .console import console_cmd
 from .demo import demo
 from .rollout import rollout_cmd
 from .solve import solve_cmd
+from .train import train_cmd
 from .warehouse import warehouse_cmd
 
 __all__ = ["UserError", "app", "main"]
@@ -26,6 +27,7 @@ app.command("demo")(demo)
 app.command("solve")(solve_cmd)
 app.command("console")(console_cmd)
 app.command("warehouse")(warehouse_cmd)
+app.command("train")(train_cmd)
 
 
 def _click_exceptions():

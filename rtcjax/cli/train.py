@@ -1,0 +1,63 @@
+"""`rtc train`: generate fleet data, train φ_auto and φ_human, and evaluate them, in one process.
+
+Exit status: 0 trained (report.json written), 2 bad input or a damaged DIR (one line).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import typer
+
+from .common import _check_backend, _fail
+
+
+def train_cmd(
+    generate_auto: int = typer.Option(200, help="ch5 orders run autonomously for φ_auto (thesis: 4000)"),
+    generate_human: int = typer.Option(100, help="ch5 orders run with the simulated operator for φ_human (thesis: 1500)"),
+    epochs: int = typer.Option(200, help="training epochs at most (early stopping on the validation RMSE)"),
+    seed: int = typer.Option(0, help="seed of the orders, the split, the parameters and the batches (≥ 0)"),
+    robots: int = typer.Option(16, help="robots of the generating fleets"),
+    time_limit: float = typer.Option(60.0, help="seconds per generated order"),
+    backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
+    out: Path = typer.Option(..., "--out", help="folder: data/, auto/, human/ (orbax checkpoints), report.json, *.png"),
+):
+    """Generate data with the batched fleet, train both predictors (flax, optax), checkpoint them (orbax), report RMSE."""
+    from tqdm import tqdm
+
+    from ..fleet.training import run
+    from ..fleet.warehouse import WarehouseError
+    from ..predict.train import PredictorError
+
+    _check_backend(backend)
+    for name, v in (("--generate-auto", generate_auto), ("--generate-human", generate_human), ("--epochs", epochs),
+                    ("--robots", robots)):
+        if v < 1:
+            _fail(f"{name} must be at least 1, got {v}")
+    if seed < 0:
+        _fail(f"--seed must be a non-negative integer, got {seed}")
+    if not (time_limit > 0 and time_limit < float("inf")):
+        _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
+    bars: dict = {}
+
+    def gen(kind, c):
+        b = bars.setdefault(kind, tqdm(total=c["total"], desc=f"generating φ_{kind} orders", unit="order", file=sys.stderr))
+        b.n = c["orders"]
+        b.refresh()
+
+    def ep(kind, e, a, v):
+        b = bars.setdefault(f"ep-{kind}", tqdm(total=epochs, desc=f"training φ_{kind}", unit="epoch", file=sys.stderr))
+        b.n = e + 1
+        b.set_postfix(val_rmse=f"{v:.1f}")
+        b.refresh()
+
+    try:
+        r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep)
+    except (PredictorError, WarehouseError) as e:
+        _fail(str(e))
+    finally:
+        for b in bars.values():
+            b.close()
+    typer.echo(f"φ_auto validation RMSE {r['rmse_auto']:.1f} (thesis 58.6), φ_human {r['rmse_human']:.1f} (thesis 157.5); "
+               f"rows {r['rows']}; wrote {out}/report.json, scatter.png, learning.png")

@@ -1,0 +1,85 @@
+"""Features and targets of the Predictive Guided Framework (thesis §5.4), from warehouse event logs.
+
+Per robot, order and planner iteration i: x = [number of objects, (c_d, c_f, c_b) at
+iterations i−2, i−1, i] (reach, contact-force and blocker cost of the best trajectory),
+10 numbers; the target is the total cost ``horizon`` (10) iterations later:
+
+* φ_auto — from iterations no human input touched (autonomous runs);
+* φ_human — at iteration i where a human input was given (the request's iteration),
+  the total cost ``horizon`` iterations after it.
+
+Rows are built per (run, order) in iteration order — the iteration number read from the
+event, never the order lines happen to come in (the thesis's code fed its history
+through a ring buffer out of order) — and carry the (run, order) group they came from,
+so a split by group puts no problem in both training and validation.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+HORIZON = 10
+TERMS = ("reach", "force", "blocker")   # c_d, c_f, c_b
+FEATURES = ("n_objects",) + tuple(f"{t}[i-{k}]" if k else f"{t}[i]" for k in (2, 1, 0) for t in TERMS)
+
+
+class Dataset(NamedTuple):
+    """x: (M, 10) features; y: (M,) total cost ``horizon`` iterations later; groups: (M,) problem ids."""
+
+    x: np.ndarray
+    y: np.ndarray
+    groups: np.ndarray
+
+
+def _series(events: list[dict], run: int):
+    """{(run, order): {iteration: event}} of the iteration events."""
+    out: dict[tuple[int, int], dict[int, dict]] = {}
+    for e in events:
+        if e["type"] == "iteration":
+            out.setdefault((run, e["order"]), {})[int(e["iteration"])] = e
+    return out
+
+
+def _row(s: dict[int, dict], i: int) -> list[float]:
+    return [float(s[i]["n_objects"])] + [float(s[j][t]) for j in (i - 2, i - 1, i) for t in TERMS]
+
+
+def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -> Dataset:
+    """The φ_auto (``human=False``) or φ_human dataset of the event logs ``runs`` (one list of events a run)."""
+    xs, ys, gs = [], [], []
+    for run, events in enumerate(runs):
+        series = _series(events, run)
+        helped = {}
+        for e in events:
+            if e["type"] == "request":
+                helped.setdefault((run, e["order"]), []).append(int(e["iteration"]))
+        for key, s in series.items():
+            gid = hash(key) & 0x7FFFFFFF
+            marks = helped.get(key, [])
+            if human:
+                points = [i for i in marks if all(j in s for j in (i - 2, i - 1, i, i + horizon))]
+            else:   # autonomous stretches only: no request between i − 2 and i + horizon
+                points = [i for i in sorted(s) if all(j in s for j in (i - 2, i - 1, i, i + horizon))
+                          and not any(i - 2 <= m <= i + horizon for m in marks)]
+            for i in points:
+                xs.append(_row(s, i))
+                ys.append(float(s[i + horizon]["total"]))
+                gs.append(gid)
+    if not xs:
+        return Dataset(np.zeros((0, len(FEATURES))), np.zeros(0), np.zeros(0, np.int64))
+    return Dataset(np.asarray(xs), np.asarray(ys), np.asarray(gs, np.int64))
+
+
+def split(ds: Dataset, fraction: float = 0.2, seed: int = 0) -> tuple[Dataset, Dataset]:
+    """(train, validation): ``fraction`` of the problems (groups), never rows of one problem on both sides."""
+    groups = np.unique(ds.groups)
+    rng = np.random.default_rng(seed)
+    val = set(rng.choice(groups, size=max(1, int(round(fraction * len(groups)))), replace=False).tolist()) if len(groups) > 1 else set()
+    m = np.isin(ds.groups, list(val))
+    return Dataset(ds.x[~m], ds.y[~m], ds.groups[~m]), Dataset(ds.x[m], ds.y[m], ds.groups[m])
+
+
+__all__ = ["SCHEMA_VERSION", "HORIZON", "TERMS", "FEATURES", "Dataset", "build", "split"]

@@ -1,0 +1,121 @@
+"""The chapter-5 predictor: features from a hand-written log, learning a known rule, orbax checkpoints, resume."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import jax
+import numpy as np
+import pytest
+
+from rtcjax.predict.features import FEATURES, Dataset, build, split
+from rtcjax.predict.model import ModelConfig
+from rtcjax.predict.train import Predictor, PredictorError, TrainConfig, train
+
+
+def it(order, i, reach, force=0.0, blocker=0.0, total=None, n=20):
+    return {"v": 1, "type": "iteration", "robot": 0, "order": order, "iteration": i, "n_objects": n, "reach": reach,
+            "push": 0.0, "outside": 0.0, "force": force, "static": 0.0, "blocker": blocker,
+            "total": reach + force + blocker if total is None else total}
+
+
+def log():
+    """Order 7: 14 iterations, reach 1000 − 10 i, force i, a help request at iteration 3 of order 8."""
+    ev = [it(7, i, 1000 - 10 * i, force=i) for i in range(1, 15)]
+    ev += [it(8, i, 500.0, blocker=450.0) for i in range(1, 16)]
+    ev.append({"v": 1, "type": "request", "robot": 1, "order": 8, "reason": "local-minimum", "iteration": 3, "t_s": 1.0})
+    return ev
+
+
+def test_feature_rows_from_a_hand_written_log():
+    ds = build([log()])
+    # order 7: i = 3 … 4 have i − 2 and i + 10 (≤ 14); order 8 has a request at 3, so only i ≥ 14 would be clear: none
+    assert ds.x.shape == (2, len(FEATURES))
+    np.testing.assert_array_equal(ds.x[0], [20, 990, 1, 0, 980, 2, 0, 970, 3, 0])
+    np.testing.assert_array_equal(ds.y, [(1000 - 130) + 13, (1000 - 140) + 14])
+    hum = build([log()], human=True)
+    np.testing.assert_array_equal(hum.x, [[20, 500, 0, 450, 500, 0, 450, 500, 0, 450]])
+    np.testing.assert_array_equal(hum.y, [950.0])
+
+
+def test_lines_out_of_order_give_the_same_rows():
+    ev = log()
+    shuffled = [ev[i] for i in np.random.default_rng(0).permutation(len(ev))]
+    a, b = build([ev]), build([shuffled])
+    order = np.lexsort(b.x.T)
+    np.testing.assert_array_equal(a.x[np.lexsort(a.x.T)], b.x[order])
+
+
+def test_the_split_keeps_each_problem_on_one_side():
+    ds = Dataset(np.zeros((100, 10)), np.zeros(100), np.repeat(np.arange(10), 10))
+    tr, va = split(ds, 0.2, seed=3)
+    assert set(tr.groups).isdisjoint(va.groups) and len(set(va.groups)) == 2 and len(tr.y) + len(va.y) == 100
+
+
+def synthetic(m=1500, seed=0):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0, 1, (m, 10))
+    x[:, 0] = 20
+    y = 300 * x[:, 7] + 100 * x[:, 8] ** 2 + 50
+    return Dataset(x, y, np.arange(m) // 5)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pred")
+    meta = train(synthetic(), out, "auto", ModelConfig(), TrainConfig(epochs=25, patience=25, seed=1))
+    return out, meta
+
+
+def test_the_model_learns_a_known_rule(trained):
+    out, meta = trained
+    ds = synthetic()
+    assert meta["rmse_val"] < 0.1 * ds.y.std()          # ~90 cost units of spread → under 9
+    p = Predictor(out / "auto")
+    assert np.sqrt(np.mean((p(ds.x) - ds.y) ** 2)) < 0.1 * ds.y.std()
+
+
+def test_checkpoint_round_trip_is_bit_exact_and_resume_gives_the_same_parameters(trained, tmp_path):
+    out, meta = trained
+    a = Predictor(out / "auto")
+    b = Predictor(out / "auto")
+    for x, y in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    # the same training interrupted after 7 epochs and resumed ends with the same parameters
+    cfg = TrainConfig(epochs=25, patience=25, seed=1)
+    train(synthetic(), tmp_path, "auto", ModelConfig(), cfg, stop_after=7)
+    assert json.loads((tmp_path / "auto" / "meta.json").read_text())["finished"] is False
+    again = train(synthetic(), tmp_path, "auto", ModelConfig(), cfg)
+    assert again["epochs_run"] == meta["epochs_run"] and again["rmse_val"] == meta["rmse_val"]
+    c = Predictor(tmp_path / "auto")
+    for x, y in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(c.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_a_damaged_missing_or_foreign_checkpoint_is_one_clear_error(trained, tmp_path):
+    out, _ = trained
+    with pytest.raises(PredictorError, match="meta.json missing"):
+        Predictor(tmp_path / "nothing")
+    bad = tmp_path / "bad"
+    shutil.copytree(out / "auto", bad)
+    meta = json.loads((bad / "meta.json").read_text())
+    (bad / "meta.json").write_text(json.dumps({**meta, "schema": 99}))
+    with pytest.raises(PredictorError, match="feature schema 99"):
+        Predictor(bad)
+    (bad / "meta.json").write_text(json.dumps(meta))
+    for f in (bad / "ckpt").rglob("*"):
+        if f.is_file() and f.stat().st_size > 0:
+            f.write_bytes(b"\0" * 10)
+    with pytest.raises(PredictorError, match="damaged checkpoint|no saved step"):
+        Predictor(bad)
+    with pytest.raises(PredictorError, match="cannot resume"):
+        train(synthetic(), tmp_path, "bad", ModelConfig(), TrainConfig(epochs=30, seed=1))
+
+
+def test_a_predictor_refuses_object_counts_it_was_not_trained_on(trained):
+    out, _ = trained
+    x = synthetic(10).x
+    x[:, 0] = 10
+    with pytest.raises(PredictorError, match=r"trained on scenes of \[20\] objects, not \[10\]"):
+        Predictor(out / "auto")(x)
