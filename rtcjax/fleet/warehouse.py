@@ -171,6 +171,19 @@ def _plain(o):
     raise TypeError(f"not JSON: {type(o).__name__}")
 
 
+def _lock(out: Path):
+    """An exclusive lock on the run folder for this process (two runs into one folder would log orders twice)."""
+    import fcntl
+
+    f = open(out / ".lock", "a")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise WarehouseError(f"{out}: another process is running this warehouse") from None
+    return f
+
+
 def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
     """Check the run folder; returns the events of earlier parts (resume)."""
     out = Path(out)
@@ -209,12 +222,21 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     """
     if cfg.operator == "console" and person is None:
         raise WarehouseError("--operator console needs the console (rtc warehouse starts it)")
+
+    out = Path(out)
+    events = _prepare(cfg, out, resume)
+    lock = _lock(out)
+    try:
+        return _run(cfg, out, resume, events, progress, clock, person)
+    finally:
+        lock.close()
+
+
+def _run(cfg, out, resume, events, progress, clock, person) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
 
-    out = Path(out)
-    events = _prepare(cfg, out, resume)
     finished = {ev["order"]: ev for ev in events if ev["type"] == "outcome"}
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()

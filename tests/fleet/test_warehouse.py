@@ -190,3 +190,21 @@ def test_a_person_answers_the_warehouse_and_the_report_says_so(tmp_path):
     assert "a person at the console" in (tmp_path / "w" / "report.md").read_text()
     with pytest.raises(WarehouseError, match="needs the console"):
         run_warehouse(cfg, tmp_path / "w2")
+
+
+def test_two_processes_cannot_run_one_warehouse_folder(tmp_path):
+    from rtcjax.fleet.warehouse import _lock
+
+    out = tmp_path / "w"
+    out.mkdir()
+    held = subprocess.Popen([sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'a'); "
+                             "fcntl.flock(f, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(30)", str(out / ".lock")],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert held.stdout.readline().strip() == "locked"
+        with pytest.raises(WarehouseError, match="another process is running this warehouse"):
+            _lock(out)
+    finally:
+        held.kill()
+        held.wait(10)
+    _lock(out).close()      # free again
