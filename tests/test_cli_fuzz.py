@@ -42,6 +42,8 @@ CASES = [
     ("solve SCENE --render /nonexistent/dir/r.gif", "--render: folder '/nonexistent/dir' does not exist"),
     ("solve SCENE --render r.jpg", "must end in .gif or .png"),
     ("solve SCENE --costs ch9", "unknown cost preset"),
+    ("solve SCENE --planner pgf", "use rtc warehouse --planner pgf --predictor DIR"),
+    ("warehouse --planner pgf --predictor nowhere --out w", "--predictor: nowhere/auto: no predictor here"),
     ("solve SCENE --bogus", "No such option: --bogus"),
     ("solve", "Missing argument"),
     ("console SCENE --port 80000", "port"),

@@ -85,6 +85,8 @@ def solve_cmd(
 
     if planner not in PLANNERS:
         _fail(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
+    if planner == "pgf":
+        _fail("planner pgf allocates an operator over a fleet: use rtc warehouse --planner pgf --predictor DIR")
     _check_backend(backend)
     if seed < 0:
         _fail(f"--seed must be a non-negative integer, got {seed}")

@@ -20,11 +20,12 @@ def warehouse_cmd(
     orders: int = typer.Option(50, help="orders N (at least R); a robot that finishes one takes the next"),
     preset: str = typer.Option("ch4", help="scene preset of the orders: order i is preset's scene for seed (seed, i)"),
     seed: int = typer.Option(0, help="seed of the orders, optimisers, world noise and simulated operators (≥ 0)"),
-    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
+    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, pgf"),
     operator: str = typer.Option("simulated", help="who helps: simulated, or console (a person at a browser page)"),
     port: int = typer.Option(8000, help="--operator console: port on 127.0.0.1 (0 picks a free one)"),
     operators: int = typer.Option(1, help="operators H (each helps one robot at a time)"),
-    allocator: str = typer.Option("fcfs", help="which waiting robot an operator serves next: fcfs"),
+    allocator: str = typer.Option("fcfs", help="which waiting robot an operator serves next: fcfs (pgf: the highest gain)"),
+    predictor: str = typer.Option(None, help="--planner pgf: the folder rtc train wrote (auto/ and human/ predictors)"),
     time_limit: float = typer.Option(180.0, help="seconds per order: planning (wall) + human + queued + execution (simulated)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: planning seconds without success before asking"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
@@ -44,7 +45,7 @@ def warehouse_cmd(
     try:
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
                               operator=operator, allocator=allocator, time_limit=time_limit, help_after=help_after, world_noise=world_noise,
-                              world=world, mass_scale=mm.mass_scale if mm else 1.0,
+                              world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend)
     except WarehouseError as e:
         _fail(str(e))

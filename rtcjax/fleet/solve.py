@@ -41,7 +41,8 @@ from ..optim.planners import PLANNERS, PlannerConfig, load
 from ..optim.subgoal import ActionError, validate_action
 from ..scene.spec import Scene
 
-__all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "FleetRun", "OperatorPool", "fcfs", "solve", "solve_fleet",
+__all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "FleetRun", "OperatorPool", "fcfs", "highest_gain", "solve",
+           "solve_fleet",
            "load", "order_id"]
 
 
@@ -254,9 +255,19 @@ class OperatorPool:
         return start - t
 
 
-def fcfs(requests: list[tuple[int, float]]) -> list[int]:
-    """The OR-HITL allocator: (robot, request time s) pairs served first come, first served."""
-    return [r for r, _ in sorted(requests, key=lambda q: (q[1], q[0]))]
+def fcfs(requests: list[tuple]) -> list[int]:
+    """The OR-HITL allocator: (robot, request time s, gain) requests served first come, first served."""
+    return [q[0] for q in sorted(requests, key=lambda q: (q[1], q[0]))]
+
+
+def highest_gain(requests: list[tuple]) -> list[int]:
+    """The PGF allocator (thesis §5.4): of the bids that arrived together, the highest predicted gain first.
+
+    The thesis opens a 2 s window at the first bid and gives the operator to the highest
+    bid in it; here the window is the fleet step in which the bids arrive (a simulated
+    operator answers at once, so bids of later steps are booked after these).
+    """
+    return [q[0] for q in sorted(requests, key=lambda q: (-q[2], q[1], q[0]))]
 
 
 class FleetRun:
@@ -272,7 +283,7 @@ class FleetRun:
     def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
                  world_real: str = "planar", mismatch: Mismatch | None = None, log=None, clock=time.perf_counter, bm=None,
                  operator=None, orders=None, robot_ids=None, on_update=None, on_finish=None, pool: OperatorPool | None = None,
-                 allocator=fcfs, on_effect=None, layout=None):
+                 allocator=fcfs, on_effect=None, layout=None, gain=None):
         from ..dynamics.rollout import default_backend
 
         scenes = list(scenes)
@@ -287,7 +298,7 @@ class FleetRun:
         self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
         self.on_update, self.on_finish, self.on_effect = on_update, on_finish, on_effect
         self.pool, self.allocator = pool, allocator
-        self.fleet = S.Fleet.make(self.bm, cfg, self.backend)
+        self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain)
         self.worlds = [self._world(r) for r in range(R)]
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
@@ -298,6 +309,7 @@ class FleetRun:
         self.results: list[SolveResult | None] = [None] * R
         self.base_s = np.zeros(R)
         self.asked_at: dict[int, float] = {}
+        self.asked_gain: dict[int, float] = {}
         # more hooks: on_answer(robot, action, human_s, queued_s, inputs, failed), on_phase(robot, phase, t_s),
         # after_step() (the event log syncs there)
         self.on_answer = self.on_phase = self.after_step = None
@@ -345,6 +357,7 @@ class FleetRun:
             elif isinstance(e, S.Ask):
                 r = e.robot
                 self.asked_at[r] = self.now_s(r)
+                self.asked_gain[r] = e.gain
                 self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r])
             elif isinstance(e, S.Report):
                 self.desk.report(e.robot, e.action, e.outcome)
@@ -363,7 +376,7 @@ class FleetRun:
         if not got:
             return
         by_robot = {a[0]: a for a in got}
-        order = self.allocator([(r, self.asked_at.get(r, 0.0)) for r in by_robot])
+        order = self.allocator([(r, self.asked_at.get(r, 0.0), self.asked_gain.get(r, 0.0)) for r in by_robot])
         for r in order:
             _, action, human_s, inputs, failed = by_robot[r]
             queued = 0.0

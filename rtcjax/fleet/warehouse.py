@@ -53,10 +53,10 @@ import numpy as np
 from ..optim import step as S
 from ..optim.planners import PLANNERS, load
 from ..scene.random import PRESETS, random_scene
-from .solve import FleetRun, OperatorPool, fcfs
+from .solve import FleetRun, OperatorPool, fcfs, highest_gain
 
 SCHEMA = 1
-ALLOCATORS = {"fcfs": fcfs}
+ALLOCATORS = {"fcfs": fcfs, "pgf": highest_gain}
 
 
 class WarehouseError(ValueError):
@@ -80,12 +80,15 @@ class WarehouseConfig:
     mass_scale: float = 1.0
     friction_scale: float = 1.0
     backend: str = "auto"
+    predictor: str | None = None      # planner pgf: the folder `rtc train` wrote (auto/ and human/)
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
             raise WarehouseError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
         if self.preset not in PRESETS:
             raise WarehouseError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
+        if self.planner == "pgf" and not self.predictor:
+            raise WarehouseError("--planner pgf needs --predictor DIR (a folder written by rtc train)")
         if self.allocator not in ALLOCATORS:
             raise WarehouseError(f"unknown allocator {self.allocator!r}; choose one of {', '.join(ALLOCATORS)}")
         if self.operator not in ("simulated", "console"):
@@ -223,16 +226,24 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     if cfg.operator == "console" and person is None:
         raise WarehouseError("--operator console needs the console (rtc warehouse starts it)")
 
+    gain = None
+    if cfg.planner == "pgf":   # before anything is written
+        from ..predict.train import Gain, PredictorError
+
+        try:
+            gain = Gain(Path(cfg.predictor))
+        except PredictorError as e:
+            raise WarehouseError(f"--predictor: {e}") from None
     out = Path(out)
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
     try:
-        return _run(cfg, out, resume, events, progress, clock, person)
+        return _run(cfg, out, resume, events, progress, clock, person, gain)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -283,7 +294,7 @@ def _run(cfg, out, resume, events, progress, clock, person) -> dict:
                 elog.write("iteration", robot=r, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
                            planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), **e.breakdown)
             elif isinstance(e, S.Ask):
-                elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r))
+                elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
             elif isinstance(e, S.Execute):
                 elog.write("knot", robot=r, order=o, t_s=run_.now_s(r), control=np.asarray(e.control, float).round(6).tolist())
 
@@ -305,8 +316,9 @@ def _run(cfg, out, resume, events, progress, clock, person) -> dict:
             return new
 
         run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
-                       operator=operator, orders=first, pool=pool, allocator=ALLOCATORS[cfg.allocator],
-                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update)
+                       operator=operator, orders=first, pool=pool,
+                       allocator=highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator],
+                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
         try:

@@ -33,7 +33,7 @@ PHASES = tuple(p.label for p in Phase)
 # simulation diverged.
 FAILURES = (None, "optimisation", "execution", "timeout", "unstable")
 
-# Why a robot asks for help (index 0: it does not).
-REASONS = (None, "local-minimum", "timeout")
+# Why a robot asks for help (index 0: it does not); "gain": PGF, the predicted gain of help beat the threshold.
+REASONS = (None, "local-minimum", "timeout", "gain")
 
 __all__ = ["Phase", "PHASES", "FAILURES", "REASONS"]

@@ -15,6 +15,11 @@ CLI, experiments, tests, the fleet) builds planners with `load`.
   ``or-hitl-fixed``      online; ask after ``help_after`` s of planning
                          without success (Fixed z).
   ``adaptive-heuristic`` as Adaptive, the straight-line heuristic answering.
+  ``pgf``                the Predictive Guided Framework (thesis ch. 5): every
+                         iteration each planning robot's predicted gain of help
+                         (φ_auto − φ_human, one batched call) is its bid; it asks
+                         when the gain exceeds ``bid_threshold`` or at a local
+                         minimum; the allocator serves the highest bid first.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ class Policy:
     """What distinguishes the planners: replanning, asking, answering, restarting."""
 
     online: bool = True            # replan after every executed knot (False: execute whole plans)
-    ask: str | None = None         # None | "local-minimum" | "timeout": when to ask for help
+    ask: str | None = None         # None | "local-minimum" | "timeout" | "gain": when to ask for help
     answerer: str | None = None    # None | "operator" | "heuristic": who answers
     restarts: bool = True          # restart from a perturbed best after repeated local minima
 
@@ -53,6 +58,7 @@ class PlannerConfig:
     help_after: float = 20.0           # s of planning without success before or-hitl-fixed asks (Fixed z)
     ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
     n_knots: int = N_KNOTS             # knots per trajectory (0.375 s each: 3 s)
+    bid_threshold: float = 1.0         # PGF: a robot bids for help when its predicted gain exceeds this (cost units)
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -80,6 +86,8 @@ PLANNERS: dict[str, tuple[Callable[[PlannerConfig], Policy], dict]] = {
     "or-hitl-adaptive": (_policy(ask="local-minimum", answerer="operator", restarts=False), {}),
     "or-hitl-fixed": (_policy(ask="timeout", answerer="operator", restarts=False), {}),
     "adaptive-heuristic": (_policy(ask="local-minimum", answerer="heuristic", restarts=False), {}),
+    # thesis ch. 5: bid when φ_auto − φ_human > threshold, or at a local minimum; needs a predictor (Fleet.gain)
+    "pgf": (_policy(ask="gain", answerer="operator", restarts=False), {}),
 }
 
 

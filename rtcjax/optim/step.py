@@ -69,6 +69,7 @@ class Ask:
     message: str | None
     plan: np.ndarray
     iteration: int
+    gain: float = 0.0     # PGF: the predicted gain of help that made the robot bid (cost units)
 
 
 @dataclass(frozen=True)
@@ -144,6 +145,8 @@ class Robots(NamedTuple):
     inputs: np.ndarray
     failed_inputs: np.ndarray
     first_help: np.ndarray
+    history: np.ndarray     # (R, 3, 3) (reach, force, blocker) of the best trajectory at iterations i−2, i−1, i
+    gain: np.ndarray        # (R,) the last predicted gain of help (PGF), 0 otherwise
 
     def copy(self) -> "Robots":
         return Robots(*(a.copy() for a in self))
@@ -174,15 +177,18 @@ class Fleet:
     bm: object
     core: Core
     cfg: PlannerConfig
+    gain: Callable | None = None   # PGF: features (M, 10) -> predicted gain of help (M,) (rtcjax.predict)
 
     @staticmethod
-    def make(bm, cfg: PlannerConfig, backend: str = "auto") -> "Fleet":
-        return Fleet(bm, Core(bm, backend, cfg.cost, cfg.opt, cfg.stall), cfg)
+    def make(bm, cfg: PlannerConfig, backend: str = "auto", gain: Callable | None = None) -> "Fleet":
+        if cfg.policy.ask == "gain" and gain is None:
+            raise ValueError(f"planner {cfg.planner} needs a predictor of the gain of help")
+        return Fleet(bm, Core(bm, backend, cfg.cost, cfg.opt, cfg.stall), cfg, gain)
 
     def with_model(self, bm) -> "Fleet":
         """The same fleet on ``bm`` (`BatchModel.with_scenes` of this one's: the compiled core carries over)."""
         self.core.bm = bm
-        return Fleet(bm, self.core, self.cfg)
+        return Fleet(bm, self.core, self.cfg, self.gain)
 
     @property
     def policy(self) -> Policy:
@@ -213,6 +219,7 @@ def init(fleet: Fleet, x0, order_ids, seed: int) -> FleetState:
         planning_s=zf.copy(), exec_s=zf.copy(), human_s=zf.copy(), queued_s=zf.copy(), since_help_s=zf.copy(),
         feasible_executed=np.zeros(R, bool), failure=np.zeros(R, np.int8), reason=np.zeros(R, np.int8),
         inputs=zi.copy(), failed_inputs=zi.copy(), first_help=np.full(R, -1, np.int64),
+        history=np.zeros((R, 3, 3)), gain=zf.copy(),
     )
     task = C.reach_task(bm, fleet.cfg.cost)
     f32 = lambda v: jnp.full(R, v, jnp.float32)  # noqa: E731  (typed: a weak type would compile anew)
@@ -352,6 +359,15 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
         rb.phase_iters[going] += 1
         rb.minima[going] = np.where(stuck[going], rb.minima[going] + 1, 0)
         mc, cost, succ = np.asarray(opt.mean_cost), np.asarray(opt.cost), np.asarray(opt.success)
+        terms = np.stack([np.asarray(opt.breakdown.reach), np.asarray(opt.breakdown.force), np.asarray(opt.breakdown.blocker)], -1)
+        rb.history[going] = np.concatenate([rb.history[going, 1:], terms[going, None]], axis=1)
+        if pol.ask == "gain":     # every planning robot's bid, in one batched call of the predictor
+            ready = going & ~succ & (rb.phase_iters >= 3)
+            rb.gain[:] = 0.0
+            if ready.any():
+                n_obj = np.array([len(s.objects) for s in fleet.bm.scenes], float)
+                x = np.concatenate([n_obj[:, None], rb.history.reshape(R, 9)], axis=1)[ready]
+                rb.gain[ready] = np.asarray(fleet.gain(x), float)
         for r in np.nonzero(going)[0]:
             effects.append(Iterated(int(r), int(rb.iterations[r]), float(mc[r]), float(cost[r]), breakdown_of(opt, r),
                                     bool(stuck[r]), float(rb.planning_s[r])))
@@ -361,6 +377,10 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
                 asks[r], rb.reason[r] = True, REASONS.index("local-minimum")
             elif pol.ask == "timeout" and rb.since_help_s[r] >= cfg.help_after:
                 asks[r], rb.reason[r] = True, REASONS.index("timeout")
+            elif pol.ask == "gain" and rb.gain[r] > cfg.bid_threshold:
+                asks[r], rb.reason[r] = True, REASONS.index("gain")
+            elif pol.ask == "gain" and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
+                asks[r], rb.reason[r] = True, REASONS.index("local-minimum")   # a robot at a local minimum bids too
             elif pol.restarts and rb.minima[r] >= cfg.restart_patience:
                 restarts[r] = True
         if restarts.any():
@@ -410,7 +430,7 @@ def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> Fle
         rb.first_help[r] = rb.iterations[r]
     rb.phase[r] = int(Phase.WAITING)
     plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
-    effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r])))
+    effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r])))
     return fs._replace(messages=_set(fs.messages, r, None))
 
 

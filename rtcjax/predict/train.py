@@ -201,4 +201,17 @@ class Predictor:
         return np.asarray(predict(self.model, self.params, self.norm, x))
 
 
-__all__ = ["TrainConfig", "PredictorError", "train", "rmse", "Predictor"]
+class Gain:
+    """The PGF bid: φ_auto(x) − φ_human(x), predicted cost without help minus with help (cost units).
+
+    ``Gain(folder)`` loads ``folder/auto`` and ``folder/human`` (as `rtc train` writes them).
+    """
+
+    def __init__(self, folder: Path):
+        self.auto, self.human = Predictor(Path(folder) / "auto"), Predictor(Path(folder) / "human")
+
+    def __call__(self, x) -> np.ndarray:
+        return self.auto(x) - self.human(x)
+
+
+__all__ = ["TrainConfig", "PredictorError", "train", "rmse", "Predictor", "Gain"]

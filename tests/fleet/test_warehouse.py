@@ -31,7 +31,7 @@ def test_operator_pool_books_a_known_timeline():
     assert pool.busy == [(0, 0.0, 5.0, 0), (0, 5.0, 10.0, 1), (0, 20.0, 22.0, 2)]
     two = OperatorPool(2)
     assert [two.serve(0.0, 5.0, r) for r in range(3)] == [0.0, 0.0, 5.0]
-    assert fcfs([(4, 2.0), (1, 3.5), (2, 0.5)]) == [2, 4, 1]
+    assert fcfs([(4, 2.0, 9.0), (1, 3.5, 0.0), (2, 0.5, 1.0)]) == [2, 4, 1]
     with pytest.raises(ValueError):
         OperatorPool(0)
 
@@ -144,7 +144,8 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     (["--robots", "0"], "--robots must be at least 1"),
     (["--robots", "4", "--orders", "3"], "--orders (3) must be at least --robots (4)"),
     (["--preset", "ch9"], "unknown preset 'ch9'"),
-    (["--planner", "pgf"], "unknown planner 'pgf'"),
+    (["--planner", "rrt"], "unknown planner 'rrt'"),
+    (["--planner", "pgf"], "--planner pgf needs --predictor DIR"),
     (["--allocator", "lottery"], "unknown allocator 'lottery'"),
     (["--operator", "person"], "unknown operator 'person'"),
     (["--operator", "console", "--operators", "2"], "one person at the console"),
