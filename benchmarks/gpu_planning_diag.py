@@ -173,10 +173,9 @@ def onestep(preset: str, seed: int, n: int, backends=("warp", "mjx")):
 
     States: every engine step of the planner's first batch on native where some object is in contact
     (n of them, evenly spaced); each backend takes one step from each (one call of n worlds)."""
-    import mujoco
 
     from rtcjax.dynamics import make_batch_model, rollout
-    from rtcjax.dynamics.types import to_ctrl
+    from rtcjax.dynamics.native import step_states
     from rtcjax.scene.physics import DEFAULT_TIMESTEP
     from rtcjax.scene.random import random_scene
 
@@ -184,18 +183,7 @@ def onestep(preset: str, seed: int, n: int, backends=("warp", "mjx")):
     bm1 = make_batch_model(random_scene(preset, seed), knot_dt=DEFAULT_TIMESTEP)
     steps = np.repeat(u, bm.steps_per_knot, axis=2)
     nat = rollout(bm1, x0, steps, backend="native")
-    m, d = bm1.model, mujoco.MjData(bm1.model)
-    K, T = steps.shape[1], steps.shape[2]
-    states = np.empty((K, T + 1, bm1.nx))
-    ctrl = to_ctrl(steps[0])
-    for k in range(K):
-        mujoco.mj_resetData(m, d)
-        d.qpos[:], d.qvel[:] = x0[0, : bm1.nq], x0[0, bm1.nq:]
-        states[k, 0] = np.concatenate([d.qpos, d.qvel])
-        for t in range(T):
-            d.ctrl[:] = ctrl[k, t]
-            mujoco.mj_step(m, d)
-            states[k, t + 1] = np.concatenate([d.qpos, d.qvel])
+    states = step_states(bm1, x0[0], steps[0])
     ks, ts = np.nonzero(nat.contact_force[0].max(axis=-1) > 1.0)
     ncontact = len(ks)
     pick = np.linspace(0, len(ks) - 1, n).astype(int)

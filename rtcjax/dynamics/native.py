@@ -128,3 +128,24 @@ class NativeRollout:
             unstable=unstable.reshape(shape),
             final_state=np.concatenate([knots_q[:, -1], knots_v[:, -1]], axis=-1).reshape(*shape, bm.nx),
         )
+
+
+def step_states(bm: BatchModel, x0, controls) -> np.ndarray:
+    """(K, T+1, nx) states after every single engine step of robot 0, on one MjData.
+
+    x0: (nx,) start state; controls: (K, T, 4) controls, one per engine step (not per knot).
+    For comparing engines step by step; rollouts use `NativeRollout`.
+    """
+    m, d = bm.model, mujoco.MjData(bm.model)
+    x0, ctrl = np.asarray(x0, float), to_ctrl(np.asarray(controls, float))
+    K, T = ctrl.shape[:2]
+    out = np.empty((K, T + 1, bm.nx))
+    for k in range(K):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:], d.qvel[:] = x0[: bm.nq], x0[bm.nq :]
+        out[k, 0] = np.concatenate([d.qpos, d.qvel])
+        for t in range(T):
+            d.ctrl[:] = ctrl[k, t]
+            mujoco.mj_step(m, d)
+            out[k, t + 1] = np.concatenate([d.qpos, d.qvel])
+    return out

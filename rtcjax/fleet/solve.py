@@ -84,16 +84,6 @@ def order_id(scene: Scene) -> int:
     return zlib.crc32(json.dumps(scene.to_dict(), sort_keys=True).encode()) & 0x7FFFFFFF
 
 
-def world_goal_reached(bm, x, task, cfg) -> bool:
-    """Goal test on an observed state x (nx,) of robot 0."""
-    from ..dynamics.types import in_hand
-    from ..optim import costs as C
-
-    rob = bm.robot_pose(x)[None, None]
-    obj = bm.object_poses(x)[None, None]
-    return bool(np.asarray(C.goal_reached(rob, obj, in_hand(rob, obj), task.goal_slot, cfg))[0, 0])
-
-
 # -- the help edge --------------------------------------------------------------------
 class _Pending:
     def __init__(self, ask: S.Ask, snapshot: Scene, x, deadline: float, t0: float):

@@ -66,21 +66,6 @@ def test_native_and_warp_take_the_same_step_from_contact_rich_states():
 
 def _native_step_states(bm1, x0, steps):
     """(K, T+1, nx) native states after every engine step (knot = one step)."""
-    import mujoco
+    from rtcjax.dynamics.native import step_states
 
-    m = bm1.model
-    d = mujoco.MjData(m)
-    from rtcjax.dynamics.types import to_ctrl
-
-    K, T = steps.shape[1], steps.shape[2]
-    out = np.empty((K, T + 1, bm1.nx))
-    ctrl = to_ctrl(steps[0])
-    for k in range(K):
-        mujoco.mj_resetData(m, d)
-        d.qpos[:], d.qvel[:] = x0[0, : bm1.nq], x0[0, bm1.nq:]
-        out[k, 0] = np.concatenate([d.qpos, d.qvel])
-        for t in range(T):
-            d.ctrl[:] = ctrl[k, t]
-            mujoco.mj_step(m, d)
-            out[k, t + 1] = np.concatenate([d.qpos, d.qvel])
-    return out
+    return step_states(bm1, x0[0], steps[0])
