@@ -1,6 +1,7 @@
 """`rtc warehouse`: a fleet of robots fulfilling orders with simulated operators; report in the run folder.
 
-Exit status: 0 when the run ends (whatever its successes), 2 bad input (nothing run, nothing overwritten).
+Exit status: 0 when the run ends (whatever its successes), 2 bad input (nothing run, nothing overwritten),
+3 when ``--part-s`` stopped it before every order was finished (``--resume`` continues it).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def warehouse_cmd(
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     out: Path = typer.Option(..., "--out", help="run folder: config.json, events.jsonl, summary.json, report.md, *.png"),
     resume: bool = typer.Option(False, "--resume", help="continue the run in --out (finished orders are kept)"),
+    part_s: float = typer.Option(None, "--part-s", help="stop after this many wall seconds (exit 3); --resume continues"),
 ):
     """Run a warehouse: R robots, N orders, H simulated operators; summary.json, report.md and pictures in --out."""
     from tqdm import tqdm
@@ -41,6 +43,8 @@ def warehouse_cmd(
     from ..fleet.warehouse import WarehouseConfig, WarehouseError, run_warehouse
 
     _check_backend(backend)
+    if part_s is not None and not (part_s > 0 and part_s < float("inf")):
+        _fail(f"--part-s must be a positive number of seconds, got {part_s}")
     mm = parse_mismatch(mismatch)
     try:
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
@@ -72,7 +76,7 @@ def warehouse_cmd(
             _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
         typer.echo(f"console: {person.url}  (a person answers every robot's requests)")
     try:
-        s = run_warehouse(cfg, out, resume=resume, progress=progress, person=person)
+        s = run_warehouse(cfg, out, resume=resume, progress=progress, person=person, part_s=part_s)
     except WarehouseError as e:
         _fail(str(e))
     finally:
@@ -85,3 +89,6 @@ def warehouse_cmd(
                f"{s['mean_total_time_s']:.2f} s per order; {s['orders_per_sim_hour']:.0f} orders per simulated hour; "
                f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s")
     typer.echo(f"wrote {out}/summary.json, report.md, timeline.png, successes.png, times.png")
+    if not s["complete"]:
+        typer.echo(f"part done: {s['orders']}/{cfg.orders} orders finished; run again with --resume to continue")
+        raise typer.Exit(3)

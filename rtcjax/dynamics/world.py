@@ -102,8 +102,14 @@ class World:
         self._contact_geoms = self._object_geoms()
         m = self.model
         self._floor = m.geom("floor").id if real == "3d" else -2
-        self._static_geoms = set(np.nonzero(m.geom_bodyid == 0)[0].tolist()) - {self._floor}
-        self._robot_geoms = {m.geom(n).id for n in ("palm", "finger_left", "finger_right")}
+        # per-geom lookups for the contact scan: 1 robot, 2 static (not the floor); object slot or -1
+        self._geom_kind = np.zeros(m.ngeom, np.int8)
+        self._geom_kind[m.geom_bodyid == 0] = 2
+        if real == "3d":
+            self._geom_kind[self._floor] = 0
+        self._geom_kind[[m.geom(n).id for n in ("palm", "finger_left", "finger_right")]] = 1
+        self._geom_slot = np.full(m.ngeom, -1)
+        self._geom_slot[self._contact_geoms] = self.slots
 
     # -- addressing ---------------------------------------------------------
     def _object_velocity_adr(self) -> np.ndarray:
@@ -148,26 +154,22 @@ class World:
         return replace(scene.with_poses(poses), robot=replace(scene.robot, x=float(rp[0]), y=float(rp[1]), yaw=float(rp[2])))
 
     # -- execution ----------------------------------------------------------
-    def _max_contact(self) -> tuple[np.ndarray, bool]:
+    def _max_contact(self, force: np.ndarray) -> bool:
+        """Raise ``force`` (N,) to each object's largest contact force (N) now; whether the robot touches a static geom."""
         m, d = self.model, self.data
-        force = np.zeros(self.bm.N)
-        static = False
+        if d.ncon == 0:
+            return False
+        g = d.contact.geom[: d.ncon]                  # (ncon, 2) geom ids
+        kind, slot = self._geom_kind[g], self._geom_slot[g]
+        static = bool(np.any(((kind[:, 0] == 1) & (kind[:, 1] == 2)) | ((kind[:, 0] == 2) & (kind[:, 1] == 1))))
         f6 = np.zeros(6)
-        world_geoms, robot_geoms, floor = self._static_geoms, self._robot_geoms, self._floor
-        for c in range(d.ncon):
-            con = d.contact[c]
-            g = (con.geom1, con.geom2)
-            if (g[0] in robot_geoms and g[1] in world_geoms) or (g[1] in robot_geoms and g[0] in world_geoms):
-                static = True
-            if floor in g:
-                continue
-            mujoco.mj_contactForce(m, d, c, f6)
+        for c in np.nonzero((slot >= 0).any(axis=1) & (g != self._floor).all(axis=1))[0]:
+            mujoco.mj_contactForce(m, d, int(c), f6)
             fn = float(np.linalg.norm(f6[:3]))
-            for i, gid in enumerate(self._contact_geoms):
-                if gid in g:
-                    s = self.slots[i]
-                    force[s] = max(force[s], fn)
-        return force, static
+            for s in slot[c]:
+                if s >= 0 and fn > force[s]:
+                    force[s] = fn
+        return static
 
     def step(self, control) -> KnotReport:
         """Execute one control (4,) for one knot; returns the `KnotReport`."""
@@ -187,9 +189,7 @@ class World:
                     noise = self.rng.normal(0.0, self.noise_std_step, size=v.shape)
                     d.qvel[self._obj_v[moving]] += noise[moving]
             mujoco.mj_step(m, d)
-            f, s = self._max_contact()
-            force = np.maximum(force, f)
-            static |= s
+            static |= self._max_contact(force)
             if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qvel)):
                 bad = True
                 break

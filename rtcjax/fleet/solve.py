@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import json
+import os
 import threading
 import time
 import zlib
@@ -290,6 +291,7 @@ class FleetRun:
         self.pool, self.allocator = pool, allocator
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain)
         self.worlds = [self._world(r) for r in range(R)]
+        self._pool = None
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
         self.fleet.core.rollouts = 0
@@ -331,13 +333,25 @@ class FleetRun:
                 plan = S.ee_path(self.bm, fs.robots.x[r], fs.robots.traj[r], self.bm.knot_dt)
                 self.on_update(self.robot_ids[r], label, self.worlds[r].snapshot(), [tuple(map(float, p)) for p in plan])
 
+    def _execute(self, effects) -> dict:
+        """Every Execute effect's knot, in its robot's World; worlds step on threads (the engine releases the GIL;
+        each world has its own noise generator, so the reports do not depend on the threading)."""
+        todo = [e for e in effects if isinstance(e, S.Execute)]
+        if len(todo) < 8:
+            return {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(min(32, os.cpu_count() or 1), thread_name_prefix="world")
+        reps = self._pool.map(lambda e: self.worlds[e.robot].step(e.control), todo)
+        return {e.robot: rep for e, rep in zip(todo, reps)}
+
     def _handle(self, effects) -> dict:
         reports, fs, bm = {}, self.fs, self.bm
+        executed = self._execute(effects)
         for e in effects:
             if self.on_effect is not None:
                 self.on_effect(self, e)
             if isinstance(e, S.Execute):
-                rep = self.worlds[e.robot].step(e.control)
+                rep = executed[e.robot]
                 reports[e.robot] = rep
                 fr = self.frames[e.robot]
                 fr[0].append(bm.robot_pose(rep.x).tolist())
@@ -405,8 +419,9 @@ class FleetRun:
         self.fs, eff = S.initial_checks(self.fleet, self.fs)
         self._handle(eff)
 
-    def run(self, refill=None) -> list:
-        """Run until every robot is done (and ``refill`` gives no more orders); returns the last results."""
+    def run(self, refill=None, stop: Callable[[], bool] | None = None) -> list:
+        """Run until every robot is done (and ``refill`` gives no more orders), or until ``stop()`` says so
+        (checked after each fleet step; robots then stop mid-order); returns the last results."""
         try:
             self.fs, eff = S.initial_checks(self.fleet, self.fs)
             self._handle(eff)
@@ -426,8 +441,13 @@ class FleetRun:
                 self._notify()
                 if self.after_step is not None:
                     self.after_step()
+                if stop is not None and stop():
+                    break
         finally:
             self.desk.close()
+            if self._pool is not None:
+                self._pool.shutdown()
+                self._pool = None
         return self.results
 
 

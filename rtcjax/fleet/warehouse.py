@@ -216,8 +216,12 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
 
 def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Callable[[str], None] | None = None,
                   progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter,
-                  person=None) -> dict:
+                  person=None, part_s: float | None = None) -> dict:
     """Run (or resume) the warehouse ``cfg`` into the folder ``out``; returns the summary (also in summary.json).
+
+    ``part_s``: stop after this many wall seconds (at the end of a fleet step) and write the summary of what is
+    finished so far, with ``complete`` false; ``resume=True`` continues (orders unfinished at the stop start again).
+    Long runs go in parts this way (a GPU call of at most 10 minutes each).
 
     ``person``: with ``cfg.operator == "console"``, the started `ConsoleOperator` (or any `Operator` that is not
     simulated) who answers every robot's requests; the page shows each robot's phase and scene. A person's
@@ -238,12 +242,12 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
     try:
-        return _run(cfg, out, resume, events, progress, clock, person, gain)
+        return _run(cfg, out, resume, events, progress, clock, person, gain, part_s)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, part_s=None) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -321,8 +325,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
                        on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
+        stop = None if part_s is None else (lambda: time.perf_counter() - t_wall >= part_s)
         try:
-            run.run(refill)
+            run.run(refill, stop)
         finally:
             elog.close()
             work.update(rollouts=run.fleet.core.rollouts, steps=run.steps)
@@ -331,7 +336,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
     wall = time.perf_counter() - t_wall
     events = EventLog.read(out / "events.jsonl")
     summary = summarise(cfg, events, wall, resumed=resume)
-    summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"])
+    summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"],
+                   orders_last_part=summary["orders"] - len(finished), complete=summary["orders"] == cfg.orders)
     from .report import write_report
 
     tmp = out / ".summary.json.tmp"

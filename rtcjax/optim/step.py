@@ -243,9 +243,15 @@ def ee_path(bm, x, traj, dt: float) -> np.ndarray:
     return ee_point(np.asarray(p))
 
 
-def breakdown_of(opt: OptState, r: int) -> dict:
-    """The cost terms of robot r's best trajectory."""
-    return {name: float(np.asarray(getattr(opt.breakdown, name))[r]) for name in C.Breakdown._fields}
+def breakdowns(opt: OptState) -> dict[str, np.ndarray]:
+    """Every robot's best-trajectory cost terms, host arrays (R,) by name (one transfer a term)."""
+    return {name: np.asarray(getattr(opt.breakdown, name)) for name in C.Breakdown._fields}
+
+
+def breakdown_of(opt: OptState, r: int, terms: dict[str, np.ndarray] | None = None) -> dict:
+    """The cost terms of robot r's best trajectory (``terms``: `breakdowns(opt)` when already taken)."""
+    terms = breakdowns(opt) if terms is None else terms
+    return {name: float(v[r]) for name, v in terms.items()}
 
 
 def _fail(rb: Robots, r: int, why: str, effects: list) -> None:
@@ -359,8 +365,9 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
         rb.phase_iters[going] += 1
         rb.minima[going] = np.where(stuck[going], rb.minima[going] + 1, 0)
         mc, cost, succ = np.asarray(opt.mean_cost), np.asarray(opt.cost), np.asarray(opt.success)
-        terms = np.stack([np.asarray(opt.breakdown.reach), np.asarray(opt.breakdown.force), np.asarray(opt.breakdown.blocker)], -1)
-        rb.history[going] = np.concatenate([rb.history[going, 1:], terms[going, None]], axis=1)
+        terms = breakdowns(opt)
+        hist = np.stack([terms["reach"], terms["force"], terms["blocker"]], -1)
+        rb.history[going] = np.concatenate([rb.history[going, 1:], hist[going, None]], axis=1)
         if pol.ask == "gain":     # every planning robot's bid, in one batched call of the predictor
             ready = going & ~succ & (rb.phase_iters >= 3)
             rb.gain[:] = 0.0
@@ -369,7 +376,7 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
                 x = np.concatenate([n_obj[:, None], rb.history.reshape(R, 9)], axis=1)[ready]
                 rb.gain[ready] = np.asarray(fleet.gain(x), float)
         for r in np.nonzero(going)[0]:
-            effects.append(Iterated(int(r), int(rb.iterations[r]), float(mc[r]), float(cost[r]), breakdown_of(opt, r),
+            effects.append(Iterated(int(r), int(rb.iterations[r]), float(mc[r]), float(cost[r]), breakdown_of(opt, r, terms),
                                     bool(stuck[r]), float(rb.planning_s[r])))
         asks, restarts = np.zeros(R, bool), np.zeros(R, bool)
         for r in np.nonzero(going & ~succ)[0]:
@@ -555,4 +562,4 @@ def active(fs: FleetState) -> np.ndarray:
 
 
 __all__ = ["Execute", "Ask", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
-           "answer", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdown_of", "world_checks"]
+           "answer", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdowns", "breakdown_of", "world_checks"]

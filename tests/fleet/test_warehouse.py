@@ -131,6 +131,8 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     p.wait(10)
     done = [e["order"] for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
     assert 2 <= len(done) < 6
+    r = rtc(*args[3:], "--resume", "--part-s", "0.000001", cwd=tmp_path)     # one more part: exit 3, resumable
+    assert r.returncode == 3 and "--resume to continue" in r.stdout, (r.returncode, r.stdout, r.stderr)
     r = rtc(*args[3:], "--resume", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     events = EventLog.read(out / "events.jsonl")
@@ -140,8 +142,26 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     assert s["successes"] == uninterrupted["successes"] and s["orders"] == 6 and s["resumed"] is True
 
 
+def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
+    """--part-s: each part stops at a step boundary with complete false; resumed parts finish every order once."""
+    _, uninterrupted, _ = run
+    out = tmp_path / "parts"
+    first = run_warehouse(CFG, out, part_s=1e-9)          # stops after its first fleet step
+    assert first["complete"] is False and first["orders"] < CFG.orders
+    parts = 1
+    s = first
+    while not s["complete"]:
+        s = run_warehouse(CFG, out, resume=True, part_s=1.0)
+        parts += 1
+        assert parts < 60
+    outs = [e for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
+    assert sorted(e["order"] for e in outs) == list(range(CFG.orders))    # none lost, none repeated
+    assert s["orders"] == CFG.orders and s["successes"] == uninterrupted["successes"]
+
+
 @pytest.mark.parametrize("args, message", [
     (["--robots", "0"], "--robots must be at least 1"),
+    (["--part-s", "-1"], "--part-s must be a positive number"),
     (["--robots", "4", "--orders", "3"], "--orders (3) must be at least --robots (4)"),
     (["--preset", "ch9"], "unknown preset 'ch9'"),
     (["--planner", "rrt"], "unknown planner 'rrt'"),

@@ -25,15 +25,16 @@ def ch4_scenes():
 
 def test_eight_scenes_together_match_each_solved_alone_bit_for_bit(ch4_scenes):
     cfg = PlannerConfig(time_limit=60.0, max_iterations=40)
-    together = solve_fleet(ch4_scenes, cfg, backend="native", seed=5, clock=ticking())
-    alone = [solve(s, cfg, backend="native", seed=5, clock=ticking()) for s in ch4_scenes]
+    # with world noise: 8 robots execute their first knots together, their worlds stepping on threads
+    together = solve_fleet(ch4_scenes, cfg, backend="native", seed=5, clock=ticking(), world_noise=0.02)
+    alone = [solve(s, cfg, backend="native", seed=5, clock=ticking(), world_noise=0.02) for s in ch4_scenes]
     assert sum(r.iterations for r in alone) > 0          # some scenes needed the optimiser
     for a, t in zip(alone, together):
         assert (a.success, a.failure, a.iterations, a.restarts) == (t.success, t.failure, t.iterations, t.restarts)
         np.testing.assert_array_equal(np.asarray(a.controls), np.asarray(t.controls))
         np.testing.assert_array_equal(np.asarray(a.robot_poses), np.asarray(t.robot_poses))
     # ... and in another order, with other batch-mates
-    again = solve_fleet(ch4_scenes[5:1:-1], cfg, backend="native", seed=5, clock=ticking())
+    again = solve_fleet(ch4_scenes[5:1:-1], cfg, backend="native", seed=5, clock=ticking(), world_noise=0.02)
     for a, t in zip(alone[5:1:-1], again):
         assert a.iterations == t.iterations
         np.testing.assert_array_equal(np.asarray(a.controls), np.asarray(t.controls))
