@@ -113,8 +113,19 @@ def _has(m, path) -> bool:
     return True
 
 
+def _to_default_device(leaf):
+    """A leaf of a host-built model on JAX's default device (numpy leaves are static fields: they stay numpy)."""
+    import jax
+
+    return leaf if isinstance(leaf, np.ndarray) or not isinstance(leaf, jax.Array) else jax.device_put(np.asarray(leaf))
+
+
 def stack_models(mx_list):
-    """Stack R mjx.Models: returns (model, in_axes) for `jax.vmap`."""
+    """Stack R mjx.Models (built on the host, `MjxRollout._put`): returns (model, in_axes) for `jax.vmap`.
+
+    A field equal for every robot is shared (axis None), the others stacked (axis 0); each ends on JAX's
+    default device in one transfer.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -130,10 +141,10 @@ def stack_models(mx_list):
     for i, l0 in enumerate(leaves0):
         col = [np.asarray(ls[i]) for ls in all_leaves]
         if all(c.shape == col[0].shape and np.array_equal(c, col[0], equal_nan=True) for c in col[1:]):
-            stacked.append(l0)
+            stacked.append(_to_default_device(l0))
             axes.append(None)
         else:
-            stacked.append(jnp.stack([jnp.asarray(c) for c in col]))
+            stacked.append(jnp.asarray(np.stack(col)))
             axes.append(0)
     return jax.tree_util.tree_unflatten(treedef, stacked), jax.tree_util.tree_unflatten(treedef, axes)
 
@@ -173,6 +184,7 @@ class MjxRollout:
         self.sequential = (jax.default_backend() == "cpu" if sequential is None else sequential) and impl == "jax"
         self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
         self._key = self._static_key()
+        self._shared_host = None   # `replaced`: host copies of the shared fields
 
     def _static_key(self) -> tuple:
         """What a compiled rollout depends on: the models' static structure and which fields are per robot."""
@@ -185,7 +197,17 @@ class MjxRollout:
                 self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes(), self.warp_graph)
 
     def _put(self, m):
-        return _warp_model(self.mjx, m, self.warp_graph) if self.impl == "warp" else self.mjx.put_model(m)
+        """One robot's mjx.Model, built on the CPU device (cheap to read back; `stack_models` moves it)."""
+        import contextlib
+
+        import jax
+
+        try:
+            where = jax.default_device(jax.devices("cpu")[0])
+        except RuntimeError:   # no CPU backend (JAX_PLATFORMS without cpu): build where JAX puts it
+            where = contextlib.nullcontext()
+        with where:
+            return _warp_model(self.mjx, m, self.warp_graph) if self.impl == "warp" else self.mjx.put_model(m)
 
     def replaced(self, bm: BatchModel, robots) -> "MjxRollout":
         """This rollout moved onto ``bm`` (same layout, ``robots``' scenes replaced).
@@ -199,16 +221,26 @@ class MjxRollout:
 
         leaves, treedef = jax.tree_util.tree_flatten(self.mx)
         axes = treedef.flatten_up_to(self.mx_axes)
-        new = {r: jax.tree_util.tree_leaves(_harmonize([self._put(bm.models[r])])[0]) for r in robots}
-        for r, nl in new.items():
-            for i, (leaf, ax) in enumerate(zip(leaves, axes)):
-                if ax == 0:
-                    leaves[i] = leaf.at[r].set(jnp.asarray(nl[i]))
-                elif not (np.shape(nl[i]) == np.shape(leaf) and np.array_equal(np.asarray(nl[i]), np.asarray(leaf), equal_nan=True)):
-                    self.bm = bm
-                    self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
-                    self._key = self._static_key()
-                    return self
+        rows = sorted(int(r) for r in robots)
+        if not rows:
+            self.bm = bm
+            return self
+        new = [[np.asarray(v) for v in jax.tree_util.tree_leaves(_harmonize([self._put(bm.models[r])])[0])] for r in rows]
+        if self._shared_host is None:   # host copies of the shared fields, read back once
+            self._shared_host = [None if ax == 0 else np.asarray(leaf) for leaf, ax in zip(leaves, axes)]
+        for i, (leaf, ax) in enumerate(zip(leaves, axes)):
+            if ax == 0:
+                continue
+            ref = self._shared_host[i]
+            if not all(nl[i].shape == ref.shape and np.array_equal(nl[i], ref, equal_nan=True) for nl in new):
+                self.bm = bm
+                self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
+                self._key, self._shared_host = self._static_key(), None
+                return self
+        idx = np.asarray(rows)
+        for i, (leaf, ax) in enumerate(zip(leaves, axes)):
+            if ax == 0:
+                leaves[i] = leaf.at[idx].set(jnp.asarray(np.stack([nl[i] for nl in new]), leaf.dtype))
         self.bm, self.mx = bm, jax.tree_util.tree_unflatten(treedef, leaves)
         return self
 

@@ -85,10 +85,14 @@ class World:
         self.bm, self.robot, self.real = bm, robot, real
         self.noise_speed = noise_speed
         self.rng = np.random.default_rng(seed)
-        scene = _scaled(bm.scenes[robot], mismatch or Mismatch())
+        mm = mismatch or Mismatch()
+        scene = _scaled(bm.scenes[robot], mm)
         self.layout: Layout = bm.layout
         self.slots = bm.slots[robot]
-        if real == "planar":
+        if real == "planar" and mm == Mismatch():   # the planner's own model (read only here; the data is ours)
+            self.model = bm.models[robot]
+            self._pidx = indices(self.model, bm.N)
+        elif real == "planar":
             self.model = build_model(scene, bm.layout, bm.timestep, shapes=bm.shapes)
             self._pidx = indices(self.model, bm.N)
         else:

@@ -23,3 +23,29 @@ def test_warp_scenes_of_one_layout_share_the_compiled_function():
     b = make_batch_model(random_scene("ch4", 1))
     assert MjxRollout(a, impl="warp")._fn() is MjxRollout(b, impl="warp")._fn()
     assert MjxRollout(a, impl="warp")._fn() is not MjxRollout(a)._fn()
+
+
+def test_a_replaced_robot_rolls_out_as_a_freshly_built_model(probe_model, probe_inputs_fx):
+    """`MjxRollout.replaced` (a robot's next order) updates only that robot's fields, in one batched write, and
+    rolls out exactly as a rollout built from scratch on the new model; the compiled function is kept."""
+    import dataclasses
+
+    import numpy as np
+
+    from .conftest import SCENE_B
+
+    x0, u = probe_inputs_fx
+    rt = MjxRollout(probe_model)
+    fn = rt._fn()
+    heavier = dataclasses.replace(SCENE_B, objects=tuple(dataclasses.replace(o, mass=o.mass * 3.0, friction=0.7)
+                                                         for o in SCENE_B.objects))
+    bm2 = probe_model.with_scenes({1: heavier})
+    moved = rt.replaced(bm2, [1])
+    fresh = MjxRollout(bm2)
+    assert moved._fn() is fn and fresh._fn() is fn
+    a, b = moved(x0, u), fresh(x0, u)
+    for name in ("objects", "robot", "contact_force"):
+        np.testing.assert_array_equal(np.asarray(getattr(a, name)), np.asarray(getattr(b, name)))
+    before = MjxRollout(probe_model)(x0, u)
+    np.testing.assert_array_equal(np.asarray(a.objects)[0], np.asarray(before.objects)[0])    # robot 0 untouched
+    assert not np.array_equal(np.asarray(a.objects)[1], np.asarray(before.objects)[1])        # robot 1 is heavier
