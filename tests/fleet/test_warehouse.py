@@ -148,12 +148,8 @@ def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
     out = tmp_path / "parts"
     first = run_warehouse(CFG, out, part_s=1e-9)          # stops after its first fleet step
     assert first["complete"] is False and first["orders"] < CFG.orders
-    parts = 1
-    s = first
-    while not s["complete"]:
-        s = run_warehouse(CFG, out, resume=True, part_s=1.0)
-        parts += 1
-        assert parts < 60
+    s = run_warehouse(CFG, out, resume=True)               # the last part runs to the end
+    assert s["complete"] is True
     outs = [e for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
     assert sorted(e["order"] for e in outs) == list(range(CFG.orders))    # none lost, none repeated
     assert s["orders"] == CFG.orders and s["successes"] == uninterrupted["successes"]
