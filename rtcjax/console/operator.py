@@ -58,12 +58,14 @@ class ConsoleOperator:
     """The browser console as an `Operator`. ``port=0`` picks a free port.
 
     A non-loopback ``host`` needs a ``token``; with a token the page and the
-    websocket want ``?token=…`` (`url` includes it).
+    websocket want ``?token=…`` (`url` includes it). ``allocator`` orders the
+    page's queue of requests (default first come, first served; see
+    `ConsoleState`); the person answers its head first.
     """
 
     simulated = False
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8000, token: str | None = None):
+    def __init__(self, host: str = "127.0.0.1", port: int = 8000, token: str | None = None, allocator=None):
         if token is not None and (not isinstance(token, str) or not token):
             raise ValueError("token: expected a non-empty string")
         if not is_loopback(host) and token is None:
@@ -71,7 +73,7 @@ class ConsoleOperator:
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise ValueError(f"port: expected 0 … 65535, got {port!r}")
         self.host, self.port, self.token = host, port, token
-        self.state = ConsoleState()
+        self.state = ConsoleState() if allocator is None else ConsoleState(allocator=allocator)
         self._server: uvicorn.Server | None = None
         self._thread: threading.Thread | None = None
 
@@ -153,6 +155,14 @@ class ConsoleOperator:
         the finger opening drawn, 0 … 1 (open by default).
         """
         self.state.update(robot, phase, scene, plan, opening)
+
+    def progress(self, robot: int, iteration: int, cost: float, order_s: float, order: int | None = None) -> None:
+        """Show ``robot``'s planner iteration count, best total cost and its order's time so far (s)."""
+        self.state.progress(robot, iteration, cost, order_s, order)
+
+    def set_allocator(self, allocator) -> None:
+        """Order the queue with ``allocator([(robot, request time s, gain), …]) -> [robot, …]``."""
+        self.state.set_allocator(allocator)
 
     def label(self, robot: int, label: str | None) -> None:
         """Name ``robot`` on the page next to its id (e.g. its scene file's name); None removes it."""

@@ -2,11 +2,25 @@
 
 Routes: ``/`` the page, ``/static/…`` its script and style (code only, no
 state), ``/ws`` the websocket. With a token, ``/`` and ``/ws`` need
-``?token=…`` and answer 403 otherwise. Over the websocket the server sends
-``{"type": "state", …}`` (`ConsoleState.snapshot`) on connect and after every
-change, to every page; a page sends ``{"type": "action", "robot", "request",
-"object", "x", "y"}`` and gets back ``{"type": "accepted", …}`` or
-``{"type": "error", "message"}`` (the `validate_action` message).
+``?token=…`` and answer 403 otherwise.
+
+Over the websocket, built to stay cheap for a fleet of hundreds of robots:
+
+* on connect the server sends ``{"type": "state", "full": true, …}``
+  (`ConsoleState.snapshot`): one compact row per robot (phase, order,
+  iteration, cost, times, its open request), the queue of requests in the
+  allocator's order, the outcomes — no geometry;
+* after that, at most one ``{"type": "state", "full": false, …}`` every
+  `MIN_INTERVAL_S` per page, holding only the rows that changed since that
+  page's last message (and the whole queue, and the outcomes if they changed);
+  nothing is sent while nothing changes;
+* a page sends ``{"type": "watch", "robot": id}`` for the robot it draws
+  (null: none) and gets ``{"type": "scene", "robot", "version", "request",
+  "scene"}`` (`scene_view`) now and whenever that robot's drawing changes —
+  the only geometry on the wire, one robot per page;
+* a page sends ``{"type": "action", "robot", "request", "object", "x", "y"}``
+  and gets back ``{"type": "accepted", …}`` or ``{"type": "error",
+  "message"}`` (the `validate_action` message) at once.
 
 Origins: a browser always sends ``Origin`` on a websocket handshake, and any
 page the operator has open could try to open ``/ws``. The handshake is refused
@@ -40,7 +54,7 @@ from fastapi.responses import FileResponse, PlainTextResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 from ..optim.subgoal import ActionError
-from .state import ConsoleState
+from .state import ConsoleState, _short
 
 STATIC = Path(__file__).parent / "static"
 NO_CACHE = {"Cache-Control": "no-store"}
@@ -48,6 +62,7 @@ log = logging.getLogger(__name__)
 MAX_MESSAGE = 64 * 1024  # characters of one message from a page (an action is ~100)
 MAX_DEPTH = 8  # JSON nesting of one message (an action is 1 deep)
 HARD_MAX_MESSAGE = 1024 * 1024  # bytes of one websocket frame; uvicorn closes the connection above
+MIN_INTERVAL_S = 0.2  # s between two state messages to a page (≤ 5 a second); replies go at once
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 WILDCARDS = ("0.0.0.0", "::", "")
 
@@ -122,11 +137,20 @@ def _too_deep(text: str, limit: int) -> bool:
 
 
 class _Client:
-    """One connected page; sends are serialised so replies and broadcasts never interleave."""
+    """One connected page; sends are serialised so replies and broadcasts never interleave.
+
+    ``v``: the state version its last state message brought it; ``queue``: the queue it was sent;
+    ``watch``/``scene_v``: the robot it draws and the version of the drawing it has.
+    """
 
     def __init__(self, ws: WebSocket):
         self.ws = ws
         self.lock = asyncio.Lock()
+        self.v = 0
+        self.queue: list | None = None
+        self.allocator: str | None = None
+        self.watch: int | None = None
+        self.scene_v = 0
 
     async def send(self, text: str) -> None:
         async with self.lock:
@@ -137,8 +161,30 @@ def _error(message: str, **kw) -> dict:
     return {"type": "error", **kw, "message": message}
 
 
-def handle(state: ConsoleState, text: str) -> dict:
-    """Answer one message from a page (an action) with an "accepted" or "error" reply."""
+def _state_message(state: ConsoleState, client: _Client) -> dict | None:
+    """What ``client`` has not seen of the state (None: nothing); a first message is the full state."""
+    snap = state.snapshot(client.v)
+    if not (snap["full"] or snap["robots"] or "reports" in snap or snap["queue"] != client.queue
+            or snap["allocator"] != client.allocator):
+        client.v = snap["version"]
+        return None
+    client.v, client.queue, client.allocator = snap["version"], snap["queue"], snap["allocator"]
+    return snap
+
+
+def _scene_message(state: ConsoleState, client: _Client) -> dict | None:
+    """The drawing of the robot ``client`` watches, if it changed since the one it has."""
+    if client.watch is None:
+        return None
+    msg = state.scene(client.watch, client.scene_v)
+    if msg is not None:
+        client.scene_v = msg["version"]
+    return msg
+
+
+def handle(state: ConsoleState, text: str, client: _Client | None = None) -> dict | None:
+    """Answer one message from a page: an action ("accepted" or "error"), or a watch (the robot's
+    drawing, or None when it has none yet; ``client`` remembers what it watches)."""
     if len(text) > MAX_MESSAGE:
         return _error(f"message too large ({len(text)} characters; at most {MAX_MESSAGE})")
     if _too_deep(text, MAX_DEPTH):
@@ -147,8 +193,14 @@ def handle(state: ConsoleState, text: str) -> dict:
         msg = json.loads(text)
     except (ValueError, RecursionError):
         return _error("malformed message (not JSON)")
+    if isinstance(msg, dict) and msg.get("type") == "watch" and client is not None:
+        robot = msg.get("robot")
+        if robot is not None and (isinstance(robot, bool) or not isinstance(robot, int)):
+            return _error(f"watch: expected an integer robot id or null, got {_short(robot)}")
+        client.watch, client.scene_v = robot, 0
+        return _scene_message(state, client)
     if not isinstance(msg, dict) or msg.get("type") != "action":
-        return {"type": "error", "message": "unknown message; expected an action"}
+        return {"type": "error", "message": "unknown message; expected an action (or a watch)"}
     robot = msg.get("robot")
     try:
         action, text = state.submit(robot, msg.get("request"), msg.get("object"), msg.get("x"), msg.get("y"))
@@ -169,16 +221,23 @@ def create_app(state: ConsoleState, token: str | None = None, host: str = "127.0
     def authorised(params) -> bool:
         return token is None or hmac.compare_digest(str(params.get("token", "")).encode(), token.encode())
 
+    async def push(c: _Client) -> None:
+        for msg in (_state_message(state, c), _scene_message(state, c)):
+            if msg is not None:
+                await c.send(json.dumps(msg, separators=(",", ":")))
+
     async def broadcast() -> None:
+        """Each page what changed for it, at most once every MIN_INTERVAL_S."""
         while True:
             await dirty.wait()
             dirty.clear()
-            text = json.dumps(state.snapshot())
+            state.acknowledge()
             targets = list(clients)
-            results = await asyncio.gather(*(c.send(text) for c in targets), return_exceptions=True)
+            results = await asyncio.gather(*(push(c) for c in targets), return_exceptions=True)
             for c, res in zip(targets, results):
                 if isinstance(res, Exception):
                     clients.discard(c)
+            await asyncio.sleep(MIN_INTERVAL_S)
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
@@ -213,9 +272,10 @@ def create_app(state: ConsoleState, token: str | None = None, host: str = "127.0
             return
         await ws.accept()
         client = _Client(ws)
+        first = _state_message(state, client)   # the full state; later messages are what changed after it
         clients.add(client)
         try:
-            await client.send(json.dumps(state.snapshot()))
+            await client.send(json.dumps(first, separators=(",", ":")))
             while True:
                 msg = await ws.receive()
                 if msg["type"] == "websocket.disconnect":
@@ -225,11 +285,12 @@ def create_app(state: ConsoleState, token: str | None = None, host: str = "127.0
                     reply = _error("binary frames are not accepted; send the action as JSON text")
                 else:
                     try:
-                        reply = handle(state, text)
+                        reply = handle(state, text, client)
                     except Exception as e:  # a bug here must not drop the page's connection
                         log.exception("console: error handling a message")
                         reply = _error(f"internal error handling the message ({type(e).__name__}); see the server log")
-                await client.send(json.dumps(reply))
+                if reply is not None:
+                    await client.send(json.dumps(reply, separators=(",", ":")))
         except WebSocketDisconnect:
             pass
         finally:
@@ -239,4 +300,4 @@ def create_app(state: ConsoleState, token: str | None = None, host: str = "127.0
     return app
 
 
-__all__ = ["HARD_MAX_MESSAGE", "MAX_DEPTH", "MAX_MESSAGE", "STATIC", "create_app", "handle", "origin_allowed"]
+__all__ = ["HARD_MAX_MESSAGE", "MAX_DEPTH", "MAX_MESSAGE", "MIN_INTERVAL_S", "STATIC", "create_app", "handle", "origin_allowed"]

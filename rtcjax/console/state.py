@@ -1,9 +1,22 @@
-"""The console's shared state: robots, their phases, open help requests, outcomes.
+"""The console's shared state: robots, their phases and progress, the queue of help requests, outcomes.
 
-Thread-safe: the planner's threads (`open_request`, `update`, `report`) and the
-web server's loop (`snapshot`, `submit`) all go through one lock. Every change
-calls the listener (the server's broadcaster) outside the lock. Times are
-`time.monotonic` seconds; the snapshot sends durations, never clock times.
+Thread-safe: the planner's threads (`open_request`, `update`, `progress`,
+`report`) and the web server's loop (`snapshot`, `scene`, `submit`) all go
+through one lock. Times are `time.monotonic` seconds; snapshots send
+durations, never clock times.
+
+Cheap at fleet size: every change bumps a version counter and stamps the
+robot's row (or its scene, or the outcomes) with it, so ``snapshot(since=v)``
+holds only what changed after version v — compact rows (phase, order,
+iteration, cost, times; no geometry) — and a robot's drawing goes out only to
+the pages that show it (`scene`). The listener is called once per batch of
+changes: again only after the server has taken a snapshot (`acknowledge`).
+
+The queue: open requests in the order the ``allocator`` gives (the fleet's
+`rtcjax.fleet.solve.fcfs` by default, `highest_gain` for PGF), called with
+(robot, request time s, gain) per request — the request's `HelpRequest.t_s`
+(the robot's simulated time when it asked), or, for a request without one,
+the console's own clock (s since it started).
 """
 
 from __future__ import annotations
@@ -16,6 +29,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from ..fleet.solve import fcfs
 from ..optim.phases import PHASES
 from ..optim.subgoal import ActionError, HighLevelAction, validate_action
 from ..human.operator import HelpRequest
@@ -25,6 +39,7 @@ from .view import as_plan, scene_view
 
 MAX_REPORTS = 50  # outcomes kept for the page, newest last
 MAX_LABEL = 120  # characters of a robot's label
+ALLOCATOR_TEXT = {"fcfs": "first come, first served", "highest_gain": "highest predicted gain first"}
 
 
 @dataclass
@@ -44,6 +59,12 @@ class _Robot:
     opening: float = 1.0  # finger opening drawn, 0 (closed) … 1 (open)
     pending: _Pending | None = None
     last_action: str | None = None
+    v: int = 0  # version of the row's last change
+    scene_v: int = 0  # version of the drawing's last change
+    order: int | None = None  # the order (problem) it works on
+    iteration: int | None = None  # optimiser iterations of the order
+    cost: float | None = None  # best trajectory's total cost
+    order_s: float | None = None  # time the order has taken (s; simulated clock of the fleet)
 
 
 def describe(action: HighLevelAction, scene: Scene | None) -> str:
@@ -86,28 +107,56 @@ def _robot_id(robot) -> int:
     return robot
 
 
-class ConsoleState:
-    """Robots by id, each with a phase, a live scene and at most one open help request."""
+def _round(x: float | None, digits: int) -> float | None:
+    return None if x is None else round(float(x), digits)
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic):
+
+class ConsoleState:
+    """Robots by id, each with a phase, progress, a live scene and at most one open help request."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic, allocator: Callable[[list], list] = fcfs):
         self._lock = threading.Lock()
         self._robots: dict[int, _Robot] = {}
         self._reports: list[dict] = []
+        self._reports_v = 0
         self._ids = itertools.count(1)
         self._version = 0
         self._clock = clock
+        self._t0 = clock()
         self._listener: Callable[[], None] | None = None
+        self._signalled = False
         self._labels: dict[int, str] = {}
+        self._allocator = allocator
 
     # -- plumbing ------------------------------------------------------------
     def set_listener(self, listener: Callable[[], None] | None) -> None:
-        """Call ``listener()`` (from any thread) after every change."""
+        """Call ``listener()`` (from any thread) after a change; once until the next `acknowledge`."""
         self._listener = listener
+        self._signalled = False
+
+    def acknowledge(self) -> None:
+        """The listener's owner is about to take a snapshot: signal the next change again."""
+        self._signalled = False
+
+    def set_allocator(self, allocator: Callable[[list], list]) -> None:
+        """Order the queue with ``allocator([(robot, request time s, gain), …]) -> [robot, …]``."""
+        with self._lock:
+            self._allocator = allocator
+            self._version += 1
+        self._changed()
 
     def _changed(self) -> None:
         listener = self._listener
-        if listener is not None:
+        if listener is not None and not self._signalled:
+            self._signalled = True
             listener()
+
+    def _bump(self, r: _Robot, scene: bool = False) -> None:
+        """Stamp ``r``'s row (and its drawing) with a new version (lock held)."""
+        self._version += 1
+        r.v = self._version
+        if scene:
+            r.scene_v = self._version
 
     def _set(self, robot: int, phase: str, scene: Scene, plan, opening: float | None) -> _Robot:
         """Store phase and scene (lock held); keeps `since` while the phase is unchanged."""
@@ -121,7 +170,7 @@ class ConsoleState:
             if r.phase != phase:
                 r.since = now
             r.phase, r.scene, r.view, r.opening = phase, scene, view, opening
-        self._version += 1
+        self._bump(r, scene=True)
         return r
 
     # -- the planner's side ----------------------------------------------------
@@ -140,6 +189,22 @@ class ConsoleState:
             self._set(robot, phase, scene, plan, opening)
         self._changed()
 
+    def progress(self, robot: int, iteration: int, cost: float, order_s: float, order: int | None = None) -> None:
+        """A planner iteration of ``robot``: its iteration count, best total cost and the order's time so far (s).
+
+        ``order``: the order it works on (None keeps the last). A robot not yet `update`d is ignored.
+        """
+        robot = _robot_id(robot)
+        with self._lock:
+            r = self._robots.get(robot)
+            if r is None:
+                return
+            r.iteration, r.cost, r.order_s = int(iteration), float(cost), float(order_s)
+            if order is not None:
+                r.order = int(order)
+            self._bump(r)
+        self._changed()
+
     def set_label(self, robot: int, label: str | None) -> None:
         """Name ``robot`` on the page (e.g. its scene file); None removes the name. May precede its first update."""
         robot = _robot_id(robot)
@@ -155,6 +220,8 @@ class ConsoleState:
             else:
                 self._labels[robot] = label
             self._version += 1
+            if robot in self._robots:
+                self._robots[robot].v = self._version
         self._changed()
 
     def open_request(self, request: HelpRequest) -> concurrent.futures.Future:
@@ -189,7 +256,7 @@ class ConsoleState:
             r.pending = None
             if r.phase == "waiting":
                 r.phase, r.since = "planning", self._clock()
-            self._version += 1
+            self._bump(r)
         self._changed()
 
     def fail_all(self, error: BaseException) -> None:
@@ -197,8 +264,9 @@ class ConsoleState:
         with self._lock:
             pending = [r.pending for r in self._robots.values() if r.pending is not None]
             for r in self._robots.values():
-                r.pending = None
-            self._version += 1
+                if r.pending is not None:
+                    r.pending = None
+                    self._bump(r)
         for p in pending:
             if not p.future.done():
                 p.future.set_exception(error)
@@ -213,6 +281,7 @@ class ConsoleState:
             self._reports.append({"robot": robot, "text": text, "outcome": str(outcome)})
             del self._reports[:-MAX_REPORTS]
             self._version += 1
+            self._reports_v = self._version
         self._changed()
         return text
 
@@ -257,39 +326,75 @@ class ConsoleState:
             r.pending = None
             r.phase, r.since = "planning", self._clock()
             r.last_action = text = describe(action, scene)
-            self._version += 1
+            self._bump(r)
         self._changed()
         return action, text
 
-    def snapshot(self) -> dict:
-        """The whole state as JSON-ready data (sent to every page)."""
+    def _queue(self) -> list[int]:
+        """Robots with an open request in the allocator's order (lock held)."""
+        asks = []
+        for rid, r in self._robots.items():
+            p = r.pending
+            if p is not None:
+                t = p.request.t_s if p.request.t_s is not None else p.since - self._t0
+                asks.append((rid, float(t), float(p.request.gain)))
+        return [int(rid) for rid in self._allocator(asks)]
+
+    def _row(self, rid: int, r: _Robot, now: float) -> dict:
+        p = r.pending
+        return {
+            "robot": rid,
+            "label": self._labels.get(rid),
+            "phase": r.phase,
+            "phase_s": _round(now - r.since, 2),
+            "waiting": p is not None,
+            "request": p.id if p else None,
+            "waiting_s": _round(now - p.since, 2) if p else None,
+            "reason": p.request.reason if p else None,
+            "message": p.request.message if p else None,
+            "gain": _round(p.request.gain, 3) if p and p.request.gain else None,
+            "last_action": r.last_action,
+            "order": r.order,
+            "iteration": r.iteration,
+            "cost": _round(r.cost, 1),
+            "order_s": _round(r.order_s, 2),
+        }
+
+    def snapshot(self, since: int = 0) -> dict:
+        """The state as JSON-ready data: with ``since`` = 0 every robot's row, else only rows changed after
+        version ``since`` (``full`` says which); always the whole queue; the outcomes if they changed.
+
+        Rows carry no geometry: a robot's drawing is `scene`.
+        """
         now = self._clock()
         with self._lock:
-            robots = []
-            for rid in sorted(self._robots):
-                r = self._robots[rid]
-                p = r.pending
-                robots.append({
-                    "robot": rid,
-                    "label": self._labels.get(rid),
-                    "phase": r.phase,
-                    "phase_s": now - r.since,
-                    "waiting": p is not None,
-                    "request": p.id if p else None,
-                    "waiting_s": (now - p.since) if p else None,
-                    "reason": p.request.reason if p else None,
-                    "message": p.request.message if p else None,
-                    "last_action": r.last_action,
-                    "scene": r.view,
-                })
-            return {"type": "state", "version": self._version, "phases": list(PHASES),
-                    "robots": robots, "reports": list(self._reports)}
+            robots = [self._row(rid, self._robots[rid], now) for rid in sorted(self._robots)
+                      if self._robots[rid].v > since or since == 0]
+            name = getattr(self._allocator, "__name__", "allocator")
+            out = {"type": "state", "version": self._version, "full": since == 0, "robots": robots,
+                   "queue": self._queue(), "allocator": name, "allocator_text": ALLOCATOR_TEXT.get(name, name),
+                   "count": len(self._robots)}
+            if since == 0:
+                out["phases"] = list(PHASES)
+            if since == 0 or self._reports_v > since:
+                out["reports"] = list(self._reports)
+            return out
+
+    def scene(self, robot: int, since: int = 0) -> dict | None:
+        """Robot ``robot``'s drawing (`scene_view`) if it changed after version ``since``; None otherwise
+        (or for an unknown robot)."""
+        with self._lock:
+            r = self._robots.get(robot)
+            if r is None or r.scene_v <= since:
+                return None
+            p = r.pending
+            return {"type": "scene", "robot": robot, "version": r.scene_v, "request": p.id if p else None,
+                    "scene": r.view}
 
     def waiting(self) -> list[int]:
-        """Ids of robots with an open request, longest waiting first."""
+        """Ids of robots with an open request, in the allocator's order (fcfs: longest waiting first)."""
         with self._lock:
-            items = [(r.pending.since, rid) for rid, r in self._robots.items() if r.pending is not None]
-        return [rid for _, rid in sorted(items)]
+            return self._queue()
 
 
-__all__ = ["PHASES", "ConsoleState", "check_push", "describe"]
+__all__ = ["ALLOCATOR_TEXT", "PHASES", "ConsoleState", "check_push", "describe"]

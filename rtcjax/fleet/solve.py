@@ -86,8 +86,8 @@ def order_id(scene: Scene) -> int:
 
 # -- the help edge --------------------------------------------------------------------
 class _Pending:
-    def __init__(self, ask: S.Ask, snapshot: Scene, x, deadline: float, t0: float):
-        self.ask, self.snapshot, self.x, self.deadline, self.t0 = ask, snapshot, x, deadline, t0
+    def __init__(self, ask: S.Ask, snapshot: Scene, x, deadline: float, t0: float, t_s: float | None = None):
+        self.ask, self.snapshot, self.x, self.deadline, self.t0, self.t_s = ask, snapshot, x, deadline, t0, t_s
         self.future: concurrent.futures.Future | None = None
         self.human_s = 0.0
         self.inputs = self.failed = 0
@@ -141,8 +141,9 @@ class HelpDesk:
             self._loop.close()
             self._loop = None
 
-    def submit(self, ask: S.Ask, snapshot: Scene, x, remaining_s: float) -> None:
-        p = _Pending(ask, snapshot, x, remaining_s, self.clock())
+    def submit(self, ask: S.Ask, snapshot: Scene, x, remaining_s: float, t_s: float | None = None) -> None:
+        """Ask for help; ``t_s``: the robot's simulated time now (an allocator orders requests by it)."""
+        p = _Pending(ask, snapshot, x, remaining_s, self.clock(), t_s)
         self.pending[ask.robot] = p
         self._try(p)
 
@@ -156,7 +157,7 @@ class HelpDesk:
             self._answered(p, act, 0.0)
             return
         req = HelpRequest(self.robot_ids[r], p.snapshot, p.ask.reason, tuple(map(tuple, p.ask.plan.tolist())), p.message,
-                          order=self.orders[r])
+                          order=self.orders[r], t_s=p.t_s, gain=float(p.ask.gain))
         p.future = asyncio.run_coroutine_threadsafe(self.operator.ask(req), self._loop_())
 
     def _answered(self, p: _Pending, action, response_s: float) -> None:
@@ -348,7 +349,8 @@ class FleetRun:
                 r = e.robot
                 self.asked_at[r] = self.now_s(r)
                 self.asked_gain[r] = e.gain
-                self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r])
+                self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r],
+                                 self.asked_at[r])
             elif isinstance(e, S.Report):
                 self.desk.report(e.robot, e.action, e.outcome)
             elif isinstance(e, S.Iterated) and self.log:

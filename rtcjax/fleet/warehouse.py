@@ -216,12 +216,15 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
 
 def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Callable[[str], None] | None = None,
                   progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter,
-                  person=None) -> dict:
+                  person=None, planner_settings: dict | None = None) -> dict:
     """Run (or resume) the warehouse ``cfg`` into the folder ``out``; returns the summary (also in summary.json).
 
     ``person``: with ``cfg.operator == "console"``, the started `ConsoleOperator` (or any `Operator` that is not
-    simulated) who answers every robot's requests; the page shows each robot's phase and scene. A person's
-    times are measured wall time, never booked in simulated time.
+    simulated) who answers every robot's requests; the page shows each robot's phase, order, iteration, cost
+    and scene, and the queue in the allocator's order (if the person has ``update``, ``progress`` and
+    ``set_allocator``). A person's times are measured wall time, never booked in simulated time.
+    ``planner_settings``: more `PlannerConfig` settings (e.g. ``{"n_knots": 2}`` for a cheap test fleet); they
+    are not part of ``cfg`` (a resumed run must pass the same) and the summary records them.
     """
     if cfg.operator == "console" and person is None:
         raise WarehouseError("--operator console needs the console (rtc warehouse starts it)")
@@ -238,12 +241,12 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
     try:
-        return _run(cfg, out, resume, events, progress, clock, person, gain)
+        return _run(cfg, out, resume, events, progress, clock, person, gain, dict(planner_settings or {}))
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, settings) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -263,7 +266,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
         first = [queue.pop(0) for _ in range(R)]
         scenes = [order_scene(cfg.preset, cfg.seed, i) for i in first]
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
-        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after})
+        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after, **settings})
+        allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None
         if planner.policy.answerer == "operator":
@@ -272,6 +276,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
         if cfg.operator == "console" and hasattr(person, "update"):
             def on_update(r, phase, scene, plan):
                 person.update(r, phase, scene, plan)
+        show_progress = cfg.operator == "console" and hasattr(person, "progress")
+        if cfg.operator == "console" and hasattr(person, "set_allocator"):
+            person.set_allocator(allocator)   # the page's queue in the order this run serves requests
+        elapsed = [None, None]                # (fleet state, its robots' elapsed s): one computation per step
         elog = EventLog(out / "events.jsonl")
         pool = OperatorPool(cfg.operators)
         pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
@@ -293,6 +301,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
             if isinstance(e, S.Iterated):
                 elog.write("iteration", robot=r, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
                            planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), **e.breakdown)
+                if show_progress:
+                    if elapsed[0] is not run_.fs:
+                        elapsed[:] = [run_.fs, run_.fs.robots.elapsed()]
+                    person.progress(r, e.iteration, e.cost, float(elapsed[1][r]), order=o)
             elif isinstance(e, S.Ask):
                 elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
             elif isinstance(e, S.Execute):
@@ -317,7 +329,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
 
         run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                        operator=operator, orders=first, pool=pool,
-                       allocator=highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator],
+                       allocator=allocator,
                        on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
@@ -332,6 +344,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
     events = EventLog.read(out / "events.jsonl")
     summary = summarise(cfg, events, wall, resumed=resume)
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"])
+    if settings:
+        summary["planner_settings"] = {k: v if isinstance(v, (int, float, str, bool)) else repr(v) for k, v in settings.items()}
     from .report import write_report
 
     tmp = out / ".summary.json.tmp"

@@ -22,6 +22,8 @@ class HelpRequest:
 
     plan: (n+1, 2) end-effector points of the robot's current best plan (m), for display.
     message: feedback on the previous action (e.g. "push of o3 failed"), or None.
+    t_s, gain: what an allocator orders requests by — the robot's simulated time when it asked (s; None:
+    unknown, e.g. a request made by hand) and its PGF bid (predicted gain of help, cost units; 0 otherwise).
     """
 
     robot: int
@@ -30,6 +32,8 @@ class HelpRequest:
     plan: tuple = field(default_factory=tuple)
     message: str | None = None
     order: int = 0   # the problem's order id (a simulated operator seeds its answers for the problem with it)
+    t_s: float | None = None
+    gain: float = 0.0
 
 
 SOURCES = ("person", "simulated", "heuristic")

@@ -550,6 +550,7 @@ def test_answering_a_robot_does_not_switch_the_view(console, ask, open_page):
     fut1 = ask(1, scene=OTHER)
     page = open_page()
     show(page, 0)  # the longest-waiting robot is shown first
+    page.uncheck("#follow")  # not following the queue: the view moves only when the person moves it
     assert page.inner_text("#next") == "Next waiting: robot 1 (N)"
     goal = obj(SCENE, SCENE.goal)
     click_world(page, goal.x, goal.y)

@@ -14,9 +14,15 @@
   const canvas = $("view");
   const ctx = canvas.getContext("2d");
 
-  let state = null;          // last {"type": "state"} snapshot
-  let receivedAt = 0;        // performance.now() when it came
-  let shownId = null;        // the robot shown: set once at the start, then only by the person (list, Next)
+  const GUARD_MS = 700;       // after the view switched by itself, clicks wait this long (a click meant for
+                             // the robot just answered must not land on the next one)
+  let state = null;          // {version, queue, allocator, allocator_text, phases, reports, robots: Map id → row}
+  const receivedAt = new Map();  // robot → performance.now() when its row came
+  let scene = null;          // {robot, version, request, scene}: the drawing of the robot shown (the only one sent)
+  let shownId = null;        // the robot shown
+  let shownBy = "auto";      // "auto": following the queue; "person": picked in a list (stays until answered or N)
+  let switchedAt = -1e9;     // performance.now() of the last switch the page made by itself
+  let answered = null;       // {robot, request} just accepted (left out of the queue until the server says so)
   let selected = null;       // {robot, request, name}: the object of the first click
   let hover = null;          // world point under the mouse
   let tf = { scale: 100, xLo: 0, yHi: 1 };  // world → canvas transform (CSS px)
@@ -27,38 +33,74 @@
   function canvasToWorld(u, v) { return { x: tf.xLo + u / tf.scale, y: tf.yHi - v / tf.scale }; }
   window.rtcWorldToCanvas = worldToCanvas;   // canvas CSS pixels from the canvas's top-left corner
   window.rtcCanvasToWorld = canvasToWorld;
-  window.rtcState = () => state;
+  window.rtcState = () => state && {
+    type: "state", version: state.version, queue: state.queue, allocator: state.allocator, reports: state.reports,
+    robots: sortedRows().map((r) => (scene && scene.robot === r.robot ? { ...r, scene: scene.scene } : r)),
+  };
   window.rtcCurrentRobot = () => { const r = current(); return r ? r.robot : null; };
 
+  function sortedRows() { return Array.from(state.robots.values()).sort((a, b) => a.robot - b.robot); }
+  const row = (id) => (state ? state.robots.get(id) || null : null);
+
   // -- which robot is shown ----------------------------------------------------
-  // The view never switches by itself (a click meant for one robot must not land in another's view):
-  // the first robot shown is the longest-waiting one (else the first); then only a click in the robot
-  // list or "Next waiting" (N) changes it.
-  function waitingRobots() {
-    return state.robots.filter((r) => r.waiting).sort((a, b) => b.waiting_s - a.waiting_s || a.robot - b.robot);
+  // The queue is the server's: open requests in the allocator's order (first come, first served, or the highest
+  // predicted gain first). The first robot shown is its head (else the first robot). Following the queue (the
+  // checkbox, on by default), an answer moves the view to the next head, and a view the page chose moves to
+  // the head when its robot stops waiting; a robot the person picked in the robot list stays until they press N
+  // or pick from the queue.
+  // After the page switched by itself, clicks wait GUARD_MS.
+  function queued() {
+    if (!state) return [];
+    return state.queue.map(row).filter((r) => r && r.waiting &&
+      !(answered && answered.robot === r.robot && answered.request === r.request));
   }
+  const isWaiting = (r) => r && r.waiting && !(answered && answered.robot === r.robot && answered.request === r.request);
 
   function current() {
     if (!state) return null;
     if (shownId === null) {
-      const first = waitingRobots()[0] || state.robots[0];
+      const first = queued()[0] || sortedRows()[0];
       if (!first) return null;
-      shownId = first.robot;
+      setShown(first.robot, "auto", false);
     }
-    return state.robots.find((r) => r.robot === shownId) || null;
+    const r = row(shownId);
+    if (!r) return null;
+    return scene && scene.robot === r.robot ? { ...r, scene: scene.scene } : { ...r, scene: null };
   }
 
-  function showRobot(id) {
+  function setShown(id, by, guard) {
+    shownBy = by;
     if (id === shownId) return;
     shownId = id;
     selected = null;
+    if (guard) switchedAt = performance.now();
+    if (!scene || scene.robot !== id) scene = null;
+    watch();
+  }
+
+  function showRobot(id, by = "person") {
+    const same = id === shownId;
+    setShown(id, by, false);
+    if (same) return;
     say("", "info");
     render();
   }
 
-  // The next waiting robot after the shown one (longest-waiting first), or null.
+  // Following the queue: move to its head when the robot shown no longer waits (and the page chose it).
+  function follow() {
+    if (!$("follow").checked || shownBy !== "auto" || shownId === null) return;
+    const r = row(shownId);
+    if (isWaiting(r)) return;
+    const head = queued()[0];
+    if (head && head.robot !== shownId) {
+      setShown(head.robot, "auto", true);
+      say(`robot ${head.robot} is next in the queue`, "info");
+    }
+  }
+
+  // The next waiting robot after the shown one (in the queue's order), or null.
   function nextWaiting() {
-    const others = waitingRobots().filter((r) => r.robot !== shownId);
+    const others = queued().filter((r) => r.robot !== shownId);
     return others[0] || null;
   }
 
@@ -71,8 +113,11 @@
   };
   const phaseText = (p) => PHASE_TEXT[p] || p;
   const robotName = (r) => (r.label ? `robot ${r.robot} (${r.label})` : `robot ${r.robot}`);
+  const ordinal = (n) => `#${n}`;
 
-  function waitedS(r) { return r.waiting ? r.waiting_s + (performance.now() - receivedAt) / 1000 : null; }
+  function waitedS(r) {
+    return r.waiting ? r.waiting_s + (performance.now() - (receivedAt.get(r.robot) || 0)) / 1000 : null;
+  }
 
   // -- websocket ----------------------------------------------------------------
   function connect() {
@@ -86,14 +131,35 @@
 
   function setConn(kind, text) { $("conn").dataset.state = kind; $("conn").textContent = text; }
 
+  // Tell the server which robot's drawing this page needs (the only geometry it is sent).
+  function watch() {
+    if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({ type: "watch", robot: shownId }));
+  }
+
   function onMessage(msg) {
     if (msg.type === "state") {
-      state = msg;
-      receivedAt = performance.now();
+      const now = performance.now();
+      const fresh = !state || msg.full;
+      if (fresh) state = { robots: new Map(), phases: msg.phases || [], reports: [] };
+      for (const r of msg.robots) { state.robots.set(r.robot, r); receivedAt.set(r.robot, now); }
+      state.version = msg.version;
+      state.queue = msg.queue;
+      state.allocator = msg.allocator;
+      state.allocator_text = msg.allocator_text;
+      if (msg.reports) state.reports = msg.reports;
+      if (answered) { const a = row(answered.robot); if (!a || a.request !== answered.request) answered = null; }
       document.body.dataset.version = String(msg.version);
+      if (fresh) watch();
+      follow();
       const r = current();
       if (selected && (!r || r.robot !== selected.robot || r.request !== selected.request)) selected = null;
-      render();
+      render(fresh ? null : msg.robots.map((x) => x.robot), Boolean(msg.reports) || fresh);
+    } else if (msg.type === "scene") {
+      if (msg.robot !== shownId) return;
+      scene = msg;
+      layout();
+      renderInfo();
+      draw();
     } else if (msg.type === "error") {
       // A refused target ends the selection: the next click picks an object again, never re-sends a push.
       selected = null;
@@ -101,8 +167,11 @@
       if (state) { renderInfo(); draw(); }
     } else if (msg.type === "accepted") {
       selected = null;
+      const r = row(msg.robot);
+      if (r) answered = { robot: r.robot, request: r.request };
       say(`sent: ${msg.message}`, "ok");
-      render();
+      follow();
+      render([], false);
     }
   }
 
@@ -114,57 +183,128 @@
   function say(text, kind) { const m = $("message"); m.textContent = text; m.dataset.kind = kind; }
 
   // -- the page -------------------------------------------------------------------
-  function render() {
-    renderRobots();
-    renderReports();
+  // changed: robot ids whose rows changed (null: every row); reports: whether the outcomes changed.
+  function render(changed = null, reports = true) {
+    renderRobots(changed);
+    renderQueue();
+    renderCounts();
+    if (reports) renderReports();
     layout();
     renderInfo();
     draw();
   }
 
-  function renderRobots() {
-    const shown = current();
-    const items = state.robots.map((r) => {
-      const li = document.createElement("li");
-      li.dataset.robot = String(r.robot);
-      li.dataset.phase = r.phase;
-      li.dataset.waiting = String(r.waiting);
-      if (shown && shown.robot === r.robot) li.classList.add("current");
-      const name = document.createElement("span"); name.className = "name"; name.textContent = `robot ${r.robot}`;
-      const phase = document.createElement("span"); phase.className = "phase"; phase.textContent = phaseText(r.phase);
-      const wait = document.createElement("span"); wait.className = "wait";
-      li.append(name, phase, wait);
-      if (r.label) {
-        const label = document.createElement("span"); label.className = "label"; label.textContent = r.label;
-        li.title = r.label;
-        li.append(label);
-      }
-      li.addEventListener("click", () => showRobot(r.robot));
-      return li;
-    });
-    $("robots").replaceChildren(...items);
-    $("no-robots").hidden = items.length > 0;
+  const items = new Map();   // robot → its <li> in #robots
+
+  function cell(li, cls, text) {
+    const span = li.querySelector(`.${cls}`);
+    if (span.textContent !== text) span.textContent = text;
+  }
+
+  function makeItem(id) {
+    const li = document.createElement("li");
+    li.dataset.robot = String(id);
+    for (const cls of ["name", "phase", "order", "iter", "cost", "time", "wait", "label"]) {
+      const span = document.createElement("span"); span.className = cls; li.append(span);
+    }
+    li.querySelector(".phase").append(document.createElement("i"), document.createElement("span"));
+    li.querySelector(".phase i").className = "chip";
+    li.querySelector(".name").textContent = `robot ${id}`;
+    li.addEventListener("click", () => showRobot(id));
+    return li;
+  }
+
+  function fillItem(li, r) {
+    li.dataset.phase = r.phase;
+    li.dataset.waiting = String(r.waiting);
+    li.dataset.iteration = r.iteration === null ? "" : String(r.iteration);
+    const t = li.querySelector(".phase span");
+    if (t.textContent !== phaseText(r.phase)) t.textContent = phaseText(r.phase);
+    cell(li, "order", r.order === null ? "" : String(r.order));
+    cell(li, "iter", r.iteration === null ? "" : String(r.iteration));
+    cell(li, "cost", r.cost === null ? "" : r.cost.toFixed(1));
+    cell(li, "time", r.order_s === null ? "" : r.order_s.toFixed(1));
+    cell(li, "label", r.label || "");
+    if (r.label) li.title = r.label; else li.removeAttribute("title");
+  }
+
+  function renderRobots(changed) {
+    const list = $("robots");
+    const ids = changed === null ? null : changed.filter((id) => state.robots.has(id));
+    if (ids === null || ids.some((id) => !items.has(id))) {   // a new robot (or a full state): rebuild in id order
+      items.clear();
+      const lis = sortedRows().map((r) => { const li = makeItem(r.robot); fillItem(li, r); items.set(r.robot, li); return li; });
+      list.replaceChildren(...lis);
+    } else {
+      for (const id of ids) fillItem(items.get(id), state.robots.get(id));
+    }
+    for (const [id, li] of items) li.classList.toggle("current", id === shownId);
+    $("no-robots").hidden = state.robots.size > 0;
+    $("robot-count").textContent = state.robots.size ? `(${state.robots.size})` : "";
     tick();
   }
 
+  function renderQueue() {
+    const q = queued();
+    const lis = q.map((r, i) => {
+      const li = document.createElement("li");
+      li.dataset.robot = String(r.robot);
+      li.dataset.request = String(r.request);
+      if (i === 0) li.classList.add("head");
+      if (r.robot === shownId) li.classList.add("current");
+      const pos = document.createElement("span"); pos.className = "pos"; pos.textContent = ordinal(i + 1);
+      const who = document.createElement("span"); who.className = "who"; who.textContent = `robot ${r.robot}`;
+      const wait = document.createElement("span"); wait.className = "qwait";
+      const why = document.createElement("span"); why.className = "why";
+      why.textContent = [r.order !== null ? `order ${r.order}` : "", r.reason || "", r.gain ? `gain ${r.gain}` : ""]
+        .filter(Boolean).join(" · ");
+      li.append(pos, who, wait, why);
+      li.addEventListener("click", () => showRobot(r.robot, "auto"));   // working through the queue
+      return li;
+    });
+    $("queue").replaceChildren(...lis);
+    $("no-queue").hidden = lis.length > 0;
+    $("queue-rule").textContent = state.allocator_text ? `(${lis.length}; ${state.allocator_text})` : `(${lis.length})`;
+  }
+
+  function renderCounts() {
+    const n = {};
+    for (const r of state.robots.values()) n[r.phase] = (n[r.phase] || 0) + 1;
+    const spans = (state.phases.length ? state.phases : Object.keys(n)).filter((p) => n[p]).map((p) => {
+      const s = document.createElement("span"); s.dataset.phase = p;
+      const c = document.createElement("i"); c.className = "chip";
+      s.append(c, `${n[p]} ${phaseText(p)}`);
+      return s;
+    });
+    $("counts").replaceChildren(...spans);
+  }
+
   function renderReports() {
-    const items = state.reports.slice().reverse().map((rep) => {
+    const lis = state.reports.slice().reverse().map((rep) => {
       const li = document.createElement("li");
       li.dataset.robot = String(rep.robot);
       li.textContent = rep.text;
       return li;
     });
-    $("reports").replaceChildren(...items);
+    $("reports").replaceChildren(...lis);
   }
 
   function tick() {
     if (!state) return;
-    for (const li of $("robots").children) {
-      const r = state.robots.find((r) => String(r.robot) === li.dataset.robot);
-      const s = r ? waitedS(r) : null;
+    for (const [id, li] of items) {
+      const r = state.robots.get(id);
       const span = li.querySelector(".wait");
-      span.textContent = s === null ? "" : `${Math.floor(s)} s`;
-      if (s === null) delete span.dataset.waitingS; else span.dataset.waitingS = s.toFixed(1);
+      const s = r && r.waiting ? waitedS(r) : null;
+      if (s === null) {
+        if (span.textContent) { span.textContent = ""; delete span.dataset.waitingS; }
+        continue;
+      }
+      span.textContent = `${Math.floor(s)} s`;
+      span.dataset.waitingS = s.toFixed(1);
+    }
+    for (const li of $("queue").children) {
+      const r = row(Number(li.dataset.robot));
+      if (r && r.waiting) li.querySelector(".qwait").textContent = `${Math.floor(waitedS(r))} s`;
     }
     renderInfo();
   }
@@ -173,17 +313,21 @@
     const r = current();
     let info = "No robot needs help.";
     let hint = "";
+    const drawn = Boolean(r && r.scene);
     if (r) {
       const s = waitedS(r);
       info = `${robotName(r)} · ${phaseText(r.phase)}` + (s === null ? "" : ` ${Math.floor(s)} s`);
+      const pos = queued().findIndex((q) => q.robot === r.robot);
+      if (pos >= 0) info += ` · ${ordinal(pos + 1)} in the queue`;
       if (r.reason) info += ` · ${r.reason}`;
       if (r.message) info += ` · ${r.message}`;
-      if (!r.waiting) {
+      if (!isWaiting(r)) {
         hint = [PHASE_HINT[r.phase] || "Not waiting for help.", r.last_action ? `Last action: ${r.last_action}.` : ""]
           .filter(Boolean).join(" ");
         const n = nextWaiting();
         if (n) hint += ` · robot ${n.robot} is waiting: press N or click it in the list`;
       }
+      else if (!drawn) hint = `Loading robot ${r.robot}'s scene…`;
       else if (selected) hint = `Now click where ${selected.name} should go (Esc cancels).`;
       else hint = `Click an object to push, or the goal (${r.scene.goal}) to reach now.`;
     }
@@ -193,17 +337,18 @@
     const next = state ? nextWaiting() : null;
     $("next").disabled = !next;
     $("next").textContent = next ? `Next waiting: robot ${next.robot} (N)` : "Next waiting (N)";
-    canvas.classList.toggle("idle", !(r && r.waiting));
-    canvas.dataset.robot = r ? String(r.robot) : "";
+    canvas.classList.toggle("idle", !(r && isWaiting(r)));
+    canvas.dataset.robot = drawn ? String(r.robot) : "";
     canvas.dataset.selected = selected ? selected.name : "";
-    const n = state ? state.robots.filter((r) => r.waiting).length : 0;
+    canvas.dataset.ready = String(drawn && performance.now() - switchedAt >= GUARD_MS);
+    const n = queued().length;
     document.title = n ? `(${n}) rtc operator console` : "rtc operator console";
   }
 
   // Fit the shown robot's extent into the space left in the window.
   function layout() {
     const r = current();
-    const [xLo, xHi, yLo, yHi] = r ? r.scene.extent : [0, 1, 0, 1];
+    const [xLo, xHi, yLo, yHi] = r && r.scene ? r.scene.extent : [0, 1, 0, 1];
     const box = $("stage").getBoundingClientRect();
     const top = canvas.getBoundingClientRect().top;
     const availW = Math.max(box.width - 32, 200);
@@ -244,7 +389,7 @@
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     const r = current();
-    if (!r) return;
+    if (!r || !r.scene) return;
     const v = r.scene, s = v.shelf;
     path([[s.x_min, s.y_min], [s.x_max, s.y_min], [s.x_max, s.y_max], [s.x_min, s.y_max]]);
     ctx.fillStyle = COLORS.floor; ctx.fill();
@@ -331,7 +476,12 @@
     const r = current();
     if (!r) return;
     const w = eventWorld(e);
-    if (!r.waiting) { say(`robot ${r.robot} is not waiting for help`, "info"); return; }
+    if (!isWaiting(r)) { say(`robot ${r.robot} is not waiting for help`, "info"); return; }
+    if (!r.scene) { say(`robot ${r.robot}'s scene is still loading`, "info"); return; }
+    if (performance.now() - switchedAt < GUARD_MS) {
+      say(`robot ${r.robot} just came up: look first, then click`, "info");
+      return;
+    }
     if (selected) {
       say(`sending: push ${selected.name} to ${fmt(w)}…`, "info");
       send(r, selected.name, w);
@@ -354,7 +504,7 @@
   canvas.addEventListener("contextmenu", (e) => { e.preventDefault(); cancel(); });
   canvas.addEventListener("mousemove", (e) => { hover = eventWorld(e); if (selected) draw(); });
   canvas.addEventListener("mouseleave", () => { hover = null; if (selected) draw(); });
-  function showNext() { const n = state ? nextWaiting() : null; if (n) showRobot(n.robot); }
+  function showNext() { const n = state ? nextWaiting() : null; if (n) showRobot(n.robot, "auto"); }
   document.addEventListener("keydown", (e) => {
     if (e.ctrlKey || e.metaKey || e.altKey) return;
     if (e.key === "Escape") cancel();
@@ -363,6 +513,7 @@
   $("cancel").addEventListener("click", cancel);
   $("next").addEventListener("click", showNext);
   window.addEventListener("resize", () => { if (state) { layout(); draw(); } });
+  $("follow").addEventListener("change", () => { if (state) { follow(); render([], false); } });
   setInterval(tick, 250);
   connect();
 })();
