@@ -147,14 +147,15 @@ class ConsoleOperator:
         finally:
             future.cancel()  # no-op once answered; withdraws the request if the caller gave up
 
-    def update(self, robot: int, phase: str, scene: Scene, plan=(), *, opening: float | None = None) -> None:
+    def update(self, robot: int, phase: str, scene: Scene, plan=(), *, opening: float | None = None,
+               order: int | None = None) -> None:
         """Show ``robot`` in ``phase`` (one of `PHASES`: "planning", "executing", "backing-off", "waiting",
         "done", "failed") with its live scene.
 
         ``plan`` is the current plan's (n, 2) end-effector points (m); ``opening``
-        the finger opening drawn, 0 … 1 (open by default).
+        the finger opening drawn, 0 … 1 (open by default); ``order`` the order it works on.
         """
-        self.state.update(robot, phase, scene, plan, opening)
+        self.state.update(robot, phase, scene, plan, opening, order)
 
     def progress(self, robot: int, iteration: int, cost: float, order_s: float, order: int | None = None) -> None:
         """Show ``robot``'s planner iteration count, best total cost and its order's time so far (s)."""

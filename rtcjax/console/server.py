@@ -146,7 +146,7 @@ class _Client:
     def __init__(self, ws: WebSocket):
         self.ws = ws
         self.lock = asyncio.Lock()
-        self.v = 0
+        self.v: int | None = None   # None: it has had no state yet
         self.queue: list | None = None
         self.allocator: str | None = None
         self.watch: int | None = None

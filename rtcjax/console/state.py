@@ -174,11 +174,14 @@ class ConsoleState:
         return r
 
     # -- the planner's side ----------------------------------------------------
-    def update(self, robot: int, phase: str, scene: Scene, plan=(), opening: float | None = None) -> None:
+    def update(self, robot: int, phase: str, scene: Scene, plan=(), opening: float | None = None,
+               order: int | None = None) -> None:
         """Set a robot's phase (one of `PHASES`) and live scene.
 
         ``plan``: (n, 2) end-effector points (m); ``opening``: finger opening
-        drawn, 0 … 1 (None keeps the last one, open at first).
+        drawn, 0 … 1 (None keeps the last one, open at first); ``order``: the
+        order it works on (None keeps the last; a new order clears the
+        iteration, cost and time shown).
         """
         robot = _robot_id(robot)
         if phase not in PHASES:
@@ -186,7 +189,9 @@ class ConsoleState:
         if not isinstance(scene, Scene):
             raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
         with self._lock:
-            self._set(robot, phase, scene, plan, opening)
+            r = self._set(robot, phase, scene, plan, opening)
+            if order is not None and order != r.order:
+                r.order, r.iteration, r.cost, r.order_s = int(order), None, None, None
         self._changed()
 
     def progress(self, robot: int, iteration: int, cost: float, order_s: float, order: int | None = None) -> None:
@@ -360,23 +365,24 @@ class ConsoleState:
             "order_s": _round(r.order_s, 2),
         }
 
-    def snapshot(self, since: int = 0) -> dict:
-        """The state as JSON-ready data: with ``since`` = 0 every robot's row, else only rows changed after
-        version ``since`` (``full`` says which); always the whole queue; the outcomes if they changed.
+    def snapshot(self, since: int | None = None) -> dict:
+        """The state as JSON-ready data: every robot's row (``full``), or with ``since`` only the rows changed
+        after version ``since``; always the whole queue; the outcomes if full or changed.
 
         Rows carry no geometry: a robot's drawing is `scene`.
         """
         now = self._clock()
+        full = since is None
         with self._lock:
             robots = [self._row(rid, self._robots[rid], now) for rid in sorted(self._robots)
-                      if self._robots[rid].v > since or since == 0]
+                      if full or self._robots[rid].v > since]
             name = getattr(self._allocator, "__name__", "allocator")
-            out = {"type": "state", "version": self._version, "full": since == 0, "robots": robots,
+            out = {"type": "state", "version": self._version, "full": full, "robots": robots,
                    "queue": self._queue(), "allocator": name, "allocator_text": ALLOCATOR_TEXT.get(name, name),
                    "count": len(self._robots)}
-            if since == 0:
+            if full:
                 out["phases"] = list(PHASES)
-            if since == 0 or self._reports_v > since:
+            if full or self._reports_v > since:
                 out["reports"] = list(self._reports)
             return out
 

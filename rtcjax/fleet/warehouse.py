@@ -273,10 +273,13 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings) -> d
         if planner.policy.answerer == "operator":
             operator = person if cfg.operator == "console" else SimulatedOperator(seed=cfg.seed, backend="native")
         on_update = None
+        show_progress = cfg.operator == "console" and hasattr(person, "progress")
         if cfg.operator == "console" and hasattr(person, "update"):
             def on_update(r, phase, scene, plan):
-                person.update(r, phase, scene, plan)
-        show_progress = cfg.operator == "console" and hasattr(person, "progress")
+                if show_progress:   # a console for fleets: the row names the order too
+                    person.update(r, phase, scene, plan, order=int(run.orders[r]))
+                else:
+                    person.update(r, phase, scene, plan)
         if cfg.operator == "console" and hasattr(person, "set_allocator"):
             person.set_allocator(allocator)   # the page's queue in the order this run serves requests
         elapsed = [None, None]                # (fleet state, its robots' elapsed s): one computation per step

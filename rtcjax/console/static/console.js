@@ -87,15 +87,15 @@
   }
 
   // Following the queue: move to its head when the robot shown no longer waits (and the page chose it).
+  // Returns the robot it moved to, or null.
   function follow() {
-    if (!$("follow").checked || shownBy !== "auto" || shownId === null) return;
+    if (!$("follow").checked || shownBy !== "auto" || shownId === null) return null;
     const r = row(shownId);
-    if (isWaiting(r)) return;
+    if (isWaiting(r)) return null;
     const head = queued()[0];
-    if (head && head.robot !== shownId) {
-      setShown(head.robot, "auto", true);
-      say(`robot ${head.robot} is next in the queue`, "info");
-    }
+    if (!head || head.robot === shownId) return null;
+    setShown(head.robot, "auto", true);
+    return head.robot;
   }
 
   // The next waiting robot after the shown one (in the queue's order), or null.
@@ -150,7 +150,8 @@
       if (answered) { const a = row(answered.robot); if (!a || a.request !== answered.request) answered = null; }
       document.body.dataset.version = String(msg.version);
       if (fresh) watch();
-      follow();
+      const moved = follow();
+      if (moved !== null) say(`robot ${moved} is next in the queue`, "info");
       const r = current();
       if (selected && (!r || r.robot !== selected.robot || r.request !== selected.request)) selected = null;
       render(fresh ? null : msg.robots.map((x) => x.robot), Boolean(msg.reports) || fresh);
@@ -169,8 +170,8 @@
       selected = null;
       const r = row(msg.robot);
       if (r) answered = { robot: r.robot, request: r.request };
-      say(`sent: ${msg.message}`, "ok");
-      follow();
+      const moved = follow();
+      say(`sent: ${msg.message}` + (moved === null ? "" : ` · next: robot ${moved}`), "ok");
       render([], false);
     }
   }
@@ -513,7 +514,12 @@
   $("cancel").addEventListener("click", cancel);
   $("next").addEventListener("click", showNext);
   window.addEventListener("resize", () => { if (state) { layout(); draw(); } });
-  $("follow").addEventListener("change", () => { if (state) { follow(); render([], false); } });
+  $("follow").addEventListener("change", () => {
+    if (!state) return;
+    const moved = follow();
+    if (moved !== null) say(`robot ${moved} is next in the queue`, "info");
+    render([], false);
+  });
   setInterval(tick, 250);
   connect();
 })();
