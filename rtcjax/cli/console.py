@@ -76,7 +76,8 @@ def console_cmd(
             op.update(r, "planning", s)
         typer.echo(f"console: {op.url}  ({len(scenes)} robots, planner {planner}; Ctrl-C to stop)")
         solve_fleet(scenes, cfg, backend="native", seed=seed, operator=op, on_finish=finished,
-                    on_update=lambda r, phase, scene, plan: op.update(r, phase, scene, plan))
+                    on_update=lambda r, phase, scene, plan: op.update(r, phase, scene, plan),
+                    on_progress=lambda r, it, cost, order_s, _order: op.progress(r, it, cost, order_s))
         write_results()
         written = True
         if not exit_when_done:

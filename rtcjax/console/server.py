@@ -8,8 +8,9 @@ Over the websocket, built to stay cheap for a fleet of hundreds of robots:
 
 * on connect the server sends ``{"type": "state", "full": true, …}``
   (`ConsoleState.snapshot`): one compact row per robot (phase, order,
-  iteration, cost, times, its open request), the queue of requests in the
-  allocator's order, the outcomes — no geometry;
+  iteration, cost, times, its open request; a field that is null is left
+  out), the queue of requests in the allocator's order, the outcomes — no
+  geometry;
 * after that, at most one ``{"type": "state", "full": false, …}`` every
   `MIN_INTERVAL_S` per page, holding only the rows that changed since that
   page's last message (and the whole queue, and the outcomes if they changed);
@@ -169,6 +170,7 @@ def _state_message(state: ConsoleState, client: _Client) -> dict | None:
         client.v = snap["version"]
         return None
     client.v, client.queue, client.allocator = snap["version"], snap["queue"], snap["allocator"]
+    snap["robots"] = [{k: v for k, v in r.items() if v is not None} for r in snap["robots"]]   # absent = null
     return snap
 
 

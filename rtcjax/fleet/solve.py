@@ -268,13 +268,15 @@ class FleetRun:
     finished; each robot named gets the new scene (same layout) and starts afresh.
     ``on_effect(run, effect)`` hears every effect (event logs); ``pool`` books simulated
     operators' time (their answers then also cost the robot the time it queued);
-    ``base_s[r]``: where robot r's current order starts on its simulated timeline.
+    ``base_s[r]``: where robot r's current order starts on its simulated timeline;
+    ``on_progress(robot id, iteration, best total cost, order s so far, order id)`` hears every planner iteration
+    (a console's rows).
     """
 
     def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
                  world_real: str = "planar", mismatch: Mismatch | None = None, log=None, clock=time.perf_counter, bm=None,
                  operator=None, orders=None, robot_ids=None, on_update=None, on_finish=None, pool: OperatorPool | None = None,
-                 allocator=fcfs, on_effect=None, layout=None, gain=None):
+                 allocator=fcfs, on_effect=None, layout=None, gain=None, on_progress=None):
         from ..dynamics.rollout import default_backend
 
         scenes = list(scenes)
@@ -287,7 +289,7 @@ class FleetRun:
         R = self.bm.R
         self.orders = [order_id(s) for s in scenes] if orders is None else list(orders)
         self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
-        self.on_update, self.on_finish, self.on_effect = on_update, on_finish, on_effect
+        self.on_update, self.on_finish, self.on_effect, self.on_progress = on_update, on_finish, on_effect, on_progress
         self.pool, self.allocator = pool, allocator
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain)
         self.worlds = [self._world(r) for r in range(R)]
@@ -334,9 +336,13 @@ class FleetRun:
 
     def _handle(self, effects) -> dict:
         reports, fs, bm = {}, self.fs, self.bm
+        elapsed = None
         for e in effects:
             if self.on_effect is not None:
                 self.on_effect(self, e)
+            if self.on_progress is not None and isinstance(e, S.Iterated):
+                elapsed = fs.robots.elapsed() if elapsed is None else elapsed
+                self.on_progress(self.robot_ids[e.robot], e.iteration, e.cost, float(elapsed[e.robot]), self.orders[e.robot])
             if isinstance(e, S.Execute):
                 rep = self.worlds[e.robot].step(e.control)
                 reports[e.robot] = rep
@@ -450,6 +456,7 @@ def solve_fleet(
     on_update: Callable | None = None,
     on_finish: Callable | None = None,
     stats: dict | None = None,
+    on_progress: Callable | None = None,
 ) -> list[SolveResult]:
     """Plan and execute every scene of ``scenes`` as one fleet; one `SolveResult` per scene, in order.
 
@@ -461,10 +468,11 @@ def solve_fleet(
     ("planning", "waiting", "executing", "backing-off", "done", "failed") with
     the live scene and the plan's ee points (n+1, 2); ``on_finish(robot,
     result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
-    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``.
+    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``; ``on_progress`` hears every
+    planner iteration (see `FleetRun`).
     """
     run = FleetRun(scenes, cfg, backend, seed, world_noise, world_real, mismatch, log, clock, bm, operator, orders,
-                   robot_ids, on_update, on_finish)
+                   robot_ids, on_update, on_finish, on_progress=on_progress)
     try:
         return run.run()
     finally:

@@ -282,7 +282,6 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings) -> d
                     person.update(r, phase, scene, plan)
         if cfg.operator == "console" and hasattr(person, "set_allocator"):
             person.set_allocator(allocator)   # the page's queue in the order this run serves requests
-        elapsed = [None, None]                # (fleet state, its robots' elapsed s): one computation per step
         elog = EventLog(out / "events.jsonl")
         pool = OperatorPool(cfg.operators)
         pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
@@ -304,10 +303,6 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings) -> d
             if isinstance(e, S.Iterated):
                 elog.write("iteration", robot=r, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
                            planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), **e.breakdown)
-                if show_progress:
-                    if elapsed[0] is not run_.fs:
-                        elapsed[:] = [run_.fs, run_.fs.robots.elapsed()]
-                    person.progress(r, e.iteration, e.cost, float(elapsed[1][r]), order=o)
             elif isinstance(e, S.Ask):
                 elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
             elif isinstance(e, S.Execute):
@@ -333,7 +328,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings) -> d
         run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                        operator=operator, orders=first, pool=pool,
                        allocator=allocator,
-                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
+                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
+                       on_progress=person.progress if show_progress else None)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
         try:

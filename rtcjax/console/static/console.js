@@ -14,6 +14,9 @@
   const canvas = $("view");
   const ctx = canvas.getContext("2d");
 
+  // A row's fields (the server leaves out those that are null).
+  const ROW = { label: null, phase_s: 0, waiting: false, request: null, waiting_s: null, reason: null, message: null,
+                gain: null, last_action: null, order: null, iteration: null, cost: null, order_s: null };
   const GUARD_MS = 700;       // after the view switched by itself, clicks wait this long (a click meant for
                              // the robot just answered must not land on the next one)
   let state = null;          // {version, queue, allocator, allocator_text, phases, reports, robots: Map id → row}
@@ -141,7 +144,7 @@
       const now = performance.now();
       const fresh = !state || msg.full;
       if (fresh) state = { robots: new Map(), phases: msg.phases || [], reports: [] };
-      for (const r of msg.robots) { state.robots.set(r.robot, r); receivedAt.set(r.robot, now); }
+      for (const r of msg.robots) { state.robots.set(r.robot, { ...ROW, ...r }); receivedAt.set(r.robot, now); }
       state.version = msg.version;
       state.queue = msg.queue;
       state.allocator = msg.allocator;
