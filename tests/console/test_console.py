@@ -614,3 +614,55 @@ def test_labels_orientation_and_legend(console, ask, open_page):
         console.label(0, "")
     with pytest.raises(ValueError, match="label"):
         console.label(0, 3)
+
+
+def test_the_page_serves_the_queue_in_the_allocators_order_and_follows_it(browser, planner_loop):
+    from rtcjax.fleet.solve import highest_gain
+
+    with ConsoleOperator(port=0, allocator=highest_gain) as op:
+        futs = {}
+        for robot, gain, scene in ((0, 0.5, SCENE), (1, 4.0, OTHER), (2, 2.0, SCENE)):   # PGF bids
+            futs[robot] = asyncio.run_coroutine_threadsafe(
+                op.ask(HelpRequest(robot, scene, t_s=float(robot), gain=gain)), planner_loop)
+            wait_for(lambda: robot in op.state.waiting(), f"robot {robot} waiting")
+        ctx = browser.new_context(viewport={"width": 1280, "height": 720})
+        try:
+            page = ctx.new_page()
+            page.goto(op.url)
+            queue = "() => Array.from(document.querySelectorAll('#queue li'), li => Number(li.dataset.robot))"
+            page.wait_for_function(f"() => ({queue})().length === 3")
+            assert page.evaluate(queue) == [1, 2, 0]                            # the highest gain first
+            assert "highest predicted gain first" in page.inner_text("#queue-rule")
+            assert "gain 4" in page.inner_text("#queue li.head")
+            show(page, 1)                                                        # its head is shown
+            assert "#1 in the queue" in page.inner_text("#info")
+            # Answering the head moves the view to the next head; a click at once is held back, then goes through.
+            g1 = obj(OTHER, OTHER.goal)
+            click_world(page, g1.x, g1.y)
+            assert futs[1].result(5).action == HighLevelAction(OTHER.goal)
+            page.wait_for_selector("#view[data-robot='2']")
+            assert "next: robot 2" in message(page, "sent")
+            goal = obj(SCENE, SCENE.goal)
+            held = page.evaluate("""([x, y]) => {   // how long clicks are held back, and a click, in one task
+                const c = document.getElementById('view'), p = window.rtcWorldToCanvas(x, y), b = c.getBoundingClientRect();
+                const left = window.rtcGuardLeftMs();
+                c.dispatchEvent(new MouseEvent('click', {clientX: b.left + p.x, clientY: b.top + p.y, bubbles: true}));
+                return left; }""", [goal.x, goal.y])
+            if held > 0:   # the page switched < 0.7 s ago: the click is held back (nearly always, unless very slow)
+                assert "just came up" in message(page, "just came up")
+                time.sleep(0.2)
+                assert not futs[2].done()
+                page.wait_for_selector("#view[data-robot='2'][data-ready='true']")
+                click_world(page, goal.x, goal.y)
+            assert futs[2].result(5).action == HighLevelAction(SCENE.goal)
+            page.wait_for_selector("#view[data-robot='0']")
+            assert page.evaluate(queue) == [0]
+            # A robot picked in the robot list stays shown after its answer.
+            page.click("#robots li[data-robot='0']")
+            page.wait_for_selector("#view[data-robot='0'][data-ready='true']")
+            click_world(page, goal.x, goal.y)
+            assert futs[0].result(5).action == HighLevelAction(SCENE.goal)
+            page.wait_for_selector("#no-queue:not([hidden])")
+            assert page.get_attribute("#view", "data-robot") == "0"
+        finally:
+            ctx.close()

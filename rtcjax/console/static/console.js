@@ -41,6 +41,7 @@
     robots: sortedRows().map((r) => (scene && scene.robot === r.robot ? { ...r, scene: scene.scene } : r)),
   };
   window.rtcCurrentRobot = () => { const r = current(); return r ? r.robot : null; };
+  window.rtcGuardLeftMs = () => Math.max(0, GUARD_MS - (performance.now() - switchedAt));  // clicks held back this long
 
   function sortedRows() { return Array.from(state.robots.values()).sort((a, b) => a.robot - b.robot); }
   const row = (id) => (state ? state.robots.get(id) || null : null);
