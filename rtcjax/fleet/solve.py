@@ -87,8 +87,8 @@ def order_id(scene: Scene) -> int:
 
 # -- the help edge --------------------------------------------------------------------
 class _Pending:
-    def __init__(self, ask: S.Ask, snapshot: Scene, x, deadline: float, t0: float):
-        self.ask, self.snapshot, self.x, self.deadline, self.t0 = ask, snapshot, x, deadline, t0
+    def __init__(self, ask: S.Ask, snapshot: Scene, x, deadline: float, t0: float, t_s: float | None = None):
+        self.ask, self.snapshot, self.x, self.deadline, self.t0, self.t_s = ask, snapshot, x, deadline, t0, t_s
         self.future: concurrent.futures.Future | None = None
         self.human_s = 0.0
         self.inputs = self.failed = 0
@@ -142,8 +142,9 @@ class HelpDesk:
             self._loop.close()
             self._loop = None
 
-    def submit(self, ask: S.Ask, snapshot: Scene, x, remaining_s: float) -> None:
-        p = _Pending(ask, snapshot, x, remaining_s, self.clock())
+    def submit(self, ask: S.Ask, snapshot: Scene, x, remaining_s: float, t_s: float | None = None) -> None:
+        """Ask for help; ``t_s``: the robot's simulated time now (an allocator orders requests by it)."""
+        p = _Pending(ask, snapshot, x, remaining_s, self.clock(), t_s)
         self.pending[ask.robot] = p
         self._try(p)
 
@@ -157,7 +158,7 @@ class HelpDesk:
             self._answered(p, act, 0.0)
             return
         req = HelpRequest(self.robot_ids[r], p.snapshot, p.ask.reason, tuple(map(tuple, p.ask.plan.tolist())), p.message,
-                          order=self.orders[r])
+                          order=self.orders[r], t_s=p.t_s, gain=float(p.ask.gain))
         p.future = asyncio.run_coroutine_threadsafe(self.operator.ask(req), self._loop_())
 
     def _answered(self, p: _Pending, action, response_s: float) -> None:
@@ -268,13 +269,15 @@ class FleetRun:
     finished; each robot named gets the new scene (same layout) and starts afresh.
     ``on_effect(run, effect)`` hears every effect (event logs); ``pool`` books simulated
     operators' time (their answers then also cost the robot the time it queued);
-    ``base_s[r]``: where robot r's current order starts on its simulated timeline.
+    ``base_s[r]``: where robot r's current order starts on its simulated timeline;
+    ``on_progress(robot id, iteration, best total cost, order s so far, order id)`` hears every planner iteration
+    (a console's rows).
     """
 
     def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
                  world_real: str = "planar", mismatch: Mismatch | None = None, log=None, clock=time.perf_counter, bm=None,
                  operator=None, orders=None, robot_ids=None, on_update=None, on_finish=None, pool: OperatorPool | None = None,
-                 allocator=fcfs, on_effect=None, layout=None, gain=None):
+                 allocator=fcfs, on_effect=None, layout=None, gain=None, on_progress=None):
         from ..dynamics.rollout import default_backend
 
         scenes = list(scenes)
@@ -287,7 +290,7 @@ class FleetRun:
         R = self.bm.R
         self.orders = [order_id(s) for s in scenes] if orders is None else list(orders)
         self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
-        self.on_update, self.on_finish, self.on_effect = on_update, on_finish, on_effect
+        self.on_update, self.on_finish, self.on_effect, self.on_progress = on_update, on_finish, on_effect, on_progress
         self.pool, self.allocator = pool, allocator
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain)
         self.worlds = [self._world(r) for r in range(R)]
@@ -347,9 +350,13 @@ class FleetRun:
     def _handle(self, effects) -> dict:
         reports, fs, bm = {}, self.fs, self.bm
         executed = self._execute(effects)
+        elapsed = None
         for e in effects:
             if self.on_effect is not None:
                 self.on_effect(self, e)
+            if self.on_progress is not None and isinstance(e, S.Iterated):
+                elapsed = fs.robots.elapsed() if elapsed is None else elapsed
+                self.on_progress(self.robot_ids[e.robot], e.iteration, e.cost, float(elapsed[e.robot]), self.orders[e.robot])
             if isinstance(e, S.Execute):
                 rep = executed[e.robot]
                 reports[e.robot] = rep
@@ -362,7 +369,8 @@ class FleetRun:
                 r = e.robot
                 self.asked_at[r] = self.now_s(r)
                 self.asked_gain[r] = e.gain
-                self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r])
+                self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r],
+                                 self.asked_at[r])
             elif isinstance(e, S.Report):
                 self.desk.report(e.robot, e.action, e.outcome)
             elif isinstance(e, S.Iterated) and self.log:
@@ -468,6 +476,7 @@ def solve_fleet(
     on_update: Callable | None = None,
     on_finish: Callable | None = None,
     stats: dict | None = None,
+    on_progress: Callable | None = None,
 ) -> list[SolveResult]:
     """Plan and execute every scene of ``scenes`` as one fleet; one `SolveResult` per scene, in order.
 
@@ -479,10 +488,11 @@ def solve_fleet(
     ("planning", "waiting", "executing", "backing-off", "done", "failed") with
     the live scene and the plan's ee points (n+1, 2); ``on_finish(robot,
     result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
-    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``.
+    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``; ``on_progress`` hears every
+    planner iteration (see `FleetRun`).
     """
     run = FleetRun(scenes, cfg, backend, seed, world_noise, world_real, mismatch, log, clock, bm, operator, orders,
-                   robot_ids, on_update, on_finish)
+                   robot_ids, on_update, on_finish, on_progress=on_progress)
     try:
         return run.run()
     finally:

@@ -216,7 +216,7 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
 
 def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Callable[[str], None] | None = None,
                   progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter,
-                  person=None, part_s: float | None = None) -> dict:
+                  person=None, part_s: float | None = None, planner_settings: dict | None = None) -> dict:
     """Run (or resume) the warehouse ``cfg`` into the folder ``out``; returns the summary (also in summary.json).
 
     ``part_s``: stop after this many wall seconds (at the end of a fleet step) and write the summary of what is
@@ -224,8 +224,11 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     Long runs go in parts this way (a GPU call of at most 10 minutes each).
 
     ``person``: with ``cfg.operator == "console"``, the started `ConsoleOperator` (or any `Operator` that is not
-    simulated) who answers every robot's requests; the page shows each robot's phase and scene. A person's
-    times are measured wall time, never booked in simulated time.
+    simulated) who answers every robot's requests; the page shows each robot's phase, order, iteration, cost
+    and scene, and the queue in the allocator's order (if the person has ``update``, ``progress`` and
+    ``set_allocator``). A person's times are measured wall time, never booked in simulated time.
+    ``planner_settings``: more `PlannerConfig` settings (e.g. ``{"n_knots": 2}`` for a cheap test fleet); they
+    are not part of ``cfg`` (a resumed run must pass the same) and the summary records them.
     """
     if cfg.operator == "console" and person is None:
         raise WarehouseError("--operator console needs the console (rtc warehouse starts it)")
@@ -242,12 +245,12 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
     try:
-        return _run(cfg, out, resume, events, progress, clock, person, gain, part_s)
+        return _run(cfg, out, resume, events, progress, clock, person, gain, dict(planner_settings or {}), part_s)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain, part_s=None) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -267,15 +270,22 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, part_s=None) -
         first = [queue.pop(0) for _ in range(R)]
         scenes = [order_scene(cfg.preset, cfg.seed, i) for i in first]
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
-        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after})
+        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after, **settings})
+        allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None
         if planner.policy.answerer == "operator":
             operator = person if cfg.operator == "console" else SimulatedOperator(seed=cfg.seed, backend="native")
         on_update = None
+        show_progress = cfg.operator == "console" and hasattr(person, "progress")
         if cfg.operator == "console" and hasattr(person, "update"):
             def on_update(r, phase, scene, plan):
-                person.update(r, phase, scene, plan)
+                if show_progress:   # a console for fleets: the row names the order too
+                    person.update(r, phase, scene, plan, order=int(run.orders[r]))
+                else:
+                    person.update(r, phase, scene, plan)
+        if cfg.operator == "console" and hasattr(person, "set_allocator"):
+            person.set_allocator(allocator)   # the page's queue in the order this run serves requests
         elog = EventLog(out / "events.jsonl")
         pool = OperatorPool(cfg.operators)
         pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
@@ -321,8 +331,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, part_s=None) -
 
         run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                        operator=operator, orders=first, pool=pool,
-                       allocator=highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator],
-                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
+                       allocator=allocator,
+                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
+                       on_progress=person.progress if show_progress else None)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
         stop = None if part_s is None else (lambda: time.perf_counter() - t_wall >= part_s)
@@ -338,6 +349,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, part_s=None) -
     summary = summarise(cfg, events, wall, resumed=resume)
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"],
                    orders_last_part=summary["orders"] - len(finished), complete=summary["orders"] == cfg.orders)
+    if settings:
+        summary["planner_settings"] = {k: v if isinstance(v, (int, float, str, bool)) else repr(v) for k, v in settings.items()}
     from .report import write_report
 
     tmp = out / ".summary.json.tmp"
