@@ -1,0 +1,1 @@
+"""rtcjax.search: batched-propagation tree search (thesis ch. 3)."""

@@ -1,0 +1,138 @@
+"""What every batched tree search shares: one expansion step (B nodes, one propagation call), the
+search loop with its termination, and the `SearchResult`.
+
+A planner is a `select` hook: ``select(key, tree, it) -> (parents (B,) node ids, targets (B, 5)
+features or None, directed (bool))``; `search` owns the propagation, the tree, the goal test and
+the clock (as hydrax's base class owns the rollout). ``directed`` expansions draw ``m`` controls
+per node and keep the valid result nearest its target (OMPL's directed control sampler); the
+others draw one uniform control.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import jax
+import numpy as np
+
+from . import tree as T
+from .problem import ControlSampler, DirectedControlSampler, Problem, Status, Termination
+
+# Why a search failed (None: it did not)
+FAILURES = (None, "time", "tree-full", "iterations", "start-invalid")
+
+
+@dataclass
+class SearchResult:
+    """The outcome of one search. controls (T, 4) and states (T+1, nx) along the solution (the best
+    node's path on failure: ``goal_distance`` says how far it got); times are wall seconds."""
+
+    solved: bool
+    failure: str | None
+    controls: np.ndarray
+    states: np.ndarray
+    tree_size: int
+    propagations: int
+    iterations: int
+    planning_time_s: float
+    goal_distance: float
+    planner: str = ""
+    tree: T.Tree | None = field(default=None, repr=False)
+
+    def summary(self) -> dict:
+        return {"solved": self.solved, "failure": self.failure, "tree_size": self.tree_size, "propagations": self.propagations,
+                "iterations": self.iterations, "planning_time_s": self.planning_time_s, "goal_distance": self.goal_distance,
+                "solution_length": int(len(self.controls))}
+
+
+class Expansion:
+    """The outcome of one `expand`: ids (B,) new node per row (−1: none), progress (B,) bool the new
+    node is nearer the goal than its parent, solved node id or −1, overflowed."""
+
+    def __init__(self, ids, progress, solved_node, overflow):
+        self.ids, self.progress, self.solved_node, self.overflow = ids, progress, solved_node, overflow
+
+
+def expand(problem: Problem, tree: T.Tree, key, parents, targets=None, m: int = 1) -> tuple[T.Tree, Expansion]:
+    """Expand ``parents`` (B,) with one propagation call of B·m (state, control) pairs.
+
+    targets (B, 5) features: keep, per row, the valid outcome of m random controls nearest its
+    target; without targets m is 1 (a uniform control). Valid outcomes join the tree.
+    """
+    parents = np.asarray(parents, np.int64)
+    B = len(parents)
+    m = m if targets is not None else 1
+    if targets is not None:
+        u = DirectedControlSampler(problem.controls, m).candidates(key, B)          # (B, m, 4)
+    else:
+        u = ControlSampler(problem.controls).sample(key, B)[:, None]
+    x = np.repeat(tree.states[parents], m, axis=0)
+    out = problem.propagator(x, u.reshape(B * m, 4))
+    feats = problem.metric.features(problem.bm, out.states).reshape(B, m, -1)
+    valid = out.valid.reshape(B, m)
+    if targets is not None and m > 1:
+        d = np.asarray(problem.metric.distance(feats, np.asarray(targets)[:, None, :], np))
+        best = DirectedControlSampler.pick(d, valid)
+    else:
+        best = np.zeros(B, np.int64)
+    rows = np.arange(B)
+    pick = rows * m + best
+    keep = valid[rows, best]
+    gd = problem.goal.distance(out.robot[pick], out.objects[pick])
+    tree, ids, overflow = T.add(tree, out.states[pick], parents, u.reshape(B * m, 4)[pick], feats[rows, best], gd, keep)
+    sat = problem.goal.satisfied(out.robot[pick], out.objects[pick]) & (ids >= 0)
+    solved_node = int(ids[np.nonzero(sat)[0][np.argmin(gd[sat])]]) if sat.any() else -1
+    progress = (ids >= 0) & (gd < tree.goal_dist[parents])
+    return tree, Expansion(ids, progress, solved_node, overflow)
+
+
+def search(problem: Problem, select: Callable, capacity: int, key, term: Termination, m: int = 1, planner: str = "",
+           on_expand: Callable | None = None) -> SearchResult:
+    """Run a batched tree search until ``term`` or a solution; see the module doc for ``select``.
+
+    ``on_expand(tree, parents, expansion)`` lets a planner keep its own statistics (KPIECE's cells).
+    """
+    prop = problem.propagator
+    n0 = prop.count
+    t0 = problem.clock()
+    r0, o0 = problem.robot_objects(problem.start)
+    root_gd = float(problem.goal.distance(r0[None], o0[None])[0])
+    tree = T.empty(capacity, problem.start, problem.metric.features(problem.bm, problem.start), root_gd)
+    if not prop.check(problem.start[None])[0]:
+        return _result(problem, tree, -1, "start-invalid", 0, t0, n0, planner)
+    if problem.goal.satisfied(r0[None], o0[None])[0]:
+        return _result(problem, tree, 0, None, 0, t0, n0, planner)
+    it = 0
+    while True:
+        st = Status(problem.clock() - t0, False, it)
+        if term(st):
+            failure = "iterations" if _iter_only(term, st) else "time"
+            return _result(problem, tree, -1, failure, it, t0, n0, planner)
+        key, k_sel, k_exp = jax.random.split(key, 3)
+        parents, targets, directed = select(k_sel, tree, it)
+        tree, ex = expand(problem, tree, k_exp, parents, targets if directed else None, m)
+        it += 1
+        if on_expand is not None:
+            on_expand(tree, np.asarray(parents), ex)
+        if ex.solved_node >= 0:
+            return _result(problem, tree, ex.solved_node, None, it, t0, n0, planner)
+        if ex.overflow or tree.full:
+            return _result(problem, tree, -1, "tree-full", it, t0, n0, planner)
+
+
+def _iter_only(term: Termination, st: Status) -> bool:
+    """True when ``term`` stops at ``st`` even with no time elapsed (an iteration cap, not the clock)."""
+    return term(st._replace(elapsed_s=0.0))
+
+
+def _result(problem: Problem, tree: T.Tree, node: int, failure, it: int, t0: float, n0: int, planner: str) -> SearchResult:
+    solved = node >= 0 and failure is None
+    if not solved:
+        node = int(np.argmin(tree.goal_dist[: tree.size]))
+    controls, states = T.path(tree, node)
+    return SearchResult(solved, failure, controls, states, tree.size, problem.propagator.count - n0, it,
+                        problem.clock() - t0, float(tree.goal_dist[node]), planner, tree)
+
+
+__all__ = ["FAILURES", "SearchResult", "Expansion", "expand", "search"]
