@@ -88,17 +88,29 @@ def expand(problem: Problem, tree: T.Tree, key, parents, targets=None, m: int = 
 
 
 def search(problem: Problem, select: Callable, capacity: int, key, term: Termination, m: int = 1, planner: str = "",
-           on_expand: Callable | None = None) -> SearchResult:
+           on_expand: Callable | None = None, warm_up: bool = True) -> SearchResult:
     """Run a batched tree search until ``term`` or a solution; see the module doc for ``select``.
 
     ``on_expand(tree, parents, expansion)`` lets a planner keep its own statistics (KPIECE's cells).
+    ``warm_up``: run one uncounted iteration on a scratch tree first (compiles; its propagations
+    are not counted and its time is not planning time).
     """
     prop = problem.propagator
-    n0 = prop.count
-    t0 = problem.clock()
     r0, o0 = problem.robot_objects(problem.start)
     root_gd = float(problem.goal.distance(r0[None], o0[None])[0])
-    tree = T.empty(capacity, problem.start, problem.metric.features(problem.bm, problem.start), root_gd)
+
+    def fresh():
+        return T.empty(capacity, problem.start, problem.metric.features(problem.bm, problem.start), root_gd)
+
+    if warm_up:   # one throwaway iteration compiles the JAX parts of this shape before the clock starts
+        n_warm = prop.count
+        k_sel, k_exp = jax.random.split(jax.random.key(0))
+        parents, targets, directed = select(k_sel, fresh(), 0)
+        expand(problem, fresh(), k_exp, parents, targets if directed else None, m)
+        prop.count = n_warm
+    n0 = prop.count
+    t0 = problem.clock()
+    tree = fresh()
     if not prop.check(problem.start[None])[0]:
         return _result(problem, tree, -1, "start-invalid", 0, t0, n0, planner)
     if problem.goal.satisfied(r0[None], o0[None])[0]:

@@ -49,16 +49,8 @@ def selector(problem: Problem, cfg: RRTConfig):
     return select
 
 
-def warm_up(problem: Problem, capacity: int, batch: int) -> None:
-    """Compile the nearest-neighbour query for (capacity, batch) before the clock starts."""
-    x = problem.start
-    t = T.empty(capacity, x, problem.metric.features(problem.bm, x), 0.0)
-    T.nearest(t, np.zeros((batch, t.features.shape[1])), problem.metric)
-
-
 def plan(problem: Problem, cfg: RRTConfig, key, term: Termination) -> SearchResult:
     """Search until ``term`` or a solution; identical keys give identical trees."""
-    warm_up(problem, cfg.capacity, cfg.batch)
     return search(problem, selector(problem, cfg), cfg.capacity, key, term, cfg.m, "rrt")
 
 
