@@ -64,7 +64,8 @@ def expand(problem: Problem, tree: T.Tree, key, parents, targets=None, m: int = 
     B = len(parents)
     m = m if targets is not None else 1
     if targets is not None:
-        u = DirectedControlSampler(problem.controls, m).candidates(key, B)          # (B, m, 4)
+        u = DirectedControlSampler(problem.controls, m).candidates(key, B, tree.features[parents], targets,
+                                                                   problem.propagator.duration)   # (B, m, 4)
     else:
         u = ControlSampler(problem.controls).sample(key, B)[:, None]
     x = np.repeat(tree.states[parents], m, axis=0)

@@ -80,14 +80,21 @@ class DirectedControlSampler:
 
     space: ControlSpace
     m: int = 4
+    steer: bool = True    # candidate 0 is the clipped control that would reach the target in free space
 
     def __post_init__(self):
         if self.m < 1:
             raise ValueError(f"directed control sampler: m must be at least 1, got {self.m}")
 
-    def candidates(self, key, B: int) -> np.ndarray:
-        """(B, m, 4) random controls."""
-        return ControlSampler(self.space).sample(key, B * self.m).reshape(B, self.m, 4)
+    def candidates(self, key, B: int, start=None, target=None, duration: float = 1.0) -> np.ndarray:
+        """(B, m, 4) random controls; with ``steer`` and start/target features (B, 5), the first one
+        is the free-space steering control (Δx/T, Δy/T, Δyaw/T), clipped to the box."""
+        u = ControlSampler(self.space).sample(key, B * self.m).reshape(B, self.m, 4)
+        if self.steer and start is not None and target is not None:
+            a, b = np.asarray(start, float), np.asarray(target, float)
+            v = np.stack([b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], wrap_angle(b[:, 2] - a[:, 2])], -1) / duration
+            u[:, 0] = self.space.clip(np.concatenate([v, np.zeros((B, 1))], -1))
+        return u
 
     @staticmethod
     def pick(dist, valid) -> np.ndarray:

@@ -11,6 +11,7 @@ unused ones masked — so a search compiles once per capacity.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import NamedTuple
 
@@ -99,7 +100,7 @@ def _nearest_fn(metric: Metric):
 
 def nearest(tree: Tree, queries, metric: Metric) -> np.ndarray:
     """(B,) id of the tree node nearest each query feature (B, 5) under ``metric`` (one JAX call)."""
-    fn = _nearest_fn(metric)
+    fn = _nearest_fn(dataclasses.replace(metric, slot=-1))   # the slot only shapes the features: one compile
     return np.asarray(fn(jnp.asarray(tree.features, jnp.float32), jnp.int32(tree.size), jnp.asarray(queries, jnp.float32)))
 
 

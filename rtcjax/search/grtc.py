@@ -1,0 +1,290 @@
+"""Guided reaching through clutter (thesis Algorithm 1) over the batched tree searches, and the
+unguided kinodynamic baselines, each executed in a `World`.
+
+GRTC: a high-level action (object, x, y) from an action source → two approach states near the
+object (`approach_states`, Fig. 3.3) → plan to either (``t_pushing`` s) → plan, from the approach
+state reached, the push of the object into its target region (tolerance 0.1 m, ``t_pushing`` s)
+→ execute both → the next action, until the action names the goal → plan the reach until
+``t_overall``, execute it. A failed plan (or an action the scene refuses, `validate_action`)
+goes back for the next action.
+
+Action sources: the straight-line heuristic (`HeuristicSource`, GRTC-Heuristic) and an
+`Operator` (`OperatorSource`, GRTC-HITL: a `SimulatedOperator` or a person), asked with the
+same `HelpRequest` and validated as in OR-HITL.
+
+Time: ``t_overall`` counts planning (wall) and guidance time (a simulated operator's simulated
+response times; the heuristic's wall time); execution is simulated and reported apart
+(thesis §3.5.2: the human-interaction time is inside the overall limit).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import jax
+import numpy as np
+
+from ..dynamics import make_batch_model
+from ..dynamics.world import World
+from ..human.operator import HelpRequest
+from ..optim.initial import base_for_ee
+from ..optim.subgoal import ActionError, HighLevelAction, validate_action
+from ..scene.se2 import wrap_angle
+from ..scene.spec import Scene
+from . import kpiece, rrt
+from . import problem as P
+from .expand import SearchResult
+from .space import Propagator, search_model
+
+APPROACH_OFFSET = 0.055   # m: the end-effector this far from the object's enclosing circle (Fig. 3.3)
+
+
+def approach_states(obj_xy, radius: float, target_xy, yaw_now: float = 0.0, offset: float = APPROACH_OFFSET) -> np.ndarray:
+    """(2, 3) gripper base poses of the approach states x_a1, x_a2 (thesis Fig. 3.3).
+
+    Both put the end-effector ``radius + offset`` behind the object centre on the target → object
+    line (radius: the object's minimum enclosing circle); x_a1 turned 90° to the push direction
+    (a sideways push, the gripper's side leading), x_a2 facing it (a forward push). Of the two
+    90° turns, x_a1 takes the one nearer the gripper's current yaw ``yaw_now`` (rad).
+    """
+    o, t = np.asarray(obj_xy, float), np.asarray(target_xy, float)
+    line = t - o
+    n = float(np.hypot(*line))
+    d = line / n if n > 1e-9 else np.array([1.0, 0.0])
+    yaw = math.atan2(d[1], d[0])
+    ee = o - (radius + offset) * d
+    forward = base_for_ee(ee, yaw)
+    sides = [base_for_ee(ee, yaw + s * math.pi / 2) for s in (1.0, -1.0)]
+    side = min(sides, key=lambda p: abs(wrap_angle(p[2] - yaw_now, math)))
+    return np.stack([side, forward])
+
+
+# -- action sources -------------------------------------------------------------------------
+class ActionSource(Protocol):
+    label: str   # "heuristic" | "simulated" | "person"
+
+    def next(self, scene: Scene, x, message: str | None) -> tuple[HighLevelAction, float]:
+        """The next high-level action for the state x (nx,) of ``scene`` (its poses), and the seconds it took."""
+        ...
+
+
+@dataclass
+class HeuristicSource:
+    """GRTC-Heuristic: the straight-line heuristic's action (`rtcjax.optim.heuristic`); its time is wall time."""
+
+    rng: np.random.Generator
+    backend: str = "native"
+    label: str = "heuristic"
+
+    def next(self, scene, x, message):
+        from ..optim.heuristic import straight_line_action
+
+        t0 = time.perf_counter()
+        act = straight_line_action(scene, make_batch_model(scene), x, self.rng, self.backend)
+        return act, time.perf_counter() - t0
+
+
+@dataclass
+class OperatorSource:
+    """GRTC-HITL: an `Operator` answers a `HelpRequest` (as in OR-HITL); its reported response time counts."""
+
+    operator: object
+    order: int = 0
+    robot: int = 0
+
+    @property
+    def label(self) -> str:
+        return "simulated" if self.operator.simulated else "person"
+
+    def next(self, scene, x, message):
+        req = HelpRequest(self.robot, scene, "retry" if message else "local-minimum", (), message, order=self.order)
+        ans = asyncio.run(self.operator.ask(req))
+        return ans.action, float(ans.response_s)
+
+
+# -- configuration --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GRTCConfig:
+    """Thesis ch. 3 values, with the batch sizes of a CPU run."""
+
+    t_overall: float = 300.0           # s: planning + guidance
+    t_pushing: float = 10.0            # s: each approach and push plan
+    push_tol: float = 0.1              # m: target region
+    approach_tol_xy: float = 0.03      # m
+    approach_tol_yaw: float = 0.2      # rad
+    planner: str = "rrt"               # low-level planner: rrt | kpiece
+    reach: rrt.RRTConfig = rrt.RRTConfig(batch=64, m=4, capacity=16384, goal_bias=0.1)
+    push: rrt.RRTConfig = rrt.RRTConfig(batch=32, m=4, capacity=4096, goal_bias=0.5)
+    kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=256, capacity=16384)
+    max_actions: int = 1000            # proposed actions before giving up
+
+
+@dataclass
+class Outcome:
+    """What a run did. Times in seconds; frames for rendering: robot poses (T, 3), object poses
+    (T, n_scene, 3), openings (T,), the executed controls (T−1, 4)."""
+
+    success: bool = False
+    failure: str | None = None          # None | "planning" | "timeout" | "execution" | "unstable"
+    planning_time_s: float = 0.0
+    guidance_time_s: float = 0.0
+    execution_time_s: float = 0.0
+    tree_nodes: int = 0
+    propagations: int = 0
+    searches: int = 0
+    actions: int = 0                     # proposed high-level actions
+    successful_actions: int = 0          # pushes planned and executed
+    failed_actions: int = 0              # refused or not planned
+    robot_poses: list = field(default_factory=list)
+    object_poses: list = field(default_factory=list)
+    openings: list = field(default_factory=list)
+    controls: list = field(default_factory=list)
+    log: list = field(default_factory=list)
+
+
+class Runner:
+    """One problem: the search model, propagator, the World, the clock and the bookkeeping."""
+
+    def __init__(self, scene: Scene, cfg: GRTCConfig, key, backend: str = "native", world_noise: float = 0.0,
+                 seed: int = 0, clock: Callable[[], float] = time.perf_counter, log: Callable | None = None):
+        self.scene, self.cfg, self.key, self.clock, self.echo = scene, cfg, key, clock, log
+        self.bm = search_model(scene)
+        self.prop = Propagator(self.bm, backend)
+        self.world = World(self.bm, noise_std=world_noise, seed=seed)
+        self.out = Outcome()
+        self.x = self.world.observe()
+        self._frame(self.x, 0.0)
+
+    # -- bookkeeping ----------------------------------------------------------------------
+    def _frame(self, x, opening: float) -> None:
+        bm = self.bm
+        self.out.robot_poses.append(bm.robot_pose(x).tolist())
+        self.out.object_poses.append(bm.object_poses(x)[bm.slots[0]].tolist())
+        self.out.openings.append(float(opening))
+
+    def note(self, line: str) -> None:
+        self.out.log.append(line)
+        if self.echo is not None:
+            self.echo(line)
+
+    def spent(self) -> float:
+        return self.out.planning_time_s + self.out.guidance_time_s
+
+    def left(self) -> float:
+        return self.cfg.t_overall - self.spent()
+
+    # -- planning and execution -----------------------------------------------------------
+    def plan(self, problem: P.Problem, limit_s: float, kind: str) -> SearchResult:
+        """One search of at most ``limit_s`` s with the configured low-level planner."""
+        self.key, k = jax.random.split(self.key)
+        term = P.any_of(P.time_limit(max(limit_s, 1e-3)), P.solved())
+        if self.cfg.planner == "kpiece":
+            cfg = self.cfg.kpiece
+            if kind != "reach":
+                cfg = kpiece.KPIECEConfig(**{**cfg.__dict__, "goal_bias": max(cfg.goal_bias, 0.5)})
+            res = kpiece.plan(problem, cfg, k, term)
+        else:
+            res = rrt.plan(problem, self.cfg.reach if kind == "reach" else self.cfg.push, k, term)
+        o = self.out
+        o.planning_time_s += res.planning_time_s
+        o.tree_nodes += res.tree_size
+        o.propagations += res.propagations
+        o.searches += 1
+        self.note(f"{kind}: {'solved' if res.solved else 'failed (' + str(res.failure) + ')'} in {res.planning_time_s:.2f} s, "
+                  f"{res.tree_size} nodes, {res.propagations} propagations, {len(res.controls)} controls")
+        return res
+
+    def execute(self, controls) -> bool:
+        """Execute ``controls`` (T, 4) in the World; False if it went unstable."""
+        for u in np.asarray(controls):
+            rep = self.world.step(u)
+            self.out.execution_time_s += self.bm.knot_dt
+            self.out.controls.append(np.asarray(u, float).tolist())
+            self._frame(rep.x, float(u[3]))
+            self.x = rep.x
+            if rep.unstable:
+                self.out.failure = "unstable"
+                return False
+        return True
+
+    def snapshot(self) -> Scene:
+        return self.world.snapshot()
+
+    def reached(self) -> bool:
+        bm = self.bm
+        g = P.ReachGoal(int(bm.goal_slot[0]))
+        return bool(g.satisfied(bm.robot_pose(self.x)[None], bm.object_poses(self.x)[None])[0])
+
+    def reach(self) -> Outcome:
+        """Plan the reach until the overall limit, execute it, judge it in the World."""
+        o = self.out
+        if self.left() <= 0:
+            o.failure = "timeout"
+            return o
+        res = self.plan(P.reach_problem(self.prop, self.x), self.left(), "reach")
+        if not res.solved:
+            o.failure = "timeout" if res.failure == "time" else "planning"
+            return o
+        if not self.execute(res.controls):
+            return o
+        o.success = self.reached()
+        o.failure = None if o.success else "execution"
+        return o
+
+
+def solve_unguided(scene: Scene, cfg: GRTCConfig, key, **kw) -> Outcome:
+    """RRT or KPIECE (``cfg.planner``) straight to the goal region, then execute (thesis ch. 3 baselines)."""
+    return Runner(scene, cfg, key, **kw).reach()
+
+
+def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -> Outcome:
+    """Algorithm 1 with ``source`` giving the high-level actions; see the module doc."""
+    run = Runner(scene, cfg, key, **kw)
+    o, bm = run.out, run.bm
+    message = None
+    while run.left() > 0 and o.actions < cfg.max_actions:
+        snap = run.snapshot()
+        act, took = source.next(snap, run.x, message)
+        o.guidance_time_s += took
+        o.actions += 1
+        try:
+            act = validate_action(snap, act)
+        except ActionError as e:
+            o.failed_actions += 1
+            message = f"rejected: {e}"
+            run.note(f"action {o.actions}: {message}")
+            continue
+        if act.is_reach(snap):
+            run.note(f"action {o.actions}: reach the goal")
+            return run.reach()
+        i = snap.names.index(act.object)
+        obj = snap.objects[i]
+        slot = int(bm.slots[0][i])
+        run.note(f"action {o.actions}: push {act.object} to ({act.x:.3f}, {act.y:.3f})")
+        poses = approach_states((obj.x, obj.y), obj.radius, (act.x, act.y), float(bm.robot_pose(run.x)[2]))
+        a = run.plan(P.pose_problem(run.prop, run.x, poses, cfg.approach_tol_xy, cfg.approach_tol_yaw),
+                     min(cfg.t_pushing, run.left()), "approach")
+        if not a.solved:
+            o.failed_actions += 1
+            message = f"could not plan the approach to {act.object}"
+            continue
+        b = run.plan(P.push_problem(run.prop, a.states[-1], slot, (act.x, act.y), cfg.push_tol),
+                     min(cfg.t_pushing, run.left()), "push")
+        if not b.solved:
+            o.failed_actions += 1
+            message = f"could not plan the push of {act.object}"
+            continue
+        if not run.execute(np.concatenate([a.controls, b.controls])):
+            return o
+        o.successful_actions += 1
+        message = None
+    o.failure = "timeout"
+    return o
+
+
+__all__ = ["APPROACH_OFFSET", "approach_states", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "Outcome",
+           "Runner", "solve_unguided", "solve_grtc"]

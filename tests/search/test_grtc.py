@@ -1,0 +1,87 @@
+"""GRTC (thesis Algorithm 1): approach states (Fig. 3.3), a planned push, refused actions, the operator source."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+import pytest
+
+from rtcjax.dynamics.world import World
+from rtcjax.human.simulated import SimulatedOperator
+from rtcjax.optim.subgoal import HighLevelAction, validate_action
+from rtcjax.scene.gripper import ee_point
+from rtcjax.search import grtc, rrt
+from rtcjax.search import problem as P
+from rtcjax.search.space import Propagator, full_state, search_model
+
+from .test_search import OPEN, box, cyl, scene
+
+SMALL = grtc.GRTCConfig(t_overall=60.0, t_pushing=30.0, reach=rrt.RRTConfig(batch=16, m=4, capacity=512, goal_bias=0.1),
+                        push=rrt.RRTConfig(batch=16, m=4, capacity=512, goal_bias=0.5))
+
+
+def test_approach_states_are_where_fig_3_3_puts_them():
+    obj, r, target = np.array([1.50, 0.0]), 0.03, np.array([1.50, 0.20])       # push along +y
+    side, forward = grtc.approach_states(obj, r, target, yaw_now=0.1)
+    for pose in (side, forward):
+        ee = ee_point(pose)
+        assert np.hypot(*(ee - obj)) == pytest.approx(r + 0.055, abs=1e-9)     # 0.055 m from the enclosing circle
+        assert np.allclose(ee, [1.50, -0.085], atol=1e-9)                      # behind the object, on the target line
+    assert forward[2] == pytest.approx(math.pi / 2)                            # facing the push direction
+    assert side[2] == pytest.approx(0.0)                                       # at 90°, the turn nearer the gripper's yaw
+    assert grtc.approach_states(obj, r, target, yaw_now=3.0)[0][2] == pytest.approx(math.pi)
+
+
+@dataclass
+class Scripted:
+    """An action source that plays a fixed list (here: the part of GRTC under test is the loop, not the source)."""
+
+    actions: list
+    label: str = "scripted"
+
+    def next(self, scene, x, message):
+        self.seen = getattr(self, "seen", []) + [message]
+        return self.actions.pop(0), 0.5
+
+
+def test_invalid_actions_are_refused_and_the_reach_follows():
+    src = Scripted([HighLevelAction("o1", 2.5, 0.0), HighLevelAction("wall_left", 1.3, 0.0), HighLevelAction("goal")])
+    out = grtc.solve_grtc(OPEN, src, SMALL, jax.random.key(0))
+    assert out.actions == 3 and out.failed_actions == 2 and out.successful_actions == 0
+    assert src.seen[0] is None and "outside the shelf" in src.seen[1] and "static obstacle" in src.seen[2]
+    assert out.guidance_time_s == pytest.approx(1.5)
+    assert out.success and out.failure is None, out.log
+    assert len(out.robot_poses) == len(out.controls) + 1 and out.execution_time_s == len(out.controls) * 1.0
+
+
+def test_a_push_plan_moves_the_named_object_into_its_region():
+    sc = scene([cyl("goal", 1.72, 0.20), cyl("o1", 1.40, -0.05), box("b", 1.70, -0.20, (0.04, 0.07, 0.05), 10.0)])
+    bm = search_model(sc)
+    target = (1.40, 0.12)
+    poses = grtc.approach_states((1.40, -0.05), 0.03, target, yaw_now=0.0)
+    slot = int(bm.slots[0][1])
+    start = full_state(bm, robot=poses[1])                                   # at the forward approach state
+    pr = P.push_problem(Propagator(bm), start, slot, target, tol=0.1)
+    res = rrt.plan(pr, SMALL.push, jax.random.key(2), P.any_of(P.time_limit(60.0), P.solved()))
+    assert res.solved, res.summary()
+    w = World(bm)
+    w.data.qpos[:] = start[: bm.nq]
+    for u in res.controls:
+        rep = w.step(u)
+    o = bm.object_poses(rep.x)[slot]
+    assert np.hypot(o[0] - target[0], o[1] - target[1]) <= 0.1
+    assert np.hypot(o[0] - 1.40, o[1] + 0.05) > 0.05                        # it moved
+    assert np.abs(res.controls[:, :3]).max() <= 0.1 + 1e-12 and np.all(res.controls[:, 3] == 0.0)
+
+
+def test_the_operator_source_asks_as_or_hitl_does():
+    op = SimulatedOperator(seed=1)
+    src = grtc.OperatorSource(op, order=7)
+    bm = search_model(OPEN)
+    act, took = src.next(OPEN, bm.initial_state()[0], None)
+    assert src.label == "simulated" and took > 0
+    assert validate_action(OPEN, act) == act
+    assert act.is_reach(OPEN)                                                 # nothing blocks the straight reach here
