@@ -54,7 +54,8 @@ def parse_mismatch(text: str | None):
 
 def solve_cmd(
     paths: list[Path] = typer.Argument(..., help="scene JSON files: one robot each, all planned as one fleet"),
-    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
+    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic; "
+                                "tree search (thesis ch. 3): rrt, kpiece, grtc-heuristic, grtc-hitl, namo"),
     operator: str = typer.Option("simulated", help="who answers the OR-HITL planners: simulated or console (a person, in a browser)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
@@ -64,7 +65,9 @@ def solve_cmd(
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s, thesis: 0.02); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar (the planner's model) or 3d (free joints on a floor)"),
     mismatch: Optional[str] = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8 (scales)"),
-    time_limit: float = typer.Option(180.0, help="seconds per scene: planning (wall) + human + execution (simulated)"),
+    time_limit: float = typer.Option(180.0, help="seconds per scene: planning (wall) + human + execution (simulated); "
+                                     "tree search: planning + guidance (T_overall)"),
+    low_level: str = typer.Option("rrt", help="grtc-heuristic, grtc-hitl, namo: the searches' planner, rrt (thesis) or kpiece"),
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
@@ -82,9 +85,10 @@ def solve_cmd(
     from ..optim.costs import CostConfig
     from ..optim.planners import load
     from ..optim.trajopt import OptConfig
+    from ..search import SEARCH_PLANNERS
 
-    if planner not in PLANNERS:
-        _fail(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
+    if planner not in PLANNERS and planner not in SEARCH_PLANNERS:
+        _fail(f"unknown planner {planner!r}; choose one of {', '.join((*PLANNERS, *SEARCH_PLANNERS))}")
     if planner == "pgf":
         _fail("planner pgf allocates an operator over a fleet: use rtc warehouse --planner pgf --predictor DIR")
     _check_backend(backend)
@@ -120,6 +124,10 @@ def solve_cmd(
     if out is not None and len(set(stems)) != len(stems):
         dup = next(s for s in stems if stems.count(s) > 1)
         _fail(f"--out: two scenes share the file stem {dup!r}; their results would overwrite each other")
+    if low_level not in ("rrt", "kpiece"):
+        _fail(f"--low-level must be rrt or kpiece, got {low_level!r}")
+    if planner == "grtc-hitl" and operator != "simulated":
+        _fail("planner grtc-hitl takes --operator simulated (the console serves the OR-HITL planners)")
     mm = parse_mismatch(mismatch)
     _writable_file(json_out, "--json")
     _writable_file(render, "--render")
@@ -130,6 +138,9 @@ def solve_cmd(
             _fail(f"--out: cannot make the folder {str(out)!r} ({e.strerror or e})")
         _writable_file(out / "summary.json", "--out")
     scenes = [_load_scene(p) for p in paths]
+    if planner in SEARCH_PLANNERS:
+        return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
+                             json_out, out, render)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -207,6 +218,56 @@ def solve_cmd(
         raise typer.Exit(1)
 
 
+def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
+                  json_out, out, render) -> None:
+    """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs."""
+    import time
+    from types import SimpleNamespace
+
+    from ..fleet.search_solve import solve_search
+
+    op = None
+    if planner == "grtc-hitl":
+        from ..human.simulated import SimulatedOperator
+
+        op = SimulatedOperator(seed=seed, poor=poor, backend="native")
+        typer.echo("operator: simulated (not a person)")
+    one = len(scenes) == 1
+    log = None if quiet or not one else (lambda line: typer.echo(line))
+    t0 = time.perf_counter()
+    results = []
+    for p, sc in zip(paths, scenes):
+        res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
+                           world_real=world, mismatch=mm)
+        results.append(res)
+        verdict = "success" if res.success else f"failure ({res.failure})"
+        typer.echo(("" if one else f"{p.name}: ")
+                   + f"{verdict}: planning {res.planning_time_s:.2f} s (wall), execution {res.execution_time_s:.2f} s (simulated), "
+                   f"{res.searches} searches, {res.iterations} iterations, {res.tree_nodes} tree nodes, {res.propagations} propagations"
+                   + (f"; guidance {res.guidance_time_s:.1f} s ({res.operator}), {res.human_inputs} actions, "
+                      f"{res.successful_actions} pushed, {res.failed_inputs} failed" if res.operator else ""))
+    wall = time.perf_counter() - t0
+    solved = sum(bool(r.success) for r in results)
+    if not one:
+        typer.echo(f"{solved}/{len(scenes)} solved in {wall:.1f} s of wall time (one after another, backend {results[0].backend})")
+    if json_out is not None:
+        with _output(json_out) as tmp:
+            tmp.write_text(json.dumps(results[0].to_json(), indent=1))
+        typer.echo(f"wrote {json_out}")
+    if out is not None:
+        for p, res in zip(paths, results):
+            with _output(out / f"{p.stem}.json") as tmp:
+                tmp.write_text(json.dumps({"scene": str(p), **res.to_json()}, indent=1))
+        cfg = SimpleNamespace(planner=planner, time_limit=time_limit)
+        with _output(out / "summary.json") as tmp:
+            tmp.write_text(json.dumps(summary(paths, results, cfg, wall, seed), indent=1))
+        typer.echo(f"wrote {len(results)} results and summary.json to {out}")
+    if render is not None:
+        _render(scenes[0], results[0], render, planner, results[0].control_duration_s)
+    if solved < len(scenes):
+        raise typer.Exit(1)
+
+
 def summary(paths, results, cfg, wall_s: float, seed: int) -> dict:
     """The run in one dict: counts, failures by kind, times, one row per scene."""
     import statistics
@@ -231,15 +292,18 @@ def summary(paths, results, cfg, wall_s: float, seed: int) -> dict:
     }
 
 
-def _render(scene, res, render: Path, planner: str) -> None:
+def _render(scene, res, render: Path, planner: str, knot_dt: float | None = None) -> None:
+    """The executed motion: knots ``knot_dt`` s apart (None: the trajectory planners' knot)."""
     import numpy as np
 
+    from ..scene.controls import KNOT_DT
     from ..scene.render import render_frames_gif, render_scene
 
     verdict = "success" if res.success else f"failure ({res.failure})"
     with _output(render) as tmp:
         if render.suffix.lower() == ".gif":
-            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp, title=planner, outcome=verdict)
+            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp, knot_dt=knot_dt or KNOT_DT,
+                              title=planner, outcome=verdict)
         else:
             render_scene(scene, path=tmp, robot_pose=res.robot_poses[-1], object_poses=np.asarray(res.object_poses[-1]),
                          opening=res.openings[-1], trail=np.asarray(res.robot_poses), title=f"{planner}: {verdict}")

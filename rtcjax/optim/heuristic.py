@@ -25,16 +25,21 @@ NEAR = 0.30           # m: first sampling window around the blocker
 CLEARANCE = 0.01      # m: gap kept to other objects and walls at the new place
 
 
-def swept_volume(scene: Scene, pose, goal_xy, samples: int = 24) -> list[Rect]:
-    """Gripper footprints (closed, then open) along the straight reach from ``pose`` to the goal."""
-    end = initial.reach_goal_pose(pose, goal_xy)
+def swept_path(pose, end, samples: int = 24, open_from: float = 0.5) -> list[Rect]:
+    """Gripper footprints along the straight line from base pose ``pose`` to ``end`` (yaw the shorter
+    way round), closed before the fraction ``open_from`` of the way and open after it."""
     out = []
     for t in np.linspace(0.0, 1.0, samples):
         yaw = pose[2] + t * wrap_angle(end[2] - pose[2], math)
         x = pose[0] + t * (end[0] - pose[0])
         y = pose[1] + t * (end[1] - pose[1])
-        out += G.footprint(x, y, yaw, opening=1.0 if t >= 0.5 else 0.0)
+        out += G.footprint(x, y, yaw, opening=1.0 if t >= open_from else 0.0)
     return out
+
+
+def swept_volume(scene: Scene, pose, goal_xy, samples: int = 24) -> list[Rect]:
+    """Gripper footprints (closed, then open) along the straight reach from ``pose`` to the goal."""
+    return swept_path(pose, initial.reach_goal_pose(pose, goal_xy), samples)
 
 
 def first_blocker(bm, x0, backend: str = "native") -> int | None:
@@ -112,5 +117,5 @@ def candidate_actions(scene: Scene, bm, x0, rng: np.random.Generator, count: int
     return acts
 
 
-__all__ = ["swept_volume", "first_blocker", "place_outside", "straight_line_action", "candidate_actions"]
+__all__ = ["swept_path", "swept_volume", "first_blocker", "place_outside", "straight_line_action", "candidate_actions"]
 

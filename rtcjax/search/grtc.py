@@ -67,8 +67,9 @@ def approach_states(obj_xy, radius: float, target_xy, yaw_now: float = 0.0, offs
 class ActionSource(Protocol):
     label: str   # "heuristic" | "simulated" | "person"
 
-    def next(self, scene: Scene, x, message: str | None) -> tuple[HighLevelAction, float]:
-        """The next high-level action for the state x (nx,) of ``scene`` (its poses), and the seconds it took."""
+    def next(self, scene: Scene, x, message: str | None) -> tuple[HighLevelAction | None, float]:
+        """The next high-level action for the state x (nx,) of ``scene`` (its poses) and the seconds it took;
+        ``message`` says why the previous action failed (None: it did, or there was none). None: no action."""
         ...
 
 
@@ -129,13 +130,16 @@ class Outcome:
     (T, n_scene, 3), openings (T,), the executed controls (T−1, 4)."""
 
     success: bool = False
-    failure: str | None = None          # None | "planning" | "timeout" | "execution" | "unstable"
+    failure: str | None = None          # None | "optimisation" (a search ended unsolved before the limit:
+                                        # a full tree) | "timeout" | "execution" (the world missed the goal) | "unstable"
     planning_time_s: float = 0.0
     guidance_time_s: float = 0.0
     execution_time_s: float = 0.0
     tree_nodes: int = 0
     propagations: int = 0
     searches: int = 0
+    iterations: int = 0                  # search iterations (batched expansions), all searches
+    control_duration_s: float = 1.0
     actions: int = 0                     # proposed high-level actions
     successful_actions: int = 0          # pushes planned and executed
     failed_actions: int = 0              # refused or not planned
@@ -150,12 +154,13 @@ class Runner:
     """One problem: the search model, propagator, the World, the clock and the bookkeeping."""
 
     def __init__(self, scene: Scene, cfg: GRTCConfig, key, backend: str = "native", world_noise: float = 0.0,
-                 seed: int = 0, clock: Callable[[], float] = time.perf_counter, log: Callable | None = None):
+                 seed=0, clock: Callable[[], float] = time.perf_counter, log: Callable | None = None,
+                 world_real: str = "planar", mismatch=None):
         self.scene, self.cfg, self.key, self.clock, self.echo = scene, cfg, key, clock, log
         self.bm = search_model(scene)
         self.prop = Propagator(self.bm, backend)
-        self.world = World(self.bm, noise_std=world_noise, seed=seed)
-        self.out = Outcome()
+        self.world = World(self.bm, noise_std=world_noise, seed=seed, real=world_real, mismatch=mismatch)
+        self.out = Outcome(control_duration_s=self.bm.knot_dt)
         self.x = self.world.observe()
         self._frame(self.x, 0.0)
 
@@ -194,6 +199,7 @@ class Runner:
         o.tree_nodes += res.tree_size
         o.propagations += res.propagations
         o.searches += 1
+        o.iterations += res.iterations
         self.note(f"{kind}: {'solved' if res.solved else 'failed (' + str(res.failure) + ')'} in {res.planning_time_s:.2f} s, "
                   f"{res.tree_size} nodes, {res.propagations} propagations, {len(res.controls)} controls")
         return res
@@ -227,7 +233,7 @@ class Runner:
             return o
         res = self.plan(P.reach_problem(self.prop, self.x), self.left(), "reach")
         if not res.solved:
-            o.failure = "timeout" if res.failure == "time" else "planning"
+            o.failure = "timeout" if res.failure == "time" else "optimisation"
             return o
         if not self.execute(res.controls):
             return o
@@ -250,6 +256,10 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
         snap = run.snapshot()
         act, took = source.next(snap, run.x, message)
         o.guidance_time_s += took
+        if act is None:                      # the source has no action to give (NAMO found no plan)
+            run.note("no high-level action: the action source found no plan")
+            o.failure = "optimisation"
+            return o
         o.actions += 1
         try:
             act = validate_action(snap, act)
