@@ -110,7 +110,9 @@ class OperatorSource:
 # -- configuration --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GRTCConfig:
-    """Thesis ch. 3 values, with the batch sizes of a CPU run."""
+    """Thesis ch. 3 values, with the batch sizes of a 2-core CPU run (B·m = 32–64 propagations an
+    iteration: on a CPU the tree's depth per second matters more than its breadth; a GPU takes
+    batches of thousands)."""
 
     t_overall: float = 300.0           # s: planning + guidance
     t_pushing: float = 10.0            # s: each approach and push plan
@@ -118,9 +120,9 @@ class GRTCConfig:
     approach_tol_xy: float = 0.03      # m
     approach_tol_yaw: float = 0.2      # rad
     planner: str = "rrt"               # low-level planner: rrt | kpiece
-    reach: rrt.RRTConfig = rrt.RRTConfig(batch=64, m=4, capacity=16384, goal_bias=0.1)
-    push: rrt.RRTConfig = rrt.RRTConfig(batch=32, m=4, capacity=4096, goal_bias=0.5)
-    kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=256, capacity=16384)
+    reach: rrt.RRTConfig = rrt.RRTConfig(batch=16, m=4, capacity=16384, goal_bias=0.1)
+    push: rrt.RRTConfig = rrt.RRTConfig(batch=8, m=4, capacity=4096, goal_bias=0.5)
+    kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=64, capacity=16384)
     max_actions: int = 1000            # proposed actions before giving up
 
 
@@ -201,7 +203,8 @@ class Runner:
         o.searches += 1
         o.iterations += res.iterations
         self.note(f"{kind}: {'solved' if res.solved else 'failed (' + str(res.failure) + ')'} in {res.planning_time_s:.2f} s, "
-                  f"{res.tree_size} nodes, {res.propagations} propagations, {len(res.controls)} controls")
+                  f"{res.tree_size} nodes, {res.propagations} propagations, {len(res.controls)} controls, "
+                  f"goal distance {res.goal_distance:.3f}")
         return res
 
     def execute(self, controls) -> bool:

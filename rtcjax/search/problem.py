@@ -173,6 +173,11 @@ class Goal:
         raise NotImplementedError
 
 
+# the cost's goal test and reach distance, compiled once per shape (eager they dispatch op by op)
+_reached = jax.jit(C.goal_reached, static_argnums=4)
+_reach_distance = jax.jit(C.reach_distance, static_argnums=2)
+
+
 @dataclass(frozen=True)
 class ReachGoal(Goal):
     """The goal object between the open fingers, the ee within ``cost.reach_tol`` of it (`costs.goal_reached`)."""
@@ -184,12 +189,11 @@ class ReachGoal(Goal):
     def satisfied(self, robot, objects):
         robot, objects = np.asarray(robot), np.asarray(objects)
         hand = in_hand(robot, objects)
-        ok = C.goal_reached(robot[None], objects[None], hand[None], np.array([self.slot]), self.cost)
-        return np.asarray(ok)[0]
+        return np.asarray(_reached(robot[None], objects[None], hand[None], np.array([self.slot]), self.cost))[0]
 
     def distance(self, robot, objects):
         g = np.asarray(objects)[..., self.slot, :2]
-        return np.asarray(C.reach_distance(jnp.asarray(robot), jnp.asarray(g), self.cost))
+        return np.asarray(_reach_distance(robot, g, self.cost))
 
     def sample(self, key, B, robot, objects):
         g = np.asarray(objects)[self.slot, :2]
@@ -210,7 +214,8 @@ class PushGoal(Goal):
     slot: int
     target: tuple[float, float]
     tol: float = 0.1
-    behind: float = 0.07          # m: goal samples put the ee this far behind the target on the push line
+    behind: float = 0.085         # m: goal samples put the ee this far behind the target on the push line
+                                  # (a 0.03 m cylinder's approach distance), the gripper keeping its yaw
 
     def satisfied(self, robot, objects):
         return self.distance(robot, objects) <= self.tol
@@ -223,7 +228,7 @@ class PushGoal(Goal):
         o, t = np.asarray(objects)[self.slot, :2], np.asarray(self.target, float)
         line = t - o
         d = line / max(float(np.hypot(*line)), 1e-9)
-        yaw = math.atan2(d[1], d[0])
+        yaw = float(robot[2])
         jitter = np.asarray(jax.random.uniform(key, (B, 2), minval=-1.0, maxval=1.0)) * self.tol
         out = np.zeros((B, N_FEATURES))
         out[:, :3] = base_for_ee(t - self.behind * d, yaw)
