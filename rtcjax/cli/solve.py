@@ -201,19 +201,7 @@ def solve_cmd(
         )
     if not one:
         typer.echo(f"{solved[0]}/{len(scenes)} solved in {wall:.1f} s of wall time (one fleet, backend {results[0].backend})")
-    if json_out is not None:
-        with _output(json_out) as tmp:
-            tmp.write_text(json.dumps(results[0].to_json(), indent=1))
-        typer.echo(f"wrote {json_out}")
-    if out is not None:
-        for p, res in zip(paths, results):
-            with _output(out / f"{p.stem}.json") as tmp:
-                tmp.write_text(json.dumps({"scene": str(p), **res.to_json()}, indent=1))
-        with _output(out / "summary.json") as tmp:
-            tmp.write_text(json.dumps(summary(paths, results, cfg, wall, seed), indent=1))
-        typer.echo(f"wrote {len(results)} results and summary.json to {out}")
-    if render is not None:
-        _render(scenes[0], results[0], render, planner)
+    _write(paths, scenes, results, cfg, wall, seed, json_out, out, render)
     if solved[0] < len(scenes):
         raise typer.Exit(1)
 
@@ -250,6 +238,14 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
     solved = sum(bool(r.success) for r in results)
     if not one:
         typer.echo(f"{solved}/{len(scenes)} solved in {wall:.1f} s of wall time (one after another, backend {results[0].backend})")
+    _write(paths, scenes, results, SimpleNamespace(planner=planner, time_limit=time_limit), wall, seed, json_out, out, render,
+           results[0].control_duration_s)
+    if solved < len(scenes):
+        raise typer.Exit(1)
+
+
+def _write(paths, scenes, results, cfg, wall: float, seed: int, json_out, out, render, knot_dt: float | None = None) -> None:
+    """The result files: ``--json`` (one scene), ``--out`` (one per scene and summary.json), ``--render``."""
     if json_out is not None:
         with _output(json_out) as tmp:
             tmp.write_text(json.dumps(results[0].to_json(), indent=1))
@@ -258,14 +254,11 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
         for p, res in zip(paths, results):
             with _output(out / f"{p.stem}.json") as tmp:
                 tmp.write_text(json.dumps({"scene": str(p), **res.to_json()}, indent=1))
-        cfg = SimpleNamespace(planner=planner, time_limit=time_limit)
         with _output(out / "summary.json") as tmp:
             tmp.write_text(json.dumps(summary(paths, results, cfg, wall, seed), indent=1))
         typer.echo(f"wrote {len(results)} results and summary.json to {out}")
     if render is not None:
-        _render(scenes[0], results[0], render, planner, results[0].control_duration_s)
-    if solved < len(scenes):
-        raise typer.Exit(1)
+        _render(scenes[0], results[0], render, cfg.planner, knot_dt)
 
 
 def summary(paths, results, cfg, wall_s: float, seed: int) -> dict:
