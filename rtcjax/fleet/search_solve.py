@@ -35,15 +35,18 @@ class SearchSolveResult(SolveResult):
     guidance_time_s: float = 0.0
     low_level: str = "rrt"
     control_duration_s: float = 1.0
+    force_limit: float | None = None
 
 
 def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: int = 0, backend: str = "native",
                  operator=None, world_noise: float = 0.0, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
-                 log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None) -> SearchSolveResult:
+                 log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None,
+                 force_limit: float | None = None) -> SearchSolveResult:
     """Plan and execute ``scene`` with the tree-search ``planner`` (see `SEARCH_PLANNERS`).
 
     ``operator`` answers ``grtc-hitl`` (a `SimulatedOperator` or a person's `Operator`);
-    ``low_level``: the GRTC planners' searches, rrt (thesis) or kpiece.
+    ``low_level``: the GRTC planners' searches, rrt (thesis) or kpiece; ``force_limit`` (N): chapter 4's
+    contact-force limit as a further validity test (off in the thesis's chapter 3; report such runs apart).
     """
     from ..dynamics.rollout import default_backend
 
@@ -53,7 +56,8 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
         raise ValueError("planner grtc-hitl needs an operator")
     backend = default_backend() if backend == "auto" else backend
     order = order_id(scene)
-    base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level)}
+    base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
+            "force_limit": force_limit}
     cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
     key = jax.random.fold_in(jax.random.key(seed), order)
     kw = dict(backend=backend, world_noise=world_noise, seed=[seed, order], log=log, world_real=world_real, mismatch=mismatch)
@@ -80,7 +84,7 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
         robot_poses=out.robot_poses, object_poses=out.object_poses, openings=out.openings,
         tree_nodes=out.tree_nodes, propagations=out.propagations, searches=out.searches,
         successful_actions=out.successful_actions, guidance_time_s=out.guidance_time_s, low_level=cfg.planner,
-        control_duration_s=float(out.control_duration_s),
+        control_duration_s=float(out.control_duration_s), force_limit=force_limit,
     )
 
 

@@ -38,7 +38,7 @@ from ..scene.spec import Scene
 from . import kpiece, rrt
 from . import problem as P
 from .expand import SearchResult
-from .space import Propagator, search_model
+from .space import Propagator, Validity, search_model
 
 APPROACH_OFFSET = 0.055   # m: the end-effector this far from the object's enclosing circle (Fig. 3.3)
 
@@ -124,6 +124,7 @@ class GRTCConfig:
     push: rrt.RRTConfig = rrt.RRTConfig(batch=8, m=4, capacity=4096, goal_bias=0.5)
     kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=64, capacity=16384)
     max_actions: int = 1000            # proposed actions before giving up
+    force_limit: float | None = None   # N: also invalid, any object contact force above this (ch. 4's limit; None: off)
 
 
 @dataclass
@@ -160,7 +161,7 @@ class Runner:
                  world_real: str = "planar", mismatch=None):
         self.scene, self.cfg, self.key, self.clock, self.echo = scene, cfg, key, clock, log
         self.bm = search_model(scene)
-        self.prop = Propagator(self.bm, backend)
+        self.prop = Propagator(self.bm, backend, Validity(force_limit=cfg.force_limit))
         self.world = World(self.bm, noise_std=world_noise, seed=seed, real=world_real, mismatch=mismatch)
         self.out = Outcome(control_duration_s=self.bm.knot_dt)
         self.x = self.world.observe()

@@ -85,3 +85,19 @@ def test_the_operator_source_asks_as_or_hitl_does():
     assert src.label == "simulated" and took > 0
     assert validate_action(OPEN, act) == act
     assert act.is_reach(OPEN)                                                 # nothing blocks the straight reach here
+
+
+def test_namo_plans_the_blocker_out_of_the_swept_volume():
+    from rtcjax.optim.heuristic import swept_volume
+    from rtcjax.scene.geometry import overlaps
+    from rtcjax.search.namo import namo_plan
+
+    r = OPEN.robot
+    assert namo_plan(OPEN, (r.x, r.y, r.yaw), np.random.default_rng(0)) == []      # nothing in the way: reach at once
+    blocked = scene([cyl("goal", 1.62, 0.0), cyl("o1", 1.42, 0.0), box("b", 1.70, 0.20, (0.04, 0.07, 0.05), 10.0)])
+    plan = namo_plan(blocked, (r.x, r.y, r.yaw), np.random.default_rng(0))
+    assert [a.object for a in plan] == ["o1"]
+    validate_action(blocked, plan[0])
+    moved = blocked.objects[1].footprint(x=plan[0].x, y=plan[0].y)
+    assert not any(overlaps(moved, v) for v in swept_volume(blocked, (r.x, r.y, r.yaw), (1.62, 0.0)))
+    assert namo_plan(blocked, (r.x, r.y, r.yaw), np.random.default_rng(0), max_pops=0) is None

@@ -17,7 +17,7 @@ from rtcjax.scene import from_dict
 from rtcjax.search import kpiece, rrt
 from rtcjax.search import problem as P
 from rtcjax.search import tree as T
-from rtcjax.search.space import Propagator, full_state, read_state, search_model, write_state
+from rtcjax.search.space import Propagator, Validity, full_state, read_state, search_model, write_state
 
 SHELF = {"x_min": 1.19, "x_max": 1.78, "y_min": -0.29, "y_max": 0.29, "wall_thickness": 0.01, "wall_height": 0.31}
 ROBOT = {"x": 0.99, "y": 0.0, "yaw": 0.0}
@@ -98,6 +98,14 @@ def test_validity_walls_and_shelf(open_bm, prop):
     assert out.valid[1] and not out.static_contact[1]
     assert out.outside[2] and not out.valid[2]
     assert not prop.check(x_out[None])[0] and prop.check(x_wall[None])[0]
+
+
+def test_the_contact_force_limit_is_an_optional_validity_test(open_bm, prop):
+    x = full_state(open_bm, robot=[1.30 - 0.03 - 0.215 - 0.005, 0.05, 0.0])   # closed finger tips 5 mm behind the goal
+    u = np.array([[0.1, 0.0, 0.0, 0.0]])
+    free, limited = prop(x[None], u), Propagator(open_bm, validity=Validity(force_limit=5.0))(x[None], u)
+    assert free.max_force[0] > 5.0 and free.valid[0]                          # it pushed the 10 kg goal
+    assert not limited.valid[0] and np.array_equal(free.states, limited.states)
 
 
 def test_termination_conditions_compose():
