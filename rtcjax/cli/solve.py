@@ -68,6 +68,8 @@ def solve_cmd(
     time_limit: float = typer.Option(180.0, help="seconds per scene: planning (wall) + human + execution (simulated); "
                                      "tree search: planning + guidance (T_overall)"),
     low_level: str = typer.Option("rrt", help="grtc-heuristic, grtc-hitl, namo: the searches' planner, rrt (thesis) or kpiece"),
+    batch: Optional[int] = typer.Option(None, help="tree search: nodes expanded an iteration (RRT; KPIECE 4×); default 16 "
+                                        "(a CPU), thousands on a GPU"),
     force_limit: Optional[float] = typer.Option(None, help="tree search: contact force (N) above which a state is invalid "
                                                 "(thesis ch. 4's 60 N; off in ch. 3)"),
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
@@ -130,6 +132,8 @@ def solve_cmd(
         _fail(f"--low-level must be rrt or kpiece, got {low_level!r}")
     if force_limit is not None and not (force_limit > 0 and force_limit < float("inf")):
         _fail(f"--force-limit must be a positive number of newtons, got {force_limit}")
+    if batch is not None and (batch < 1 or planner not in SEARCH_PLANNERS):
+        _fail(f"--batch must be a positive number of nodes for a tree-search planner, got {batch} for {planner}")
     if force_limit is not None and planner not in SEARCH_PLANNERS:
         _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
     if planner == "grtc-hitl" and operator != "simulated":
@@ -146,7 +150,7 @@ def solve_cmd(
     scenes = [_load_scene(p) for p in paths]
     if planner in SEARCH_PLANNERS:
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                             json_out, out, render, force_limit)
+                             json_out, out, render, force_limit, batch)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -213,7 +217,7 @@ def solve_cmd(
 
 
 def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                  json_out, out, render, force_limit=None) -> None:
+                  json_out, out, render, force_limit=None, batch=None) -> None:
     """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs."""
     import time
     from types import SimpleNamespace
@@ -232,7 +236,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
     results = []
     for p, sc in zip(paths, scenes):
         res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
-                           world_real=world, mismatch=mm, force_limit=force_limit)
+                           world_real=world, mismatch=mm, force_limit=force_limit, batch=batch)
         results.append(res)
         verdict = "success" if res.success else f"failure ({res.failure})"
         typer.echo(("" if one else f"{p.name}: ")

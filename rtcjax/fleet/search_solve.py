@@ -41,12 +41,13 @@ class SearchSolveResult(SolveResult):
 def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: int = 0, backend: str = "native",
                  operator=None, world_noise: float = 0.0, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
                  log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None,
-                 force_limit: float | None = None) -> SearchSolveResult:
+                 force_limit: float | None = None, batch: int | None = None) -> SearchSolveResult:
     """Plan and execute ``scene`` with the tree-search ``planner`` (see `SEARCH_PLANNERS`).
 
     ``operator`` answers ``grtc-hitl`` (a `SimulatedOperator` or a person's `Operator`);
     ``low_level``: the GRTC planners' searches, rrt (thesis) or kpiece; ``force_limit`` (N): chapter 4's
-    contact-force limit as a further validity test (off in the thesis's chapter 3; report such runs apart).
+    contact-force limit as a further validity test (off in the thesis's chapter 3; report such runs apart);
+    ``batch``: nodes each search expands an iteration (`grtc.scaled`; None: the CPU defaults).
     """
     from ..dynamics.rollout import default_backend
 
@@ -59,6 +60,8 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
     base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
             "force_limit": force_limit}
     cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
+    if batch is not None:
+        cfg = G.scaled(cfg, batch)
     key = jax.random.fold_in(jax.random.key(seed), order)
     kw = dict(backend=backend, world_noise=world_noise, seed=[seed, order], log=log, world_real=world_real, mismatch=mismatch)
     source = None

@@ -127,6 +127,19 @@ class GRTCConfig:
     force_limit: float | None = None   # N: also invalid, any object contact force above this (ch. 4's limit; None: off)
 
 
+def scaled(cfg: GRTCConfig, batch: int) -> GRTCConfig:
+    """``cfg`` with every search expanding ``batch`` nodes an iteration (KPIECE: 4·batch, the same
+    propagations a call as RRT's batch × m = 4) and trees of at least 16 iterations' growth."""
+    if batch < 1:
+        raise ValueError(f"batch must be at least 1, got {batch}")
+
+    def r(c: rrt.RRTConfig) -> rrt.RRTConfig:
+        return rrt.RRTConfig(batch=batch, m=c.m, capacity=max(c.capacity, 16 * batch * c.m), goal_bias=c.goal_bias)
+
+    k = kpiece.KPIECEConfig(**{**cfg.kpiece.__dict__, "batch": 4 * batch, "capacity": max(cfg.kpiece.capacity, 64 * batch)})
+    return GRTCConfig(**{**cfg.__dict__, "reach": r(cfg.reach), "push": r(cfg.push), "kpiece": k})
+
+
 @dataclass
 class Outcome:
     """What a run did. Times in seconds; frames for rendering: robot poses (T, 3), object poses
@@ -300,5 +313,6 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
     return o
 
 
-__all__ = ["APPROACH_OFFSET", "approach_states", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "Outcome",
+__all__ = ["APPROACH_OFFSET", "approach_states", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
+           "Outcome",
            "Runner", "solve_unguided", "solve_grtc"]
