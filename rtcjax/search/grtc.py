@@ -33,6 +33,8 @@ from ..dynamics.world import World
 from ..human.operator import HelpRequest
 from ..optim.initial import base_for_ee
 from ..optim.subgoal import ActionError, HighLevelAction, validate_action
+from ..scene import gripper as G
+from ..scene.geometry import overlaps
 from ..scene.se2 import wrap_angle
 from ..scene.spec import Scene
 from . import kpiece, rrt
@@ -61,6 +63,25 @@ def approach_states(obj_xy, radius: float, target_xy, yaw_now: float = 0.0, offs
     sides = [base_for_ee(ee, yaw + s * math.pi / 2) for s in (1.0, -1.0)]
     side = min(sides, key=lambda p: abs(wrap_angle(p[2] - yaw_now, math)))
     return np.stack([side, forward])
+
+
+def clear_of_walls(scene: Scene, poses) -> np.ndarray:
+    """(k,) bool: the closed gripper at each base pose (k, 3) overlaps no wall and has no part
+    behind the back wall or beyond a side wall's line within the shelf's depth.
+
+    Such an approach state can never be reached (walls make states invalid), so GRTC drops it
+    before planning rather than spend T_pushing on it."""
+    s = scene.shelf
+    walls = list(s.walls().values())
+
+    def ok(p) -> bool:
+        fp = G.footprint(*map(float, p), opening=0.0)
+        if any(overlaps(f, w) for f in fp for w in walls):
+            return False
+        c = np.concatenate([f.corners() for f in fp])
+        return not np.any((c[:, 0] > s.x_max) | (((c[:, 1] < s.y_min) | (c[:, 1] > s.y_max)) & (c[:, 0] > s.x_min)))
+
+    return np.array([ok(p) for p in poses], bool)
 
 
 # -- action sources -------------------------------------------------------------------------
@@ -293,6 +314,12 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
         slot = int(bm.slots[0][i])
         run.note(f"action {o.actions}: push {act.object} to ({act.x:.3f}, {act.y:.3f})")
         poses = approach_states((obj.x, obj.y), obj.radius, (act.x, act.y), float(bm.robot_pose(run.x)[2]))
+        poses = poses[clear_of_walls(snap, poses)]
+        if len(poses) == 0:
+            o.failed_actions += 1
+            message = f"{act.object} cannot be approached for that push: both approach states are in a wall"
+            run.note(f"action {o.actions}: {message}")
+            continue
         a = run.plan(P.pose_problem(run.prop, run.x, poses, cfg.approach_tol_xy, cfg.approach_tol_yaw),
                      min(cfg.t_pushing, run.left()), "approach")
         if not a.solved:
@@ -313,6 +340,6 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
     return o
 
 
-__all__ = ["APPROACH_OFFSET", "approach_states", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
+__all__ = ["APPROACH_OFFSET", "approach_states", "clear_of_walls", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
            "Outcome",
            "Runner", "solve_unguided", "solve_grtc"]

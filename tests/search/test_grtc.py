@@ -35,6 +35,16 @@ def test_approach_states_are_where_fig_3_3_puts_them():
     assert grtc.approach_states(obj, r, target, yaw_now=3.0)[0][2] == pytest.approx(math.pi)
 
 
+def test_approach_states_inside_a_wall_are_dropped():
+    # objects near the left wall pushed toward the right wall: the forward state's base lies beyond the wall;
+    # nearer the wall the sideways state's palm overlaps it too
+    poses = grtc.approach_states((1.50, 0.10), 0.03, (1.50, -0.10), yaw_now=0.0)
+    assert list(grtc.clear_of_walls(OPEN, poses)) == [True, False]
+    poses = grtc.approach_states((1.50, 0.25), 0.03, (1.50, -0.10), yaw_now=0.0)
+    assert list(grtc.clear_of_walls(OPEN, poses)) == [False, False]
+    assert grtc.clear_of_walls(OPEN, grtc.approach_states((1.40, 0.0), 0.03, (1.60, 0.0))).all()
+
+
 @dataclass
 class Scripted:
     """An action source that plays a fixed list (here: the part of GRTC under test is the loop, not the source)."""
