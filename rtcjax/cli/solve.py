@@ -227,8 +227,9 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
     op = None
     if planner == "grtc-hitl":
         from ..human.simulated import SimulatedOperator
+        from ..search.grtc import approachable
 
-        op = SimulatedOperator(seed=seed, poor=poor, backend="native")
+        op = SimulatedOperator(seed=seed, poor=poor, backend="native", accept=approachable)
         typer.echo("operator: simulated (not a person)")
     one = len(scenes) == 1
     log = None if quiet or not one else (lambda line: typer.echo(line))

@@ -7,12 +7,15 @@ all candidates in one call of the batched core, and keeps the candidate whose
 reach costs least. Its response time is simulated, drawn from a lognormal
 distribution (default median 2.5 s, the thesis's mean human time per
 Adaptive problem); it never sleeps. With probability ``poor`` it gives a
-poor answer instead: a random valid push of a random non-goal object.
+poor answer instead: a random valid push of a random non-goal object. ``accept`` narrows the
+pushes it considers (GRTC-HITL: only pushes whose approach states a wall leaves reachable, as an
+operator who knows the gripper must get behind the object would).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -42,6 +45,7 @@ class SimulatedOperator:
     backend: str = "native"
     simulated: bool = True
     log: list = field(default_factory=list)
+    accept: Callable | None = None                 # accept(scene, action) -> bool: pushes it would consider (None: all)
 
     def __post_init__(self):
         if not 0.0 <= self.poor <= 1.0:
@@ -75,6 +79,8 @@ class SimulatedOperator:
         if rng.random() < self.poor:
             return self._poor(scene, rng)
         acts = H.candidate_actions(scene, bm, x0, rng, self.candidates, self.backend)
+        if self.accept is not None:
+            acts = [a for a in acts if a.is_reach(scene) or self.accept(scene, a)]
         if len(acts) == 1:
             return acts[0]
         return acts[int(np.argmin(self.score(bm, scene, x0, acts)))]

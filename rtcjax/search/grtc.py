@@ -84,6 +84,13 @@ def clear_of_walls(scene: Scene, poses) -> np.ndarray:
     return np.array([ok(p) for p in poses], bool)
 
 
+def approachable(scene: Scene, action: HighLevelAction) -> bool:
+    """True when some approach state of the push ``action`` in ``scene`` is clear of the walls."""
+    o = scene.objects[scene.names.index(action.object)]
+    r = scene.robot
+    return bool(clear_of_walls(scene, approach_states((o.x, o.y), o.radius, (action.x, action.y), r.yaw)).any())
+
+
 # -- action sources -------------------------------------------------------------------------
 class ActionSource(Protocol):
     label: str   # "heuristic" | "simulated" | "person"
@@ -340,6 +347,6 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
     return o
 
 
-__all__ = ["APPROACH_OFFSET", "approach_states", "clear_of_walls", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
+__all__ = ["APPROACH_OFFSET", "approach_states", "clear_of_walls", "approachable", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
            "Outcome",
            "Runner", "solve_unguided", "solve_grtc"]

@@ -111,3 +111,14 @@ def test_namo_plans_the_blocker_out_of_the_swept_volume():
     moved = blocked.objects[1].footprint(x=plan[0].x, y=plan[0].y)
     assert not any(overlaps(moved, v) for v in swept_volume(blocked, (r.x, r.y, r.yaw), (1.62, 0.0)))
     assert namo_plan(blocked, (r.x, r.y, r.yaw), np.random.default_rng(0), max_pops=0) is None
+
+
+def test_the_simulated_operator_considers_only_accepted_pushes():
+    from rtcjax.human.operator import HelpRequest
+
+    blocked = scene([cyl("goal", 1.62, 0.0), cyl("o1", 1.42, 0.0), box("b", 1.70, 0.20, (0.04, 0.07, 0.05), 10.0)])
+    req = HelpRequest(0, blocked)
+    assert not SimulatedOperator(seed=0).choose(req).is_reach(blocked)            # it would push the blocker
+    assert SimulatedOperator(seed=0, accept=lambda s, a: False).choose(req).is_reach(blocked)
+    got = SimulatedOperator(seed=0, accept=grtc.approachable).choose(req)
+    assert got.is_reach(blocked) or grtc.approachable(blocked, got)
