@@ -56,7 +56,7 @@ def test_solve_prints_a_line_per_iteration_when_it_must_optimise(tmp_path):
     "args, message",
     [
         (["missing.json"], "missing.json"),
-        (["SCENE", "--planner", "rrt"], "unknown planner 'rrt'"),
+        (["SCENE", "--planner", "prm"], "unknown planner 'prm'"),
         (["SCENE", "--time-limit", "-5"], "--time-limit must be a positive number"),
         (["SCENE", "--world-noise", "-0.1"], "--world-noise must be a non-negative"),
         (["SCENE", "--backend", "gpu"], "unknown backend 'gpu'"),
