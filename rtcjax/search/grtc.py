@@ -129,6 +129,10 @@ class OperatorSource:
     def label(self) -> str:
         return "simulated" if self.operator.simulated else "person"
 
+    def report(self, action: HighLevelAction, outcome: str) -> None:
+        """Tell the operator what became of its action ("done", "failed: …"), as OR-HITL does."""
+        self.operator.report(self.robot, action, outcome)
+
     def next(self, scene, x, message):
         req = HelpRequest(self.robot, scene, "retry" if message else "local-minimum", (), message, order=self.order)
         ans = asyncio.run(self.operator.ask(req))
@@ -292,6 +296,11 @@ def solve_unguided(scene: Scene, cfg: GRTCConfig, key, **kw) -> Outcome:
     return Runner(scene, cfg, key, **kw).reach()
 
 
+def _report(source, action, outcome: str) -> None:
+    if hasattr(source, "report"):
+        source.report(action, outcome)
+
+
 def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -> Outcome:
     """Algorithm 1 with ``source`` giving the high-level actions; see the module doc."""
     run = Runner(scene, cfg, key, **kw)
@@ -312,6 +321,7 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
             o.failed_actions += 1
             message = f"rejected: {e}"
             run.note(f"action {o.actions}: {message}")
+            _report(source, act, f"failed: {message}")
             continue
         if act.is_reach(snap):
             run.note(f"action {o.actions}: reach the goal")
@@ -326,22 +336,26 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
             o.failed_actions += 1
             message = f"{act.object} cannot be approached for that push: both approach states are in a wall"
             run.note(f"action {o.actions}: {message}")
+            _report(source, act, f"failed: {message}")
             continue
         a = run.plan(P.pose_problem(run.prop, run.x, poses, cfg.approach_tol_xy, cfg.approach_tol_yaw),
                      min(cfg.t_pushing, run.left()), "approach")
         if not a.solved:
             o.failed_actions += 1
             message = f"could not plan the approach to {act.object}"
+            _report(source, act, f"failed: {message}")
             continue
         b = run.plan(P.push_problem(run.prop, a.states[-1], slot, (act.x, act.y), cfg.push_tol),
                      min(cfg.t_pushing, run.left()), "push")
         if not b.solved:
             o.failed_actions += 1
             message = f"could not plan the push of {act.object}"
+            _report(source, act, f"failed: {message}")
             continue
         if not run.execute(np.concatenate([a.controls, b.controls])):
             return o
         o.successful_actions += 1
+        _report(source, act, "done")
         message = None
     o.failure = "timeout"
     return o

@@ -56,12 +56,16 @@ class Scripted:
         self.seen = getattr(self, "seen", []) + [message]
         return self.actions.pop(0), 0.5
 
+    def report(self, action, outcome):
+        self.outcomes = getattr(self, "outcomes", []) + [outcome]
+
 
 def test_invalid_actions_are_refused_and_the_reach_follows():
     src = Scripted([HighLevelAction("o1", 2.5, 0.0), HighLevelAction("wall_left", 1.3, 0.0), HighLevelAction("goal")])
     out = grtc.solve_grtc(OPEN, src, SMALL, jax.random.key(0))
     assert out.actions == 3 and out.failed_actions == 2 and out.successful_actions == 0
     assert src.seen[0] is None and "outside the shelf" in src.seen[1] and "static obstacle" in src.seen[2]
+    assert len(src.outcomes) == 2 and all(o.startswith("failed: rejected") for o in src.outcomes)
     assert out.guidance_time_s == pytest.approx(1.5)
     assert out.success and out.failure is None, out.log
     assert len(out.robot_poses) == len(out.controls) + 1 and out.execution_time_s == len(out.controls) * 1.0
@@ -95,6 +99,8 @@ def test_the_operator_source_asks_as_or_hitl_does():
     assert src.label == "simulated" and took > 0
     assert validate_action(OPEN, act) == act
     assert act.is_reach(OPEN)                                                 # nothing blocks the straight reach here
+    src.report(act, "done")
+    assert op.log == [(0, act, "done")]
 
 
 def test_namo_plans_the_blocker_out_of_the_swept_volume():
