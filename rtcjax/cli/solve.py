@@ -54,7 +54,8 @@ def parse_mismatch(text: str | None):
 
 def solve_cmd(
     paths: list[Path] = typer.Argument(..., help="scene JSON files: one robot each, all planned as one fleet"),
-    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic"),
+    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic; "
+                                "tree search (thesis ch. 3): rrt, kpiece, grtc-heuristic, grtc-hitl, namo"),
     operator: str = typer.Option("simulated", help="who answers the OR-HITL planners: simulated or console (a person, in a browser)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
@@ -64,7 +65,13 @@ def solve_cmd(
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s, thesis: 0.02); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar (the planner's model) or 3d (free joints on a floor)"),
     mismatch: Optional[str] = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8 (scales)"),
-    time_limit: float = typer.Option(180.0, help="seconds per scene: planning (wall) + human + execution (simulated)"),
+    time_limit: float = typer.Option(180.0, help="seconds per scene: planning (wall) + human + execution (simulated); "
+                                     "tree search: planning + guidance (T_overall)"),
+    low_level: str = typer.Option("rrt", help="grtc-heuristic, grtc-hitl, namo: the searches' planner, rrt (thesis) or kpiece"),
+    batch: Optional[int] = typer.Option(None, help="tree search: nodes expanded an iteration (RRT; KPIECE 4×); default 16 "
+                                        "(a CPU), thousands on a GPU"),
+    force_limit: Optional[float] = typer.Option(None, help="tree search: contact force (N) above which a state is invalid "
+                                                "(thesis ch. 4's 60 N; off in ch. 3)"),
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
@@ -82,9 +89,10 @@ def solve_cmd(
     from ..optim.costs import CostConfig
     from ..optim.planners import load
     from ..optim.trajopt import OptConfig
+    from ..search import SEARCH_PLANNERS
 
-    if planner not in PLANNERS:
-        _fail(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
+    if planner not in PLANNERS and planner not in SEARCH_PLANNERS:
+        _fail(f"unknown planner {planner!r}; choose one of {', '.join((*PLANNERS, *SEARCH_PLANNERS))}")
     if planner == "pgf":
         _fail("planner pgf allocates an operator over a fleet: use rtc warehouse --planner pgf --predictor DIR")
     _check_backend(backend)
@@ -120,6 +128,16 @@ def solve_cmd(
     if out is not None and len(set(stems)) != len(stems):
         dup = next(s for s in stems if stems.count(s) > 1)
         _fail(f"--out: two scenes share the file stem {dup!r}; their results would overwrite each other")
+    if low_level not in ("rrt", "kpiece"):
+        _fail(f"--low-level must be rrt or kpiece, got {low_level!r}")
+    if force_limit is not None and not (force_limit > 0 and force_limit < float("inf")):
+        _fail(f"--force-limit must be a positive number of newtons, got {force_limit}")
+    if batch is not None and (batch < 1 or planner not in SEARCH_PLANNERS):
+        _fail(f"--batch must be a positive number of nodes for a tree-search planner, got {batch} for {planner}")
+    if force_limit is not None and planner not in SEARCH_PLANNERS:
+        _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
+    if planner == "grtc-hitl" and operator != "simulated":
+        _fail("planner grtc-hitl takes --operator simulated (the console serves the OR-HITL planners)")
     mm = parse_mismatch(mismatch)
     _writable_file(json_out, "--json")
     _writable_file(render, "--render")
@@ -130,6 +148,9 @@ def solve_cmd(
             _fail(f"--out: cannot make the folder {str(out)!r} ({e.strerror or e})")
         _writable_file(out / "summary.json", "--out")
     scenes = [_load_scene(p) for p in paths]
+    if planner in SEARCH_PLANNERS:
+        return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
+                             json_out, out, render, force_limit, batch)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -190,6 +211,52 @@ def solve_cmd(
         )
     if not one:
         typer.echo(f"{solved[0]}/{len(scenes)} solved in {wall:.1f} s of wall time (one fleet, backend {results[0].backend})")
+    _write(paths, scenes, results, cfg, wall, seed, json_out, out, render)
+    if solved[0] < len(scenes):
+        raise typer.Exit(1)
+
+
+def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
+                  json_out, out, render, force_limit=None, batch=None) -> None:
+    """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs."""
+    import time
+    from types import SimpleNamespace
+
+    from ..fleet.search_solve import solve_search
+
+    op = None
+    if planner == "grtc-hitl":
+        from ..human.simulated import SimulatedOperator
+        from ..search.grtc import approachable
+
+        op = SimulatedOperator(seed=seed, poor=poor, backend="native", accept=approachable)
+        typer.echo("operator: simulated (not a person)")
+    one = len(scenes) == 1
+    log = None if quiet or not one else (lambda line: typer.echo(line))
+    t0 = time.perf_counter()
+    results = []
+    for p, sc in zip(paths, scenes):
+        res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
+                           world_real=world, mismatch=mm, force_limit=force_limit, batch=batch)
+        results.append(res)
+        verdict = "success" if res.success else f"failure ({res.failure})"
+        typer.echo(("" if one else f"{p.name}: ")
+                   + f"{verdict}: planning {res.planning_time_s:.2f} s (wall), execution {res.execution_time_s:.2f} s (simulated), "
+                   f"{res.searches} searches, {res.iterations} iterations, {res.tree_nodes} tree nodes, {res.propagations} propagations"
+                   + (f"; guidance {res.guidance_time_s:.1f} s ({res.operator}), {res.human_inputs} actions, "
+                      f"{res.successful_actions} pushed, {res.failed_inputs} failed" if res.operator else ""))
+    wall = time.perf_counter() - t0
+    solved = sum(bool(r.success) for r in results)
+    if not one:
+        typer.echo(f"{solved}/{len(scenes)} solved in {wall:.1f} s of wall time (one after another, backend {results[0].backend})")
+    _write(paths, scenes, results, SimpleNamespace(planner=planner, time_limit=time_limit), wall, seed, json_out, out, render,
+           results[0].control_duration_s)
+    if solved < len(scenes):
+        raise typer.Exit(1)
+
+
+def _write(paths, scenes, results, cfg, wall: float, seed: int, json_out, out, render, knot_dt: float | None = None) -> None:
+    """The result files: ``--json`` (one scene), ``--out`` (one per scene and summary.json), ``--render``."""
     if json_out is not None:
         with _output(json_out) as tmp:
             tmp.write_text(json.dumps(results[0].to_json(), indent=1))
@@ -202,9 +269,7 @@ def solve_cmd(
             tmp.write_text(json.dumps(summary(paths, results, cfg, wall, seed), indent=1))
         typer.echo(f"wrote {len(results)} results and summary.json to {out}")
     if render is not None:
-        _render(scenes[0], results[0], render, planner)
-    if solved[0] < len(scenes):
-        raise typer.Exit(1)
+        _render(scenes[0], results[0], render, cfg.planner, knot_dt)
 
 
 def summary(paths, results, cfg, wall_s: float, seed: int) -> dict:
@@ -231,15 +296,18 @@ def summary(paths, results, cfg, wall_s: float, seed: int) -> dict:
     }
 
 
-def _render(scene, res, render: Path, planner: str) -> None:
+def _render(scene, res, render: Path, planner: str, knot_dt: float | None = None) -> None:
+    """The executed motion: knots ``knot_dt`` s apart (None: the trajectory planners' knot)."""
     import numpy as np
 
+    from ..scene.controls import KNOT_DT
     from ..scene.render import render_frames_gif, render_scene
 
     verdict = "success" if res.success else f"failure ({res.failure})"
     with _output(render) as tmp:
         if render.suffix.lower() == ".gif":
-            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp, title=planner, outcome=verdict)
+            render_frames_gif(scene, res.robot_poses, res.object_poses, res.openings, tmp, knot_dt=knot_dt or KNOT_DT,
+                              title=planner, outcome=verdict)
         else:
             render_scene(scene, path=tmp, robot_pose=res.robot_poses[-1], object_poses=np.asarray(res.object_poses[-1]),
                          opening=res.openings[-1], trail=np.asarray(res.robot_poses), title=f"{planner}: {verdict}")
