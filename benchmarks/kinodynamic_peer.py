@@ -9,15 +9,16 @@ Every planner solves the chapter-3 reach (`rtcjax.search.problem.reach_problem`)
 planner: success rate, median time to the first solution (solved runs), mean propagations per
 second, median tree size; a markdown table with the hardware, and JSON of every run.
 
-OMPL runs in ``--workers`` spawned processes, one fresh process per run (OMPL's RNG seeds once
-per process); with ``--workers`` = the host's cores the OMPL phase uses all of them and the
-table adds OMPL's aggregate propagations per second (Σ propagations / the phase's wall time).
-The batched planners run in this process, one search at a time, on ``--backend``; their
-compilation is done before the clock starts (the searches' warm-up).
+OMPL runs in spawned processes, one fresh process per run (OMPL's RNG seeds once per process).
+With ``--workers 1`` (a shared CPU) the two sides alternate run by run, so both see the same load;
+with more, all OMPL runs go first on ``--workers`` processes at once (the host's cores: all of
+them) and the table adds OMPL's aggregate propagations per second (Σ propagations / that phase's
+wall time), then the batched planners run. These run in this process, one search at a time, on
+``--backend``; their compilation is done before the clock starts (the searches' warm-up).
 
   python benchmarks/kinodynamic_peer.py [--preset ch3] [--scenes 0-2] [--seeds 0-1] [--time-limit 30]
       [--planners ompl-rrt,ompl-kpiece,rrt,kpiece] [--backend native|mjx|mjx-warp] [--batch 64]
-      [--m 1] [--capacity 8192] [--workers 1] [--json out.json] [--md out.md]
+      [--m 1] [--capacity 8192] [--workers 1] [--deadline S] [--json out.json] [--md out.md]
 
 Exit statuses: 0 when the runs finished (whatever they found), 2 on bad input (one line
 ``rtc: error: …``, nothing run or written), 3 when ``ompl`` is not installed and an OMPL planner
@@ -71,6 +72,12 @@ def make_problem(preset: str, scene_seed: int, backend: str = "native"):
 def run_seed(scene_seed: int, run_seed: int) -> int:
     """The seed of one run (both sides): the scene's and the run's, combined."""
     return 1000 * int(scene_seed) + int(run_seed)
+
+
+def _ompl_worker_init() -> None:
+    """An OMPL worker uses JAX only for small host-side arrays: keep it off the GPU (16 workers would each
+    preallocate most of its memory)."""
+    os.environ["JAX_PLATFORMS"] = "cpu"
 
 
 def ompl_run(args: tuple) -> dict:
@@ -147,6 +154,8 @@ def table(summary: list[dict], meta: dict) -> str:
         t = "–" if s["median_time_to_solution_s"] is None else f"{s['median_time_to_solution_s']:.2f}"
         lines.append(f"| {s['planner']} | {s['solved']}/{s['runs']} | {100 * s['success']:.0f} % | {t} | "
                      f"{s['propagations_per_s']:.0f} | {s['median_tree_size']:.0f} |")
+    if meta.get("skipped_after_deadline"):
+        lines += ["", f"{meta['skipped_after_deadline']} batched run(s) not started: the --deadline was near."]
     if meta.get("ompl_aggregate_propagations_per_s"):
         lines += ["", f"OMPL aggregate over its {meta['workers']} worker(s): "
                       f"{meta['ompl_aggregate_propagations_per_s']:.0f} propagations/s "
@@ -167,6 +176,8 @@ def main(argv=None) -> int:
     ap.add_argument("--capacity", type=int, default=8192, help="tree slots of the batched planners")
     ap.add_argument("--goal-bias", type=float, default=0.1, help="RRT goal bias (both sides; thesis: 0.1 reaching)")
     ap.add_argument("--workers", type=int, default=1, help="OMPL processes at once (the host's cores: all of them)")
+    ap.add_argument("--deadline", type=float, default=float("inf"),
+                    help="s of wall time after which no further batched run starts (what ran is kept)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--md", type=Path, default=None)
     a = ap.parse_args(argv)
@@ -206,32 +217,51 @@ def main(argv=None) -> int:
             "batch": a.batch, "m": a.m, "capacity": a.capacity, "goal_bias": a.goal_bias, "workers": a.workers,
             "hardware": hardware_line(), "cpu_count": os.cpu_count()}
     rows: list[dict] = []
+    t_start = time.perf_counter()
 
-    jobs = [(p, a.preset, sc, sd, a.time_limit, a.goal_bias) for sc in scenes for sd in seeds for p in planners
-            if p in OMPL_PLANNERS]
-    if jobs:
-        t0 = time.perf_counter()
-        with mp.get_context("spawn").Pool(a.workers, maxtasksperchild=1) as pool:
-            for r in pool.imap(ompl_run, jobs):
-                rows.append(r)
-                print(f"{r['planner']:12s} scene {r['scene']} seed {r['seed']}: solved {r['solved']} in "
-                      f"{r['planning_time_s']:.1f} s, {r['propagations']} propagations ({r['propagations_per_s']:.0f}/s), "
-                      f"tree {r['tree_size']}", flush=True)
-        meta["ompl_phase_s"] = time.perf_counter() - t0
-        meta["ompl_aggregate_propagations_per_s"] = sum(r["propagations"] for r in rows) / meta["ompl_phase_s"]
+    def show(r: dict) -> None:
+        rows.append(r)
+        print(f"{r['planner']:12s} scene {r['scene']} seed {r['seed']}: solved {r['solved']} in "
+              f"{r['planning_time_s']:.1f} s, {r['propagations']} propagations ({r['propagations_per_s']:.0f}/s), "
+              f"tree {r['tree_size']}", flush=True)
 
     cfg_kw = {"batch": a.batch, "m": a.m, "capacity": a.capacity, "goal_bias": a.goal_bias}
-    ours = [p for p in planners if p in OURS]
-    for sc in scenes if ours else []:
-        problem = make_problem(a.preset, sc, a.backend)
-        for sd in seeds:
-            for p in ours:
-                kw = dict(cfg_kw) if p == "rrt" else {k: v for k, v in cfg_kw.items() if k != "goal_bias"}
-                r = ours_run(p, problem, sc, sd, a.time_limit, kw)
-                rows.append(r)
-                print(f"{p:12s} scene {sc} seed {sd}: solved {r['solved']} in {r['planning_time_s']:.1f} s, "
-                      f"{r['propagations']} propagations ({r['propagations_per_s']:.0f}/s), tree {r['tree_size']}",
-                      flush=True)
+    ompl_ps, ours = [p for p in planners if p in OMPL_PLANNERS], [p for p in planners if p in OURS]
+    problems: dict[int, object] = {}
+
+    def run_ours(sc: int, sd: int) -> None:
+        for p in ours:
+            if time.perf_counter() - t_start + a.time_limit > a.deadline:
+                meta["skipped_after_deadline"] = meta.get("skipped_after_deadline", 0) + 1
+                continue
+            if sc not in problems:
+                problems.clear()
+                problems[sc] = make_problem(a.preset, sc, a.backend)
+            kw = dict(cfg_kw) if p == "rrt" else {k: v for k, v in cfg_kw.items() if k != "goal_bias"}
+            show(ours_run(p, problems[sc], sc, sd, a.time_limit, kw))
+
+    groups = [(sc, sd) for sc in scenes for sd in seeds]
+    with mp.get_context("spawn").Pool(a.workers, _ompl_worker_init, maxtasksperchild=1) as pool:
+        if a.workers == 1:
+            # one core's worth of OMPL: alternate the two sides run by run, so a shared CPU's load falls on both
+            meta["order"] = "interleaved"
+            for sc, sd in groups:
+                for r in pool.imap(ompl_run, [(p, a.preset, sc, sd, a.time_limit, a.goal_bias) for p in ompl_ps]):
+                    show(r)
+                run_ours(sc, sd)
+        else:
+            # OMPL on all the workers at once (its all-core throughput), then the batched planners
+            meta["order"] = "phases"
+            jobs = [(p, a.preset, sc, sd, a.time_limit, a.goal_bias) for sc, sd in groups for p in ompl_ps]
+            t0 = time.perf_counter()
+            for r in pool.imap(ompl_run, jobs):
+                show(r)
+            if jobs:
+                meta["ompl_phase_s"] = time.perf_counter() - t0
+                meta["ompl_aggregate_propagations_per_s"] = sum(
+                    r["propagations"] for r in rows if r["planner"] in OMPL_PLANNERS) / meta["ompl_phase_s"]
+            for sc, sd in groups:
+                run_ours(sc, sd)
 
     summary = summarise(rows, planners)
     md = table(summary, meta)

@@ -1,0 +1,283 @@
+#!/usr/bin/env python3
+"""Thesis ch. 3, Fig. 3.6 and Table 3.1: kinodynamic RRT, KPIECE, GRTC-Heuristic, GRTC-HITL (and NAMO
+when present) on random `ch3` scenes (10 cylinders of 10 kg), each run executed in the World.
+
+Fig. 3.6: success rate and mean planning time per scene, the time spent producing high-level
+actions shown apart (planning wall time + guidance time count against ``--t-overall``; execution
+is simulated and reported apart). Table 3.1: proposed, successful and failed actions and guidance
+time, GRTC-HITL vs GRTC-Heuristic. Thesis numbers side by side.
+
+**The operator of GRTC-HITL is simulated** (`rtcjax.human.simulated.SimulatedOperator`: privileged
+look-ahead over the straight-line heuristic's candidate pushes, lognormal response time with
+median 2.5 s, simulated, never slept) — no person took part. The thesis's person guided each
+scene once and the reach was then planned 10 times from the state left; here every run is guided
+afresh (its own operator seed).
+
+Writes ``results/<name>.csv`` (one row per finished run, fsynced; a killed sweep resumes),
+``results/<name>.md`` and ``results/<name>.png``.
+
+  python experiments/ch3_grtc.py [--scenes 10] [--runs 10] [--t-overall 300] [--t-pushing 10]
+      [--planners rrt,kpiece,grtc-heuristic,grtc-hitl,namo] [--backend native] [--out results] [--name ch3_grtc]
+
+Exit statuses: 0 when the sweep finished, 2 on bad input (one line ``rtc: error: …``, nothing run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
+          "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches"]
+PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
+# Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
+THESIS_SUCCESS = {"grtc-hitl": "72 %", "kpiece": "28 %", "grtc-heuristic": "14 %", "rrt": "11 %", "namo": "0 % (every 10-object scene)"}
+THESIS_TIME = {"grtc-hitl": "≈ 100 s", "kpiece": "150–300 s", "grtc-heuristic": "150–300 s", "rrt": "150–300 s", "namo": "–"}
+THESIS_T31 = {  # (μ, σ): GRTC-HITL, GRTC-Heuristic
+    "proposed actions": ((4.9, 3.3), (88.4, 58.2)),
+    "successful actions": ((3.1, 1.0), (3.0, 1.4)),
+    "guidance time (s)": ((13.6, 10.0), (124.3, 81.7)),
+}
+
+
+def run_seed(scene: int, run: int) -> int:
+    return 1000 * scene + run
+
+
+def namo_solver():
+    """The NAMO baseline's solver of `rtcjax.search`, or None while it does not exist."""
+    try:
+        from rtcjax.search import grtc
+    except ImportError:
+        return None
+    fn = getattr(grtc, "solve_namo", None)
+    if fn is None:
+        try:
+            from rtcjax.search import namo
+        except ImportError:
+            return None
+        fn = getattr(namo, "solve_namo", None) or getattr(namo, "solve", None)
+    return fn
+
+
+def solve_one(planner: str, scene, scene_id: int, run: int, args):
+    """One run: the search's `Outcome`."""
+    import jax
+
+    from rtcjax.search import grtc as G
+
+    seed = run_seed(scene_id, run)
+    key = jax.random.PRNGKey(seed)
+    kw = {"backend": args.backend, "world_noise": args.world_noise, "seed": seed}
+    base = G.GRTCConfig(t_overall=args.t_overall, t_pushing=args.t_pushing)
+    if planner in ("rrt", "kpiece"):
+        return G.solve_unguided(scene, G.GRTCConfig(**{**base.__dict__, "planner": planner}), key, **kw)
+    if planner == "grtc-heuristic":
+        return G.solve_grtc(scene, G.HeuristicSource(np.random.default_rng(seed), args.backend), base, key, **kw)
+    if planner == "grtc-hitl":
+        from rtcjax.human.simulated import SimulatedOperator
+
+        op = SimulatedOperator(seed=seed, backend=args.backend)
+        return G.solve_grtc(scene, G.OperatorSource(op, order=seed), base, key, **kw)
+    return namo_solver()(scene, base, key, **kw)
+
+
+def row_of(planner: str, scene_id: int, run: int, noise: float, o) -> dict:
+    return {"planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
+            "success": bool(o.success), "failure": o.failure or "", "planning_time_s": f"{o.planning_time_s:.3f}",
+            "guidance_time_s": f"{o.guidance_time_s:.3f}", "execution_time_s": f"{o.execution_time_s:.3f}",
+            "actions": o.actions, "successful_actions": o.successful_actions, "failed_actions": o.failed_actions,
+            "tree_nodes": o.tree_nodes, "propagations": o.propagations, "searches": o.searches}
+
+
+def _f(r, k) -> float:
+    return float(r[k])
+
+
+def _ms(xs) -> str:
+    xs = list(xs)
+    if not xs:
+        return "–"
+    sd = statistics.stdev(xs) if len(xs) > 1 else 0.0
+    return f"{statistics.mean(xs):.1f} ± {sd:.1f}"
+
+
+def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: list[str]) -> str:
+    from rtcjax.sweep.results import ci95
+
+    scenes = sorted({int(r["scene"]) for r in rows})
+    out = [
+        "# Chapter 3: kinodynamic RRT / KPIECE and Guided-RTC (Fig. 3.6, Table 3.1)",
+        "",
+        "**The GRTC-HITL operator is simulated** (privileged look-ahead over the straight-line heuristic's candidate "
+        "pushes, lognormal response time, median 2.5 s, simulated time; no person took part). Every run is guided "
+        "afresh; the thesis's person guided each scene once and the reach was then planned 10 times.",
+        "",
+        f"{len(scenes)} random `ch3` scenes (seeds {scenes[0] if scenes else '–'}–{scenes[-1] if scenes else '–'}; 10 "
+        f"cylinders of 10 kg) × {args.runs} runs, T_overall = {args.t_overall:g} s (planning wall + guidance), "
+        f"T_pushing = {args.t_pushing:g} s, batched planners on `{args.backend}` (`rtcjax.search`, "
+        f"`GRTCConfig` batch sizes), world noise {args.world_noise:g}, plans executed in the World. "
+        + ("**Reduced run** (thesis: 10 scenes × 10 runs, T_overall 300 s): " + args.reduced + ". "
+           if args.reduced else "")
+        + f"Hardware: {hw}.",
+    ]
+    if missing:
+        out += ["", "Not run (not present in `rtcjax.search` yet): " + ", ".join(missing) + "."]
+    out += [
+        "",
+        "## Overall",
+        "",
+        "| planner | runs | success | planning s (mean ± 95 % CI) | guidance s (mean) | execution s (mean, simulated) "
+        "| propagations (mean) | thesis success | thesis planning time |",
+        "|---|---:|---:|---:|---:|---:|---:|---|---|",
+    ]
+    for p in planners:
+        rs = [r for r in rows if r["planner"] == p]
+        if not rs:
+            continue
+        n, ok = len(rs), sum(r["success"] in (True, "True") for r in rs)
+        pt = [_f(r, "planning_time_s") + _f(r, "guidance_time_s") for r in rs]
+        ci = ci95(pt)
+        out.append(f"| {p} | {n} | {ok}/{n} = {100 * ok / n:.0f} % | {statistics.mean(pt):.1f}"
+                   f"{'' if np.isnan(ci) else f' ± {ci:.1f}'} "
+                   f"| {statistics.mean(_f(r, 'guidance_time_s') for r in rs):.1f} "
+                   f"| {statistics.mean(_f(r, 'execution_time_s') for r in rs):.1f} "
+                   f"| {statistics.mean(_f(r, 'propagations') for r in rs):.0f} "
+                   f"| {THESIS_SUCCESS.get(p, '–')} | {THESIS_TIME.get(p, '–')} |")
+    out += ["", "Planning s = planning wall time + guidance time (what T_overall counts).", "",
+            "## Per scene (Fig. 3.6): success / mean planning s (of which guidance)", "",
+            "| scene | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
+    for s in scenes:
+        cells = []
+        for p in planners:
+            rs = [r for r in rows if r["planner"] == p and int(r["scene"]) == s]
+            if not rs:
+                cells.append("–")
+                continue
+            ok = sum(r["success"] in (True, "True") for r in rs)
+            pt = statistics.mean(_f(r, "planning_time_s") + _f(r, "guidance_time_s") for r in rs)
+            g = statistics.mean(_f(r, "guidance_time_s") for r in rs)
+            cells.append(f"{ok}/{len(rs)}, {pt:.0f} s ({g:.0f})")
+        out.append(f"| S{s + 1} (seed {s}) | " + " | ".join(cells) + " |")
+    hitl = [r for r in rows if r["planner"] == "grtc-hitl"]
+    heur = [r for r in rows if r["planner"] == "grtc-heuristic"]
+    if hitl or heur:
+        out += ["", "## Guidance (Table 3.1): μ ± σ per run", "",
+                "| | GRTC-HITL (simulated) | thesis GRTC-HITL | GRTC-Heuristic | thesis GRTC-Heuristic |", "|---|---|---|---|---|"]
+        for label, key in (("proposed actions", "actions"), ("successful actions", "successful_actions"),
+                           ("failed actions", "failed_actions"), ("guidance time (s)", "guidance_time_s")):
+            th = THESIS_T31.get(label)
+            t1, t2 = (f"{th[0][0]} ± {th[0][1]}", f"{th[1][0]} ± {th[1][1]}") if th else ("–", "–")
+            out.append(f"| {label} | {_ms(_f(r, key) for r in hitl)} | {t1} | {_ms(_f(r, key) for r in heur)} | {t2} |")
+        out += ["", "Failed actions: refused by validation or not planned (approach or push); the thesis reports "
+                    "proposed and successful ones only."]
+    out += ["", "## Goal (issue 13)", "",
+            "Every planner at least its thesis success rate in a tenth of its planning time; GRTC-HITL ≥ 90 %. "
+            + ("Not judged on this reduced run (its T_overall and run count are far below the thesis's)."
+               if args.reduced else "")]
+    return "\n".join(out) + "\n"
+
+
+def plot(rows: list[dict], planners: list[str], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = sorted({int(r["scene"]) for r in rows})
+    present = [p for p in planners if any(r["planner"] == p for r in rows)]
+    if not scenes or not present:
+        return
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(max(6, 1.2 * len(scenes) * len(present) / 2), 6), sharex=True)
+    w = 0.8 / len(present)
+    for j, p in enumerate(present):
+        xs, succ, plan, guide = [], [], [], []
+        for i, s in enumerate(scenes):
+            rs = [r for r in rows if r["planner"] == p and int(r["scene"]) == s]
+            if not rs:
+                continue
+            xs.append(i + (j - (len(present) - 1) / 2) * w)
+            succ.append(100 * sum(r["success"] in (True, "True") for r in rs) / len(rs))
+            plan.append(statistics.mean(_f(r, "planning_time_s") for r in rs))
+            guide.append(statistics.mean(_f(r, "guidance_time_s") for r in rs))
+        c = f"C{j}"
+        a1.bar(xs, succ, w, color=c, label=p)
+        a2.bar(xs, plan, w, color=c)
+        a2.bar(xs, guide, w, bottom=plan, color=c, alpha=0.35)
+    a1.set_ylabel("success %")
+    a1.set_ylim(0, 100)
+    a1.legend(fontsize=8, ncol=len(present))
+    a2.set_ylabel("mean planning s\n(light: guidance)")
+    a2.set_xticks(range(len(scenes)), [f"S{s + 1}" for s in scenes])
+    fig.suptitle("ch. 3: success and planning time per scene (GRTC-HITL operator simulated)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", type=int, default=10, help="ch3 scene seeds 0 … scenes−1")
+    ap.add_argument("--runs", type=int, default=10, help="runs per scene and planner")
+    ap.add_argument("--t-overall", type=float, default=300.0, help="s: planning + guidance limit of a run")
+    ap.add_argument("--t-pushing", type=float, default=10.0, help="s: each approach / push plan")
+    ap.add_argument("--planners", default=",".join(PLANNERS))
+    ap.add_argument("--backend", default="native")
+    ap.add_argument("--world-noise", type=float, default=0.0)
+    ap.add_argument("--reduced", default="", help="say how this run is reduced from the thesis's (printed in the report)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--name", default="ch3_grtc")
+    args = ap.parse_args(argv)
+
+    def bad(msg: str) -> int:
+        print(f"rtc: error: {msg}", file=sys.stderr)
+        return 2
+
+    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    if not planners or any(p not in PLANNERS for p in planners):
+        return bad(f"--planners: choose from {', '.join(PLANNERS)}, got {args.planners!r}")
+    if args.scenes < 1 or args.runs < 1:
+        return bad("--scenes and --runs must be at least 1")
+    for name in ("t_overall", "t_pushing"):
+        v = getattr(args, name)
+        if not (v > 0 and np.isfinite(v)):
+            return bad(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v}")
+    if args.backend not in ("native", "mjx", "mjx-warp"):
+        return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
+    if not (args.world_noise >= 0 and np.isfinite(args.world_noise)):
+        return bad(f"--world-noise must be ≥ 0, got {args.world_noise}")
+
+    from rtcjax.scene.random import random_scene
+    from rtcjax.sweep.results import Sweep, hardware_line, write_summary
+
+    missing = [p for p in planners if p == "namo" and namo_solver() is None]
+    todo = [p for p in planners if p not in missing]
+    sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
+    with sweep:
+        for s in range(args.scenes):
+            scene = random_scene("ch3", s)
+            for run in range(args.runs):
+                for p in todo:
+                    if sweep.has(p, args.world_noise, run_seed(s, run)):
+                        continue
+                    t = time.perf_counter()
+                    o = solve_one(p, scene, s, run, args)
+                    row = row_of(p, s, run, args.world_noise, o)
+                    sweep.add(row)
+                    print(f"S{s + 1} run {run} {p:15s} {'ok  ' if o.success else 'FAIL'} {o.failure or '':10s} "
+                          f"plan {o.planning_time_s:6.1f} s guide {o.guidance_time_s:5.1f} s actions {o.actions} "
+                          f"({o.failed_actions} failed) ({time.perf_counter() - t:.0f} s wall)", flush=True)
+    rows = [r for r in sweep.rows() if r["planner"] in planners and int(r["scene"]) < args.scenes
+            and int(r["run"]) < args.runs]
+    write_summary(summarise(rows, planners, args, hardware_line(), missing), args.out / f"{args.name}.md")
+    plot(rows, planners, args.out / f"{args.name}.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
