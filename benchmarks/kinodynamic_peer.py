@@ -12,8 +12,9 @@ second, median tree size; a markdown table with the hardware, and JSON of every 
 OMPL runs in spawned processes, one fresh process per run (OMPL's RNG seeds once per process).
 With ``--workers 1`` (a shared CPU) the two sides alternate run by run, so both see the same load;
 with more, all OMPL runs go first on ``--workers`` processes at once (the host's cores: all of
-them) and the table adds OMPL's aggregate propagations per second (Σ propagations / that phase's
-wall time), then the batched planners run. These run in this process, one search at a time, on
+them) and the table adds OMPL's aggregate propagations per second (the mean per-run rate while
+they ran together × their number; and Σ propagations / the phase's wall time, start-up
+included), then the batched planners run. These run in this process, one search at a time, on
 ``--backend``; their compilation is done before the clock starts (the searches' warm-up).
 
   python benchmarks/kinodynamic_peer.py [--preset ch3] [--scenes 0-2] [--seeds 0-1] [--time-limit 30]
@@ -157,9 +158,9 @@ def table(summary: list[dict], meta: dict) -> str:
     if meta.get("skipped_after_deadline"):
         lines += ["", f"{meta['skipped_after_deadline']} batched run(s) not started: the --deadline was near."]
     if meta.get("ompl_aggregate_propagations_per_s"):
-        lines += ["", f"OMPL aggregate over its {meta['workers']} worker(s): "
-                      f"{meta['ompl_aggregate_propagations_per_s']:.0f} propagations/s "
-                      f"(Σ propagations / wall time of the OMPL phase, {meta['ompl_phase_s']:.0f} s)."]
+        lines += ["", f"OMPL on {meta['ompl_concurrent']} processes at once: {meta['ompl_aggregate_propagations_per_s']:.0f} "
+                      f"propagations/s (mean per-run rate × {meta['ompl_concurrent']}); Σ propagations / the phase's wall "
+                      f"time, start-up included: {meta['ompl_phase_propagations_per_s']:.0f}/s over {meta['ompl_phase_s']:.0f} s."]
     return "\n".join(lines)
 
 
@@ -257,9 +258,14 @@ def main(argv=None) -> int:
             for r in pool.imap(ompl_run, jobs):
                 show(r)
             if jobs:
+                om = [r for r in rows if r["planner"] in OMPL_PLANNERS]
                 meta["ompl_phase_s"] = time.perf_counter() - t0
-                meta["ompl_aggregate_propagations_per_s"] = sum(
-                    r["propagations"] for r in rows if r["planner"] in OMPL_PLANNERS) / meta["ompl_phase_s"]
+                meta["ompl_concurrent"] = min(a.workers, len(jobs))
+                # the mean per-run rate while `concurrent` runs shared the host, times `concurrent`; the phase's
+                # Σ propagations / wall time also counts each worker's start-up (imports, model, compiles)
+                meta["ompl_aggregate_propagations_per_s"] = float(np.mean([r["propagations_per_s"] for r in om])) * \
+                    meta["ompl_concurrent"]
+                meta["ompl_phase_propagations_per_s"] = sum(r["propagations"] for r in om) / meta["ompl_phase_s"]
             for sc, sd in groups:
                 run_ours(sc, sd)
 

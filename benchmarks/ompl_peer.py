@@ -15,10 +15,9 @@ planners search with, so both sides solve one problem:
   problem propagator's `Validity`, region and mask from the same sensors (objects inside the
   shelf region, the gripper's ``static_*`` wall sensors at every step, no divergence). OMPL
   checks states, not motions, so an invalid motion's result is marked (NaN) and refused;
-* goal: the problem's goal as a ``GoalSampleableRegion`` (satisfied ⇔ distance 0); a `ReachGoal`
-  is evaluated by one jit-compiled call of the same cost functions (`costs.goal_reached`,
-  `costs.reach_distance`) — its eager form costs ~1.7 ms a state, a third of a propagation;
-  RRT's goal-bias samples come from ``goal.sample``, drawn once;
+* goal: the problem's goal as a ``GoalSampleableRegion`` (satisfied ⇔ distance 0), its own
+  ``satisfied`` and ``distance`` called on each state; RRT's goal-bias samples come from
+  ``goal.sample``, drawn once;
 * KPIECE1's default projection: `rtcjax.search.problem.projection` (gripper x, y, yaw), 0.05 cells.
 
 Limits of the 2.0.1 Python bindings met here (also in benchmarks/RESULTS.md, session 10):
@@ -147,42 +146,10 @@ class MjStepPropagator:
 
 
 def goal_functions(problem):
-    """(satisfied(x) -> bool, distance(x) -> float) of the problem's goal, for one state x (nx,).
-
-    A `ReachGoal` runs as one jit-compiled call of the cost functions it is defined by; other goals
-    (numpy already) are called as they are.
-    """
-    from rtcjax.search.problem import ReachGoal
-
+    """(satisfied(x) -> bool, distance(x) -> float) of the problem's goal for one state x (nx,): its own
+    ``satisfied`` and ``distance`` on a batch of one (a `ReachGoal` is jit-compiled: ~0.15 ms a state)."""
     bm, goal = problem.bm, problem.goal
     ri, oi = bm.idx.robot_qpos, bm.idx.obj_qpos
-    if isinstance(goal, ReachGoal):
-        import jax
-        import jax.numpy as jnp
-
-        from rtcjax.dynamics.types import in_hand
-        from rtcjax.optim import costs as C
-
-        slot, cfg = jnp.array([goal.slot]), goal.cost
-
-        @jax.jit
-        def both(x):
-            r, o = x[ri][None, None], x[oi][None, None]
-            ok = C.goal_reached(r, o, in_hand(r, o, jnp), slot, cfg)[0, 0]
-            return ok, C.reach_distance(x[ri], x[oi][goal.slot, :2], cfg)
-
-        cache = {}
-
-        def run(x):
-            k = x.tobytes()
-            if k not in cache:
-                cache.clear()
-                ok, dist = both(x)
-                cache[k] = (bool(ok), float(dist))
-            return cache[k]
-
-        return (lambda x: run(x)[0]), (lambda x: run(x)[1])
-
     return (lambda x: bool(np.asarray(goal.satisfied(x[None, ri], x[None][:, oi]))[0]),
             lambda x: float(np.asarray(goal.distance(x[None, ri], x[None][:, oi]))[0]))
 

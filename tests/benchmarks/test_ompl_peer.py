@@ -79,7 +79,7 @@ def test_mj_step_propagator_is_the_batched_native_propagator(problem, peer):
 
 
 def test_goal_test_is_the_problems(problem, peer):
-    """The jit-compiled goal test and distance agree with ReachGoal's on states in and out of the goal."""
+    """The per-state goal test and distance are ReachGoal's batched ones, on states in and out of the goal."""
     bm, goal = problem.bm, problem.goal
     r0, o0 = problem.robot_objects(problem.start)
     feats = goal.sample(__import__("jax").random.PRNGKey(3), 8, r0, o0)
