@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Thesis ch. 3, Fig. 3.6 and Table 3.1: kinodynamic RRT, KPIECE, GRTC-Heuristic, GRTC-HITL (and NAMO
-when present) on random `ch3` scenes (10 cylinders of 10 kg), each run executed in the World.
+"""Thesis ch. 3, Fig. 3.6 and Table 3.1: kinodynamic RRT, KPIECE, GRTC-Heuristic, GRTC-HITL and NAMO
+on random `ch3` scenes (10 cylinders of 10 kg), each run planned and executed in the World through
+the ``rtc solve`` driver (`rtcjax.fleet.search_solve.solve_search`).
 
 Fig. 3.6: success rate and mean planning time per scene, the time spent producing high-level
 actions shown apart (planning wall time + guidance time count against ``--t-overall``; execution
@@ -49,50 +50,27 @@ def run_seed(scene: int, run: int) -> int:
     return 1000 * scene + run
 
 
-def namo_solver():
-    """The NAMO baseline's solver of `rtcjax.search`, or None while it does not exist."""
-    try:
-        from rtcjax.search import grtc
-    except ImportError:
-        return None
-    fn = getattr(grtc, "solve_namo", None)
-    if fn is None:
-        try:
-            from rtcjax.search import namo
-        except ImportError:
-            return None
-        fn = getattr(namo, "solve_namo", None) or getattr(namo, "solve", None)
-    return fn
-
-
 def solve_one(planner: str, scene, scene_id: int, run: int, args):
-    """One run: the search's `Outcome`."""
-    import jax
-
-    from rtcjax.search import grtc as G
+    """One run through the `rtc solve` driver (`rtcjax.fleet.search_solve.solve_search`): a `SearchSolveResult`."""
+    from rtcjax.fleet.search_solve import solve_search
+    from rtcjax.search.grtc import GRTCConfig
 
     seed = run_seed(scene_id, run)
-    key = jax.random.PRNGKey(seed)
-    kw = {"backend": args.backend, "world_noise": args.world_noise, "seed": seed}
-    base = G.GRTCConfig(t_overall=args.t_overall, t_pushing=args.t_pushing)
-    if planner in ("rrt", "kpiece"):
-        return G.solve_unguided(scene, G.GRTCConfig(**{**base.__dict__, "planner": planner}), key, **kw)
-    if planner == "grtc-heuristic":
-        return G.solve_grtc(scene, G.HeuristicSource(np.random.default_rng(seed), args.backend), base, key, **kw)
+    op = None
     if planner == "grtc-hitl":
         from rtcjax.human.simulated import SimulatedOperator
 
         op = SimulatedOperator(seed=seed, backend=args.backend)
-        return G.solve_grtc(scene, G.OperatorSource(op, order=seed), base, key, **kw)
-    return namo_solver()(scene, base, key, **kw)
+    return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
+                        world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing))
 
 
-def row_of(planner: str, scene_id: int, run: int, noise: float, o) -> dict:
+def row_of(planner: str, scene_id: int, run: int, noise: float, r) -> dict:
     return {"planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
-            "success": bool(o.success), "failure": o.failure or "", "planning_time_s": f"{o.planning_time_s:.3f}",
-            "guidance_time_s": f"{o.guidance_time_s:.3f}", "execution_time_s": f"{o.execution_time_s:.3f}",
-            "actions": o.actions, "successful_actions": o.successful_actions, "failed_actions": o.failed_actions,
-            "tree_nodes": o.tree_nodes, "propagations": o.propagations, "searches": o.searches}
+            "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
+            "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
+            "actions": r.human_inputs, "successful_actions": r.successful_actions, "failed_actions": r.failed_inputs,
+            "tree_nodes": r.tree_nodes, "propagations": r.propagations, "searches": r.searches}
 
 
 def _f(r, k) -> float:
@@ -127,7 +105,7 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         + f"Hardware: {hw}.",
     ]
     if missing:
-        out += ["", "Not run (not present in `rtcjax.search` yet): " + ", ".join(missing) + "."]
+        out += ["", "Not run (not among `rtcjax.search.SEARCH_PLANNERS`): " + ", ".join(missing) + "."]
     out += [
         "",
         "## Overall",
@@ -255,7 +233,9 @@ def main(argv=None) -> int:
     from rtcjax.scene.random import random_scene
     from rtcjax.sweep.results import Sweep, hardware_line, write_summary
 
-    missing = [p for p in planners if p == "namo" and namo_solver() is None]
+    from rtcjax.search import SEARCH_PLANNERS
+
+    missing = [p for p in planners if p not in SEARCH_PLANNERS]
     todo = [p for p in planners if p not in missing]
     sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
     with sweep:
@@ -270,8 +250,8 @@ def main(argv=None) -> int:
                     row = row_of(p, s, run, args.world_noise, o)
                     sweep.add(row)
                     print(f"S{s + 1} run {run} {p:15s} {'ok  ' if o.success else 'FAIL'} {o.failure or '':10s} "
-                          f"plan {o.planning_time_s:6.1f} s guide {o.guidance_time_s:5.1f} s actions {o.actions} "
-                          f"({o.failed_actions} failed) ({time.perf_counter() - t:.0f} s wall)", flush=True)
+                          f"plan {o.planning_time_s:6.1f} s guide {o.guidance_time_s:5.1f} s actions {o.human_inputs} "
+                          f"({o.failed_inputs} failed) ({time.perf_counter() - t:.0f} s wall)", flush=True)
     rows = [r for r in sweep.rows() if r["planner"] in planners and int(r["scene"]) < args.scenes
             and int(r["run"]) < args.runs]
     write_summary(summarise(rows, planners, args, hardware_line(), missing), args.out / f"{args.name}.md")
