@@ -238,7 +238,8 @@ def main(argv=None) -> int:
             if sc not in problems:
                 problems.clear()
                 problems[sc] = make_problem(a.preset, sc, a.backend)
-            kw = dict(cfg_kw) if p == "rrt" else {k: v for k, v in cfg_kw.items() if k != "goal_bias"}
+            # KPIECE: OMPL's KPIECE1 defaults, which the bindings cannot change (goal bias 0.05, border 0.8)
+            kw = dict(cfg_kw) if p == "rrt" else {**cfg_kw, "goal_bias": 0.05, "border_fraction": 0.8}
             show(ours_run(p, problems[sc], sc, sd, a.time_limit, kw))
 
     groups = [(sc, sd) for sc in scenes for sd in seeds]

@@ -24,8 +24,9 @@ Limits of the 2.0.1 Python bindings met here (also in benchmarks/RESULTS.md, ses
 
 * ``Planner.params()`` returns an unbound C++ type (``ompl::base::ParamSet``) and raises, so no
   planner parameter is reachable by name;
-* ``KPIECE1`` exposes no setters: goal bias (OMPL's 0.05; the thesis code set 0.1), border
-  fraction, projection choice stay at their defaults (the projection must be the space's default);
+* ``KPIECE1`` exposes no setters: goal bias (0.05; the thesis code set 0.1), border fraction (0.8),
+  close-sample count and projection stay at OMPL's defaults (the projection must be the space's
+  default); the benchmark gives the batched KPIECE the same goal bias and border fraction;
 * ``SimpleDirectedControlSampler`` has no bound constructor, so OMPL's RRT always tries one random
   control per extension (k = 1); the batched planners' best-of-m is set to m = 1 for a like
   comparison unless asked otherwise;

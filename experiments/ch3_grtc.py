@@ -34,7 +34,8 @@ from pathlib import Path
 import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
-          "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches"]
+          "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
+          "t_overall", "t_pushing", "backend"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_SUCCESS = {"grtc-hitl": "72 %", "kpiece": "28 %", "grtc-heuristic": "14 %", "rrt": "11 %", "namo": "0 % (every 10-object scene)"}
@@ -65,8 +66,8 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing))
 
 
-def row_of(planner: str, scene_id: int, run: int, noise: float, r) -> dict:
-    return {"planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
+def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict:
+    return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend, "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
             "actions": r.human_inputs, "successful_actions": r.successful_actions, "failed_actions": r.failed_inputs,
@@ -237,7 +238,17 @@ def main(argv=None) -> int:
 
     missing = [p for p in planners if p not in SEARCH_PLANNERS]
     todo = [p for p in planners if p not in missing]
-    sweep = Sweep(args.out / f"{args.name}.csv", FIELDS)
+    path = args.out / f"{args.name}.csv"
+    if path.exists():   # a resumed sweep must keep its settings
+        import csv
+
+        with open(path, newline="") as f:
+            r0 = next(csv.DictReader(f), None)
+        if r0 is not None and (r0.get("t_overall") is None or float(r0["t_overall"]) != args.t_overall
+                               or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend):
+            return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
+                       f"{r0.get('t_pushing')}, backend {r0.get('backend')}); choose another --name or --out")
+    sweep = Sweep(path, FIELDS)
     with sweep:
         for s in range(args.scenes):
             scene = random_scene("ch3", s)
@@ -247,7 +258,7 @@ def main(argv=None) -> int:
                         continue
                     t = time.perf_counter()
                     o = solve_one(p, scene, s, run, args)
-                    row = row_of(p, s, run, args.world_noise, o)
+                    row = row_of(p, s, run, args.world_noise, o, args)
                     sweep.add(row)
                     print(f"S{s + 1} run {run} {p:15s} {'ok  ' if o.success else 'FAIL'} {o.failure or '':10s} "
                           f"plan {o.planning_time_s:6.1f} s guide {o.guidance_time_s:5.1f} s actions {o.human_inputs} "

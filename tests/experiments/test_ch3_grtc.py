@@ -53,3 +53,6 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     assert "run 0" not in capsys.readouterr().out
     with open(tmp_path / "t.csv", newline="") as f:
         assert len(list(csv.DictReader(f))) == 2
+    # the same sweep with another T_overall would mix settings: refused, nothing added
+    assert mod.main([a if a != "4" else "5" for a in argv]) == 2
+    assert "other settings" in capsys.readouterr().err
