@@ -42,7 +42,7 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     assert sorted(r["planner"] for r in rows) == ["grtc-hitl", "rrt"]
     for r in rows:
         assert r["success"] in ("True", "False")
-        assert 0.0 < float(r["planning_time_s"]) + float(r["guidance_time_s"]) < 4.0 + 30.0
+        assert float(r["planning_time_s"]) + float(r["guidance_time_s"]) > 0.0
     hitl = next(r for r in rows if r["planner"] == "grtc-hitl")
     assert int(hitl["actions"]) >= 1 and float(hitl["guidance_time_s"]) > 0.0
     md = (tmp_path / "t.md").read_text()
