@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from . import bench, scene
+from . import bench, scene, sweep
 from .common import UserError
 from .console import console_cmd
 from .demo import demo
@@ -22,6 +22,7 @@ __all__ = ["UserError", "app", "main"]
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="rtcjax: batched planning for reaching through clutter.")
 app.add_typer(scene.app, name="scene")
 app.add_typer(bench.app, name="bench")
+app.add_typer(sweep.app, name="sweep")
 app.command("rollout")(rollout_cmd)
 app.command("demo")(demo)
 app.command("solve")(solve_cmd)

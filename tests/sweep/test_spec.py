@@ -1,0 +1,102 @@
+"""Sweep specs: the grid expands into cells with stable keys; bad specs are one line, exit 2, nothing written."""
+
+from __future__ import annotations
+
+import pytest
+
+from rtcjax.sweep.spec import SpecError, parse
+from tests.test_cli import rtc, scene_dict, cyl, user_error, write_json
+
+BASE = """
+kind = "warehouse"
+backend = "native"
+[grid]
+planners = ["autonomous", "or-hitl-fixed:5"]
+robots = [1, 2]
+orders = 4
+seeds = [0, 1]
+"""
+
+
+def test_the_grid_is_the_product_of_its_axes_and_keys_are_stable():
+    s = parse(BASE)
+    assert len(s.cells) == 2 * 2 * 2 and len({c.key for c in s.cells}) == 8
+    fixed5 = [c for c in s.cells if c.config["planner"] == "or-hitl-fixed"]
+    assert {c.config["help_after"] for c in fixed5} == {5.0} and all(c.label.startswith("or-hitl-fixed:5 ") for c in fixed5)
+    # the same cells in another order of the axes, written another way: the same keys
+    other = parse(BASE.replace('["autonomous", "or-hitl-fixed:5"]', '["or-hitl-fixed:5", "autonomous"]')
+                  .replace("[0, 1]", "[1, 0]").replace("orders = 4", "orders = [4]"))
+    assert {c.key for c in other.cells} == {c.key for c in s.cells}
+    assert other.identity() == s.identity()
+    # one setting changed: other keys
+    assert not {c.key for c in parse(BASE.replace("orders = 4", "orders = 5")).cells} & {c.key for c in s.cells}
+    # resources are not part of a cell
+    assert parse(BASE + "[resources]\ncpus = 2\ngpus = 0.5\nretries = 1\n").identity() == s.identity()
+
+
+def test_a_solve_sweep_takes_scene_folders_and_keys_their_content(tmp_path):
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    write_json(folder / "a.json", scene_dict([cyl("goal", 0.5, 0.0)]))
+    write_json(folder / "b.json", scene_dict([cyl("goal", 0.45, 0.1)]))
+    text = 'kind = "solve"\n[grid]\nplanners = ["autonomous", "or-hitl-adaptive"]\nscenes = ["scenes"]\nnoises = [0, 0.02]\n'
+    s = parse(text, tmp_path)
+    assert len(s.cells) == 2 * 2 * 2
+    assert {c.config["scene"] for c in s.cells} == {str(folder / "a.json"), str(folder / "b.json")}
+    before = {c.key for c in s.cells}
+    write_json(folder / "b.json", scene_dict([cyl("goal", 0.40, 0.1)]))      # an edited scene is another cell
+    assert len(before & {c.key for c in parse(text, tmp_path).cells}) == 4
+
+
+@pytest.mark.parametrize("text, message", [
+    (BASE + "colour = 1\n", "grid.colour: unknown field"),
+    (BASE.replace("[grid]", "flavour = 'x'\n[grid]"), "unknown field 'flavour'"),
+    (BASE + "fleet = [3]\n", "grid.fleet: unknown field"),
+    (BASE.replace("autonomous", "rrt"), "unknown planner 'rrt'"),
+    (BASE.replace("or-hitl-fixed:5", "autonomous:5"), "only or-hitl-fixed takes ':help_after'"),
+    (BASE.replace("or-hitl-fixed:5", "or-hitl-fixed:x"), "help_after in seconds"),
+    (BASE + "presets = ['ch9']\n", "unknown preset 'ch9'"),
+    (BASE.replace("orders = 4", "orders = 1"), "orders (1) must be at least robots (2)"),
+    (BASE.replace("autonomous", "pgf"), "planner pgf needs predictor"),
+    (BASE.replace('"native"', '"cuda"'), "unknown backend 'cuda'"),
+    (BASE.replace('"warehouse"', '"farm"'), "kind: expected one of warehouse, solve"),
+    (BASE.replace("seeds = [0, 1]", "seeds = [0, 0]"), "grid.seeds: 0 is listed twice"),
+    (BASE.replace("seeds = [0, 1]", "seeds = ['a']"), "grid.seeds: expected an integer"),
+    (BASE.replace("seeds = [0, 1]", "seeds = [-1]"), "non-negative"),
+    (BASE.replace("seeds = [0, 1]", "seeds = []"), "grid.seeds: empty list"),
+    (BASE + "time_limits = [0]\n", "time-limit must be a positive number"),
+    (BASE + "[resources]\ngpus = -1\n", "resources.gpus: expected a non-negative number"),
+    (BASE + "[resources]\nnodes = 4\n", "resources.nodes: unknown field"),
+    (BASE.replace('"warehouse"', '"solve"'), "grid.orders: only a warehouse sweep takes it"),
+    ('kind = "solve"\nallocator = "pgf"\n[grid]\nplanners = ["autonomous"]\n', "allocator: only a warehouse sweep"),
+    ('kind = "solve"\n[grid]\nplanners = ["autonomous"]\nscenes = ["nowhere"]\n', "neither a scene file nor a folder"),
+    ('kind = "solve"\n[grid]\nplanners = ["pgf"]\n', "use a warehouse sweep"),
+    ('kind = "warehouse"\n', "grid: missing"),
+    ("kind = = 1", "not TOML"),
+])
+def test_bad_specs_name_the_field(text, message):
+    with pytest.raises(SpecError) as e:
+        parse(text)
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("text, message", [
+    (BASE.replace("autonomous", "rrt"), "unknown planner 'rrt'"),
+    (BASE + "colour = 1\n", "grid.colour: unknown field"),
+])
+def test_rtc_sweep_refuses_a_bad_spec_with_one_line_and_writes_nothing(tmp_path, text, message):
+    (tmp_path / "s.toml").write_text(text)
+    line = user_error(rtc("sweep", "s.toml", "--out", "sw", cwd=tmp_path))
+    assert message in line and "s.toml" in line
+    assert not (tmp_path / "sw").exists()
+
+
+def test_rtc_sweep_refuses_bad_options(tmp_path):
+    (tmp_path / "s.toml").write_text(BASE)
+    user_error(rtc("sweep", "run", "s.toml", "--out", "sw", "--workers", "0", cwd=tmp_path), "--workers")
+    user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "nowhere", cwd=tmp_path), "--ray nowhere")
+    user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "127.0.0.1:1", cwd=tmp_path), "no Ray cluster answers")
+    user_error(rtc("sweep", "missing.toml", "--out", "sw", cwd=tmp_path), "missing.toml", "cannot read")
+    user_error(rtc("sweep", "s.toml", "--out", "sw", "--resume", cwd=tmp_path), "holds no sweep")
+    user_error(rtc("sweep", "report", "sw", cwd=tmp_path), "holds no sweep")
+    assert not (tmp_path / "sw").exists()
