@@ -65,6 +65,12 @@ CASES = [
     ("train --epochs x --out t", "Invalid value for '--epochs'"),
     ("train --seed -2 --out t", "--seed must be a non-negative integer"),
     ("train --generate-auto 2 --generate-human 2 --out damaged", "damaged/data/auto belongs to another run"),
+    ("sweep text.txt --out sw", "text.txt: not TOML"),
+    ("sweep missing.toml --out sw", "missing.toml: cannot read"),
+    ("sweep run text.txt --out sw --workers 0", "--workers must be at least 1"),
+    ("sweep text.txt", "Missing option '--out'"),
+    ("sweep report nowhere", "nowhere holds no sweep"),
+    ("sweep report", "Missing argument"),
     ("nosuch", "No such command 'nosuch'"),
 ]
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from rtcjax.sweep.spec import SpecError, parse
@@ -100,3 +102,36 @@ def test_rtc_sweep_refuses_bad_options(tmp_path):
     user_error(rtc("sweep", "s.toml", "--out", "sw", "--resume", cwd=tmp_path), "holds no sweep")
     user_error(rtc("sweep", "report", "sw", cwd=tmp_path), "holds no sweep")
     assert not (tmp_path / "sw").exists()
+
+
+def test_the_thesis_grids_ship_as_specs(tmp_path):
+    import re
+
+    import numpy as np
+
+    from rtcjax.predict.features import Dataset
+    from rtcjax.predict.model import ModelConfig
+    from rtcjax.predict.train import TrainConfig, train
+    from rtcjax.sweep.spec import load_spec
+
+    root = Path(__file__).resolve().parents[2]
+    ch4 = load_spec(root / "experiments" / "sweeps" / "ch4_warehouse.toml")
+    script = (root / "experiments" / "ch4_warehouse.py").read_text()
+    planners = re.search(r'"--planners", default="([^"]+)"', script).group(1).split(",")
+    assert sorted({c.label.split()[0] for c in ch4.cells}) == sorted(planners)       # the script's grid
+    assert {(c.config["robots"], c.config["orders"], c.config["time_limit"]) for c in ch4.cells} == {(6, 50, 180.0)}
+    assert len(ch4.cells) == len(planners) * 2
+    # ch5 names its predictors relative to itself: train tiny ones where it looks
+    text = (root / "experiments" / "sweeps" / "ch5_fleet.toml").read_text()
+    here = tmp_path / "experiments" / "sweeps"
+    here.mkdir(parents=True)
+    with pytest.raises(SpecError, match="no predictor here"):
+        parse(text, here)
+    x = np.random.default_rng(0).uniform(0, 500, (200, 10))
+    for kind in ("auto", "human"):
+        train(Dataset(x, x[:, 7], np.arange(200) // 4), tmp_path / "results" / "predictor", kind, ModelConfig(),
+              TrainConfig(epochs=2, seed=0))
+    ch5 = parse(text, here)
+    assert len(ch5.cells) == 2 * 5 * 3 and {c.config["robots"] for c in ch5.cells} == {1, 5, 10, 20, 30}
+    assert {c.config["predictor"] for c in ch5.cells if c.config["planner"] == "pgf"} == {str(tmp_path / "results" / "predictor")}
+    assert {c.config["predictor"] for c in ch5.cells if c.config["planner"] != "pgf"} == {None}
