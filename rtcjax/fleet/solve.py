@@ -101,6 +101,7 @@ class HelpDesk:
     and gives up when the robot's time runs out."""
 
     MAX_TRIES = 20
+    STOP_WAIT_S = 60.0      # close(): how long the operator's loop may take to stop
 
     def __init__(self, fleet: S.Fleet, operator, backend: str, seed: int, orders, robot_ids, clock, log):
         self.fleet, self.operator, self.backend, self.clock, self.log = fleet, operator, backend, clock, log
@@ -137,8 +138,9 @@ class HelpDesk:
                 p.future.cancel()
         if self._loop is not None:
             self._loop.call_soon_threadsafe(self._loop.stop)
-            self._thread.join(5)
-            self._loop.close()
+            self._thread.join(self.STOP_WAIT_S)
+            if not self._thread.is_alive():    # a busy loop (an operator scoring pushes on a loaded CPU) stops late:
+                self._loop.close()             # closing it while it runs raised; a daemon thread then ends with us
             self._loop = None
 
     def submit(self, ask: S.Ask, snapshot: Scene, x, remaining_s: float) -> None:
