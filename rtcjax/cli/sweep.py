@@ -53,6 +53,8 @@ def sweep_run(
         _fail(f"--workers must be at least 1, got {workers}")
     if ray is not None and not ray.strip():
         _fail("--ray: give auto, an address, or local")
+    if ray not in (None, "local") and workers is not None:
+        _fail("--workers: a Ray cluster has its own CPUs (--workers N sizes --ray local only)")
     try:
         sp = load_spec(spec)
         store = prepare(sp, out, resume)

@@ -44,7 +44,7 @@ def run_sweep(spec: Spec, store: Store, executor: Executor, echo: Callable[[str]
         outcome = Outcome(len(spec.cells), len(spec.cells) - len(todo), 0, [])
         echo(f"{len(spec.cells)} cells, {outcome.skipped} finished before, {len(todo)} to run on {executor.describe()}")
         n = outcome.skipped
-        for t, res in executor.run(fn, [task(c, store.cell_dir(c.key)) for c in todo]):
+        for t, res in executor.run(fn, [task(c, store.cell_dir(c.key).resolve()) for c in todo]):
             label = t["cell"]["label"]
             if isinstance(res, BaseException):
                 outcome.failed.append((label, one_line(res)))

@@ -24,8 +24,8 @@ retries = 3
 
 Relative paths (scenes, predictor) are read from the spec file's folder. A cell's key is the
 first 16 hex digits of the SHA-256 of its canonical configuration (sorted JSON; a scene file
-enters by its content's hash), so it names the same run on every machine and in every order
-of the grid. Bad specs raise `SpecError` with one line naming the field.
+enters by its name and content, a predictor folder by its checkpoints' meta.json), so it names
+the same run on every machine and in every order of the grid. Bad specs raise `SpecError` with one line naming the field.
 """
 
 from __future__ import annotations
@@ -62,15 +62,20 @@ class Resources:
 
 @dataclass(frozen=True)
 class Cell:
-    """One run of the grid: ``config`` is its canonical configuration (JSON-able), ``key`` its stable name."""
+    """One run of the grid: ``config`` is what runs it (JSON-able), ``key`` its stable name.
+
+    The key hashes ``config`` with each path replaced by what it points to (``paths``: a scene file by its
+    name and content, a predictor folder by its checkpoints' meta.json), so it is the same on every machine.
+    """
 
     kind: str
     config: dict
     label: str
+    paths: dict = field(default_factory=dict)
     key: str = field(init=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "key", cell_key(self.kind, self.config))
+        object.__setattr__(self, "key", cell_key(self.kind, {**self.config, **self.paths}))
 
     def to_json(self) -> dict:
         return {"key": self.key, "kind": self.kind, "label": self.label, "config": self.config}
@@ -228,11 +233,11 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
     robots = _typed(_list(grid, "robots", 6), "robots", "int")
     orders = _typed(_list(grid, "orders", 50), "orders", "int")
     operators = _typed(_list(grid, "operators", 1), "operators", "int")
-    predictor = raw.get("predictor")
+    predictor, digest = raw.get("predictor"), None
     if predictor is not None:
         predictor = str((base / predictor).resolve())
         if any(p == "pgf" for p, _ in planners):
-            _check_predictor(predictor, raw["predictor"])
+            digest = _check_predictor(predictor, raw["predictor"])
     elif any(p == "pgf" for p, _ in planners):
         raise SpecError("predictor: planner pgf needs predictor = \"DIR\" (a folder written by rtc train)")
     cells = []
@@ -246,17 +251,22 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
         except WarehouseError as e:
             raise SpecError(str(e).replace("--", "")) from None
         label = f"{planner_label(asdict(cfg))} {preset} R{r} N{n} H{h} noise {noise:g} seed {seed} limit {limit:g}"
-        cells.append(Cell("warehouse", asdict(cfg), label))
+        cells.append(Cell("warehouse", asdict(cfg), label, {"predictor": digest} if planner == "pgf" else {}))
     return cells
 
 
-def _check_predictor(path: str, given: str) -> None:
+def _check_predictor(path: str, given: str) -> str:
+    """Load the predictors in ``path`` (refusing a folder rtc train did not write); returns their digest."""
     from ..predict.train import Gain, PredictorError
 
     try:
         Gain(Path(path))
     except PredictorError as e:
         raise SpecError(f"predictor {given!r}: {e}") from None
+    h = hashlib.sha256()
+    for kind in ("auto", "human"):
+        h.update((Path(path) / kind / "meta.json").read_bytes())
+    return h.hexdigest()
 
 
 def _solve_cells(raw, grid, base, backend, world, planners, seeds, noises, limits) -> list[Cell]:
@@ -290,7 +300,8 @@ def _solve_cells(raw, grid, base, backend, world, planners, seeds, noises, limit
         cfg = {"planner": planner, "help_after": help_after or 20.0, **src, "seed": seed, "world_noise": noise,
                "time_limit": limit, "world": world, "backend": backend}
         where = src["preset"] or Path(src["scene"]).name
-        cells.append(Cell("solve", cfg, f"{planner_label(cfg)} {where} noise {noise:g} seed {seed} limit {limit:g}"))
+        paths = {"scene": Path(src["scene"]).name} if src["scene"] else {}     # the key: name and content, not where
+        cells.append(Cell("solve", cfg, f"{planner_label(cfg)} {where} noise {noise:g} seed {seed} limit {limit:g}", paths))
     return cells
 
 

@@ -97,6 +97,7 @@ def test_rtc_sweep_refuses_bad_options(tmp_path):
     (tmp_path / "s.toml").write_text(BASE)
     user_error(rtc("sweep", "run", "s.toml", "--out", "sw", "--workers", "0", cwd=tmp_path), "--workers")
     user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "nowhere", cwd=tmp_path), "--ray nowhere")
+    user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "auto", "--workers", "2", cwd=tmp_path), "--workers")
     user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "127.0.0.1:1", cwd=tmp_path), "no Ray cluster answers")
     user_error(rtc("sweep", "missing.toml", "--out", "sw", cwd=tmp_path), "missing.toml", "cannot read")
     user_error(rtc("sweep", "s.toml", "--out", "sw", "--resume", cwd=tmp_path), "holds no sweep")
@@ -135,3 +136,13 @@ def test_the_thesis_grids_ship_as_specs(tmp_path):
     assert len(ch5.cells) == 2 * 5 * 3 and {c.config["robots"] for c in ch5.cells} == {1, 5, 10, 20, 30}
     assert {c.config["predictor"] for c in ch5.cells if c.config["planner"] == "pgf"} == {str(tmp_path / "results" / "predictor")}
     assert {c.config["predictor"] for c in ch5.cells if c.config["planner"] != "pgf"} == {None}
+
+
+def test_a_scene_folder_keys_the_same_wherever_it_lies(tmp_path):
+    text = 'kind = "solve"\n[grid]\nplanners = "autonomous"\nscenes = ["scenes"]\n'
+    keys = []
+    for where in ("a", "b"):
+        (tmp_path / where / "scenes").mkdir(parents=True)
+        write_json(tmp_path / where / "scenes" / "s.json", scene_dict([cyl("goal", 0.5, 0.0)]))
+        keys.append([c.key for c in parse(text, tmp_path / where).cells])
+    assert keys[0] == keys[1]
