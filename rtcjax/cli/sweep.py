@@ -35,7 +35,7 @@ app = typer.Typer(cls=_RunByDefault, no_args_is_help=True,
 
 @app.command("run")
 def sweep_run(
-    spec: Path = typer.Argument(..., help="the sweep spec (TOML): kind, [grid] axes, [resources]"),
+    spec: Path = typer.Argument(..., help="the sweep spec (TOML): its kind, the grid table of axes, the resources table"),
     out: Path = typer.Option(..., "--out", help="the sweep folder: spec.json, cells/<key>/ (result.json, run/)"),
     resume: bool = typer.Option(False, "--resume", help="continue the sweep in --out: only unfinished cells run"),
     workers: Optional[int] = typer.Option(None, help="local: a pool of N processes (default: one cell after another in "

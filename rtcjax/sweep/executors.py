@@ -88,11 +88,15 @@ class Ray:
 
         self.ray, self.resources = ray, resources
         kw = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
-        if address not in ("local", "auto"):
+        if address == "auto":
+            found = _auto_address()
+            if found is not None:
+                _reachable(found, f"--ray auto (the cluster recorded at {found})")
+        elif address != "local":
             _reachable(address)
         try:
-            if address == "local":
-                ray.init(num_cpus=local_cpus, **kw)
+            if address == "local":      # always a new instance, never the cluster `ray start` left running here
+                ray.init(address="local", num_cpus=local_cpus, **kw)
             else:
                 ray.init(address=address, **kw)
         except (ConnectionError, RuntimeError, ValueError) as e:
@@ -129,18 +133,37 @@ class Ray:
                 f"{self.resources.cpus:g} CPU, {self.resources.gpus:g} GPU, {self.resources.retries} retries)")
 
 
-def _reachable(address: str, timeout_s: float = 5.0) -> None:
+def _reachable(address: str, what: str | None = None, timeout_s: float = 5.0) -> None:
     """Fail fast when nothing listens at ``host:port`` (Ray itself retries an unreachable head for minutes)."""
     import socket
 
+    what = what or f"--ray {address}"
     hostport = address.removeprefix("ray://")
     host, colon, port = hostport.rpartition(":")
     if not colon or not port.isdigit():
-        raise RayUnavailable(f"--ray {address}: expected auto, local, HOST:PORT or ray://HOST:PORT")
+        raise RayUnavailable(f"{what}: expected auto, local, HOST:PORT or ray://HOST:PORT")
     try:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
     except OSError as e:
-        raise RayUnavailable(f"--ray {address}: no Ray cluster answers there ({e.strerror or e})") from None
+        raise RayUnavailable(f"{what}: no Ray cluster answers there ({e.strerror or e})") from None
+
+
+def _auto_address() -> str | None:
+    """The address ``ray.init("auto")`` would use (RAY_ADDRESS, or the cluster ``ray start`` recorded on this host).
+
+    Ray's own lookup is private API: when it moves, return None and let ray.init find the cluster itself.
+    """
+    try:
+        from ray._private.services import canonicalize_bootstrap_address
+    except ImportError:
+        return None
+    try:
+        return canonicalize_bootstrap_address("auto")
+    except ConnectionError:
+        raise RayUnavailable("--ray auto: no Ray cluster is running (start one with ray start --head, "
+                             "or set RAY_ADDRESS)") from None
+    except Exception:
+        return None
 
 
 __all__ = ["Executor", "Inline", "Pool", "Ray", "RayUnavailable"]

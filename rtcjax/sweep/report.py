@@ -178,6 +178,7 @@ def _plots(rows: list[dict], x: str, xlabel: str, out: Path, mirrors: str) -> li
             rs = sorted(rs, key=lambda r: r[x])
             ci = [0.0 if math.isnan(r[metric]["ci95"]) else r[metric]["ci95"] for r in rs]
             ax.errorbar([r[x] for r in rs], [r[metric]["mean"] for r in rs], yerr=ci, marker="o", capsize=3, label=label)
+        ax.set_xticks(sorted({r[x] for r in rows}))
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{ylabel.split(' (')[0]} against {xlabel.split(' (')[0]} (cf. thesis {mirrors})", fontsize=10)

@@ -209,6 +209,11 @@ def parse(text: str, base: Path = Path("."), name: str = "sweep") -> Spec:
     cells = build(raw, grid, base, backend, world, planners, seeds, noises, limits)
     if not cells:
         raise SpecError("grid: no cells")
+    seen: dict[str, Cell] = {}
+    for c in cells:
+        if c.key in seen:
+            raise SpecError(f"grid: {c.label!r} is listed twice (a scene named twice?)")
+        seen[c.key] = c
     return Spec(kind, raw.get("name", name), tuple(cells), res, text)
 
 

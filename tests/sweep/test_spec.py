@@ -96,9 +96,7 @@ def test_rtc_sweep_refuses_a_bad_spec_with_one_line_and_writes_nothing(tmp_path,
 def test_rtc_sweep_refuses_bad_options(tmp_path):
     (tmp_path / "s.toml").write_text(BASE)
     user_error(rtc("sweep", "run", "s.toml", "--out", "sw", "--workers", "0", cwd=tmp_path), "--workers")
-    user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "nowhere", cwd=tmp_path), "--ray nowhere")
     user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "auto", "--workers", "2", cwd=tmp_path), "--workers")
-    user_error(rtc("sweep", "s.toml", "--out", "sw", "--ray", "127.0.0.1:1", cwd=tmp_path), "no Ray cluster answers")
     user_error(rtc("sweep", "missing.toml", "--out", "sw", cwd=tmp_path), "missing.toml", "cannot read")
     user_error(rtc("sweep", "s.toml", "--out", "sw", "--resume", cwd=tmp_path), "holds no sweep")
     user_error(rtc("sweep", "report", "sw", cwd=tmp_path), "holds no sweep")
@@ -146,3 +144,5 @@ def test_a_scene_folder_keys_the_same_wherever_it_lies(tmp_path):
         write_json(tmp_path / where / "scenes" / "s.json", scene_dict([cyl("goal", 0.5, 0.0)]))
         keys.append([c.key for c in parse(text, tmp_path / where).cells])
     assert keys[0] == keys[1]
+    with pytest.raises(SpecError, match="listed twice"):
+        parse(text.replace('["scenes"]', '["scenes", "scenes/s.json"]'), tmp_path / "a")

@@ -13,6 +13,7 @@ import pytest
 
 from rtcjax.sweep.spec import parse
 from tests.sweep.conftest import SPEC, cell_outcomes, results
+from tests.test_cli import rtc, user_error
 
 try:
     import ray  # noqa: F401
@@ -47,7 +48,7 @@ def test_a_killed_ray_worker_is_retried_and_its_cell_counted_once(tiny_sweep, tm
     finally:
         if p.poll() is None:
             p.kill()
-    assert killed is not None, "the cell finished before its worker could be killed"
+    assert killed is not None, f"the cell finished before its worker could be killed:\n{out}"
     assert p.returncode == 0, out
     assert "Ray at local (2 CPUs" in out and "2/2 cells finished" in out
     attempts = [json.loads(line) for line in (folder / "attempts.jsonl").read_text().splitlines()]
@@ -61,3 +62,13 @@ def test_a_killed_ray_worker_is_retried_and_its_cell_counted_once(tiny_sweep, tm
     reference = results(tiny_sweep[0])
     for c in cells:
         assert cell_outcomes(res[c.key]) == cell_outcomes(reference[c.key]), c.label
+
+
+def test_no_ray_cluster_at_the_address_is_one_line_and_exit_2(tmp_path):
+    (tmp_path / "s.toml").write_text(ONE_ROBOT)
+    sweep = ("sweep", "s.toml", "--out", "sw", "--ray")
+    user_error(rtc(*sweep, "nowhere", cwd=tmp_path), "--ray nowhere", "HOST:PORT")
+    user_error(rtc(*sweep, "127.0.0.1:1", cwd=tmp_path), "--ray 127.0.0.1:1: no Ray cluster answers there")
+    user_error(rtc(*sweep, "auto", cwd=tmp_path, env={"RAY_ADDRESS": "127.0.0.1:1"}),
+               "--ray auto (the cluster recorded at ", ":1): no Ray cluster answers there")
+    assert not (tmp_path / "sw").exists()
