@@ -4,7 +4,8 @@
 Each (planner, world noise) cell is one `rtc warehouse` run (rtcjax.fleet.warehouse) into
 ``results/warehouse/<preset>-<planner>-<noise>/`` (resumable: a killed sweep continues where it
 stopped), and the table beside the thesis's goes to ``results/<name>.md``. **The operator is
-simulated** (rtcjax.human.simulated), never a person.
+simulated** (rtcjax.human.simulated), never a person. The same grid as a sweep (here, in a process
+pool or on Ray): ``rtc sweep experiments/sweeps/ch4_warehouse.toml --out DIR`` and ``rtc sweep report DIR``.
 
   python experiments/ch4_warehouse.py [--robots 6] [--orders 50] [--presets ch4] [--noises 0,0.02]
       [--planners or-hitl-adaptive,autonomous,or-hitl-fixed:5,adaptive-heuristic] [--backend native] [--name ch4_warehouse]
