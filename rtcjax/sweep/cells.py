@@ -16,6 +16,7 @@ import socket
 import time
 from pathlib import Path
 
+from .results import hardware_line
 from .store import SCHEMA, RESULT, append_line, lock, read_result, write_atomic
 
 ORDER_FIELDS = ("order", "robot", "success", "failure", "planning_time_s", "human_time_s", "queued_time_s",
@@ -43,7 +44,7 @@ def run_cell(task: dict) -> dict:
         body = _warehouse(cell["config"], folder) if cell["kind"] == "warehouse" else _solve(cell["config"])
         result = {"schema": SCHEMA, "key": cell["key"], "kind": cell["kind"], "label": cell["label"], "config": cell["config"],
                   **body, "attempts": attempt, "wall_s_last_attempt": time.perf_counter() - t, "host": socket.gethostname(),
-                  "pid": os.getpid(), "hardware": _hardware()}
+                  "pid": os.getpid(), "hardware": hardware_line()}
         write_atomic(folder / RESULT, json.dumps(result, indent=1))
         return result
     finally:
@@ -86,12 +87,6 @@ def _solve(config: dict) -> dict:
     d = r.to_json()
     d.pop("controls")
     return {"solve": d, "orders": [{"order": 0, "robot": 0, **{k: d.get(k) for k in ORDER_FIELDS[2:]}}]}
-
-
-def _hardware() -> str:
-    from .results import hardware_line
-
-    return hardware_line()
 
 
 __all__ = ["run_cell", "task", "ORDER_FIELDS"]
