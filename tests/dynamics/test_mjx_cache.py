@@ -32,14 +32,15 @@ def test_a_replaced_robot_rolls_out_as_a_freshly_built_model(probe_model, probe_
 
     import numpy as np
 
-    from .conftest import SCENE_B
+    from .conftest import SCENE_A, SCENE_B
 
     x0, u = probe_inputs_fx
-    rt = MjxRollout(probe_model)
+    base = make_batch_model([SCENE_A, SCENE_B])     # not the session's probe_model: with_scenes moves its cache
+    rt = MjxRollout(base)
     fn = rt._fn()
     heavier = dataclasses.replace(SCENE_B, objects=tuple(dataclasses.replace(o, mass=o.mass * 3.0, friction=0.7)
                                                          for o in SCENE_B.objects))
-    bm2 = probe_model.with_scenes({1: heavier})
+    bm2 = base.with_scenes({1: heavier})
     moved = rt.replaced(bm2, [1])
     fresh = MjxRollout(bm2)
     assert moved._fn() is fn and fresh._fn() is fn
