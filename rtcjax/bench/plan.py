@@ -5,7 +5,7 @@ executed with the autonomous planner, twice in the same run:
 
 * ``fleet`` — `solve_fleet` over all R: one batched call per iteration;
 * ``one-at-a-time`` — `solve` of each scene in turn (the one-robot loop) on
-  the same backend, the baseline; for large R on the first ``baseline_max``
+  the same backend and one device, the baseline; for large R on the first ``baseline_max``
   scenes only (its rate, problems solved per wall second, is what compares).
 
 Both are timed as wall seconds of the whole run after a warm-up that
@@ -39,6 +39,7 @@ class PlanRow:
     median_planning_s: float
     rollouts_per_s: float
     speedup: float | None     # fleet solved/s over one-at-a-time's (fleet rows)
+    devices: int = 1          # local devices the fleet's robots were split over (the baseline: always 1)
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -49,16 +50,17 @@ def _timed(fn) -> tuple[float, object]:
 
 def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, preset: str = "ch4", seed: int = 0,
         baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None,
-        baseline_max: int | None = None) -> list[PlanRow]:
+        baseline_max: int | None = None, devices: int = 1) -> list[PlanRow]:
     cfg = load("autonomous", {"time_limit": time_limit})
     warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
     rows: list[PlanRow] = []
     for R in robots:
         scenes = [random_scene(preset, s) for s in range(R)]
-        solve_fleet(scenes, warm, backend=backend, seed=seed)                 # compile this shape
+        solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
         stats: dict = {}
-        wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats))
+        wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices))
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"])
+        fleet.devices = devices
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s")
         if baseline:
@@ -92,11 +94,12 @@ def _row(R, backend, mode, results, wall, rollouts) -> PlanRow:
 
 
 def table(rows: list[PlanRow]) -> str:
-    lines = ["| problems | backend | mode | solved | wall s | solved / s | median planning s | rollouts / s | fleet ÷ one-at-a-time |",
-             "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| problems | backend | devices | mode | solved | wall s | solved / s | median planning s | rollouts / s | "
+             "fleet ÷ one-at-a-time |",
+             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.2f}×"
-        lines.append(f"| {r.robots} | {r.backend} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
+        lines.append(f"| {r.robots} | {r.backend} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
                      f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {sp} |")
     return "\n".join(lines)
 

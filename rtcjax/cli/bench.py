@@ -71,6 +71,7 @@ def bench_plan(
     preset: str = typer.Option("ch4", help="scene preset of the problems (seeds 0 … R−1)"),
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="also solve the R problems one at a time"),
     baseline_max: Optional[int] = typer.Option(None, help="the one-at-a-time baseline solves at most this many of the R problems"),
+    devices: str = typer.Option("1", help="local devices (GPUs) the fleet's robots are split over: all or N (mjx, mjx-warp)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
     out: Optional[Path] = typer.Option(None, "--out", help="also write the JSON here, rewritten after every fleet size"),
 ):
@@ -78,10 +79,11 @@ def bench_plan(
     from ..bench import plan as bp
     from ..bench.rollout import hardware
     from ..scene.random import PRESETS
-    from .common import _check_backend
+    from .common import _check_backend, _devices
 
     sizes = _positive_ints(robots, "--robots")
     _check_backend(backend)
+    n_devices = _devices(devices, backend)
     if preset not in PRESETS:
         _fail(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
     if not (time_limit > 0 and time_limit < float("inf")):
@@ -93,7 +95,8 @@ def bench_plan(
     on_row = None if out is None else (lambda rows: bp.write_json(out, rows, hw))
     if baseline_max is not None and baseline_max < 1:
         _fail(f"--baseline-max must be at least 1, got {baseline_max}")
-    rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max)
+    rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max,
+                  devices=n_devices)
     if as_json:
         from dataclasses import asdict
 

@@ -80,3 +80,13 @@ def _require_warp(needed: bool) -> None:
         if not warp_available():
             _fail("backend mjx-warp needs the warp-lang package: pip install 'rtcjax[warp]'")
 
+
+def _devices(text: str, backend: str) -> int:
+    """``--devices all|N`` checked against this machine and the backend: the device count, or one line and exit 2."""
+    from ..dynamics.rollout import default_backend
+    from ..dynamics.sharding import DeviceError, device_count
+
+    try:
+        return device_count(text, default_backend() if backend == "auto" else backend)
+    except DeviceError as e:
+        _fail(str(e))

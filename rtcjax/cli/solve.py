@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from .common import _check_backend, _fail, _load_scene, _output
+from .common import _check_backend, _devices, _fail, _load_scene, _output
 
 
 def _writable_file(path: Path | None, option: str) -> None:
@@ -60,6 +60,7 @@ def solve_cmd(
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
     port: int = typer.Option(8000, help="console operator: port on 127.0.0.1"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
+    devices: str = typer.Option("1", help="local devices (GPUs) a fleet's robots are split over: all or N (mjx, mjx-warp)"),
     seed: int = typer.Option(0, help="seed of the optimiser and the world noise (≥ 0)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s, thesis: 0.02); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar (the planner's model) or 3d (free joints on a floor)"),
@@ -88,6 +89,7 @@ def solve_cmd(
     if planner == "pgf":
         _fail("planner pgf allocates an operator over a fleet: use rtc warehouse --planner pgf --predictor DIR")
     _check_backend(backend)
+    n_devices = _devices(devices, backend)
     if seed < 0:
         _fail(f"--seed must be a non-negative integer, got {seed}")
     if not (time_limit > 0 and time_limit < float("inf")):
@@ -172,7 +174,7 @@ def solve_cmd(
     t0 = time.perf_counter()
     try:
         results = solve_fleet(scenes, cfg, backend=backend, seed=seed, world_noise=world_noise, world_real=world,
-                              mismatch=mm, log=log, operator=op, on_update=on_update, on_finish=finished)
+                              mismatch=mm, log=log, operator=op, on_update=on_update, on_finish=finished, devices=n_devices)
     finally:
         if person:
             op.stop()

@@ -32,6 +32,7 @@ def warehouse_cmd(
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
+    devices: str = typer.Option("1", help="local devices (GPUs) the robots are split over: all or N (mjx, mjx-warp)"),
     out: Path = typer.Option(..., "--out", help="run folder: config.json, events.jsonl, summary.json, report.md, *.png"),
     resume: bool = typer.Option(False, "--resume", help="continue the run in --out (finished orders are kept)"),
 ):
@@ -46,7 +47,7 @@ def warehouse_cmd(
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
                               operator=operator, allocator=allocator, time_limit=time_limit, help_after=help_after, world_noise=world_noise,
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
-                              friction_scale=mm.friction_scale if mm else 1.0, backend=backend)
+                              friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

@@ -273,7 +273,7 @@ class FleetRun:
     def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
                  world_real: str = "planar", mismatch: Mismatch | None = None, log=None, clock=time.perf_counter, bm=None,
                  operator=None, orders=None, robot_ids=None, on_update=None, on_finish=None, pool: OperatorPool | None = None,
-                 allocator=fcfs, on_effect=None, layout=None, gain=None):
+                 allocator=fcfs, on_effect=None, layout=None, gain=None, devices: int | str = 1):
         from ..dynamics.rollout import default_backend
 
         scenes = list(scenes)
@@ -288,7 +288,7 @@ class FleetRun:
         self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
         self.on_update, self.on_finish, self.on_effect = on_update, on_finish, on_effect
         self.pool, self.allocator = pool, allocator
-        self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain)
+        self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain, devices)
         self.worlds = [self._world(r) for r in range(R)]
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
@@ -448,6 +448,7 @@ def solve_fleet(
     on_update: Callable | None = None,
     on_finish: Callable | None = None,
     stats: dict | None = None,
+    devices: int | str = 1,
 ) -> list[SolveResult]:
     """Plan and execute every scene of ``scenes`` as one fleet; one `SolveResult` per scene, in order.
 
@@ -459,10 +460,11 @@ def solve_fleet(
     ("planning", "waiting", "executing", "backing-off", "done", "failed") with
     the live scene and the plan's ee points (n+1, 2); ``on_finish(robot,
     result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
-    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``.
+    ``rollouts`` (trajectories simulated, warm-up excluded) and ``steps``; ``devices`` ("all" or N, JAX
+    backends): local devices the fleet's robot axis is split over (`rtcjax.dynamics.sharding`).
     """
     run = FleetRun(scenes, cfg, backend, seed, world_noise, world_real, mismatch, log, clock, bm, operator, orders,
-                   robot_ids, on_update, on_finish)
+                   robot_ids, on_update, on_finish, devices=devices)
     try:
         return run.run()
     finally:

@@ -50,6 +50,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..dynamics.sharding import DeviceError, device_count, parse_devices
 from ..optim import step as S
 from ..optim.planners import PLANNERS, load
 from ..scene.random import PRESETS, random_scene
@@ -81,6 +82,7 @@ class WarehouseConfig:
     friction_scale: float = 1.0
     backend: str = "auto"
     predictor: str | None = None      # planner pgf: the folder `rtc train` wrote (auto/ and human/)
+    devices: int | str = 1            # local devices the robot axis is split over: N or "all" (mjx, mjx-warp)
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -111,12 +113,23 @@ class WarehouseConfig:
             raise WarehouseError(f"--world-noise must be a non-negative number (m/s), got {self.world_noise}")
         if self.world not in ("planar", "3d"):
             raise WarehouseError(f"--world must be planar or 3d, got {self.world!r}")
+        try:
+            object.__setattr__(self, "devices", parse_devices(self.devices))
+        except DeviceError as e:
+            raise WarehouseError(str(e)) from None
+        if self.backend == "native" and self.devices not in (1, "all"):   # "all" of one device is fine: checked at the run
+            raise WarehouseError(f"--devices {self.devices} needs backend mjx or mjx-warp (native runs on the host's threads)")
 
     def same_run(self, other: "WarehouseConfig") -> bool:
-        """Whether ``other`` continues this run (the backend may differ)."""
-        a, b = asdict(self), asdict(other)
-        a.pop("backend"), b.pop("backend")
-        return a == b
+        """Whether ``other`` continues this run (the backend and the devices may differ)."""
+        return _run_fields(self) == _run_fields(other)
+
+
+def _run_fields(cfg: WarehouseConfig) -> dict:
+    """What defines a run's results: everything but where it computes (backend, devices)."""
+    d = asdict(cfg)
+    d.pop("backend"), d.pop("devices")
+    return d
 
 
 def order_scene(preset: str, seed: int, i: int):
@@ -199,7 +212,7 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
         except (ValueError, TypeError) as e:
             raise WarehouseError(f"--resume: {conf} is not a warehouse configuration ({e})") from None
         if not old.same_run(cfg):
-            diff = [k for k, v in asdict(cfg).items() if k != "backend" and asdict(old)[k] != v]
+            diff = [k for k, v in _run_fields(cfg).items() if _run_fields(old)[k] != v]
             raise WarehouseError(f"--resume: {out} belongs to another run ({', '.join(diff)} differ)")
         return EventLog.read(out / "events.jsonl")
     if conf.exists() or (out / "events.jsonl").exists():
@@ -225,6 +238,12 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     """
     if cfg.operator == "console" and person is None:
         raise WarehouseError("--operator console needs the console (rtc warehouse starts it)")
+    from ..dynamics.rollout import default_backend
+
+    try:   # before anything is written
+        devices = device_count(cfg.devices, default_backend() if cfg.backend == "auto" else cfg.backend)
+    except DeviceError as e:
+        raise WarehouseError(str(e)) from None
 
     gain = None
     if cfg.planner == "pgf":   # before anything is written
@@ -238,12 +257,12 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
     try:
-        return _run(cfg, out, resume, events, progress, clock, person, gain)
+        return _run(cfg, out, resume, events, progress, clock, person, gain, devices)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, devices) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -318,7 +337,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
         run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                        operator=operator, orders=first, pool=pool,
                        allocator=highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator],
-                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
+                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
+                       devices=devices)
         run.base_s[:] = base
         run.on_answer, run.after_step = on_answer, elog.sync
         try:
@@ -331,7 +351,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
     wall = time.perf_counter() - t_wall
     events = EventLog.read(out / "events.jsonl")
     summary = summarise(cfg, events, wall, resumed=resume)
-    summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"])
+    summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"], devices_last_part=devices)
     from .report import write_report
 
     tmp = out / ".summary.json.tmp"

@@ -11,6 +11,11 @@ trajectory per robot (the check of a shifted plan, a fresh start, a restart).
   per (R, k, layout).
 * On ``native`` the rollout is MuJoCo's threads on the host between a
   jitted ask and a jitted tell; only the active robots' simulations run.
+* ``devices`` D > 1 (JAX backends only; or an explicit `RobotMesh`): the robot
+  axis is split over D local devices (`rtcjax.dynamics.sharding`): the same
+  program runs under `jax.shard_map` on each device's R_pad / D robots; R is
+  padded with parked copies of robot 0 (never active, their rows dropped from
+  every result, not counted in ``rollouts``). D = 1 is today's unsharded program.
 
 Arrays in and out are JAX arrays (host numpy is converted at the edges).
 ``horizon`` (R,) int: the knot at which each robot's costs are judged.
@@ -55,7 +60,7 @@ def _jax_iterate(run, cost, opt, stall_cfg):
         st, stall, stuck = _tell_step(st, stall, cand, bd, ok, active, opt, stall_cfg)
         return st, stall, stuck, keys, jnp.any(ovf & active[:, None])
 
-    return jax.jit(iterate)
+    return iterate
 
 
 def _jax_evaluate(run, cost):
@@ -65,7 +70,23 @@ def _jax_evaluate(run, cost):
         bd, ok = _price(ro, task, horizon, cost)
         return bd, ok, jnp.any(ovf)
 
-    return jax.jit(evaluate)
+    return evaluate
+
+
+def _compiled(fn, mesh, model_specs, n_args: int, n_out: int):
+    """``fn(mx, *args) -> (*outs, overflow)`` jitted; with a `RobotMesh`, run per device on its robots
+    (every arg and out split along the robot axis; the overflow flag is any device's)."""
+    if mesh is None:
+        return jax.jit(fn)
+    from ..dynamics.sharding import AXIS
+
+    P = jax.sharding.PartitionSpec
+
+    def local(*args):
+        *outs, ovf = fn(*args)
+        return (*outs, jax.lax.pmax(ovf.astype(jnp.int32), AXIS) > 0)
+
+    return jax.jit(mesh.shard(local, (model_specs,) + (P(AXIS),) * n_args, (P(AXIS),) * n_out + (P(),)))
 
 
 def _native_tell(cost, opt, stall_cfg):
@@ -102,15 +123,27 @@ def _padded(ro: Rollout, rows: np.ndarray, R: int) -> Rollout:
 
 
 class Core:
-    """Iterate and evaluate R robots' trajectories on one backend (see the module docstring)."""
+    """Iterate and evaluate R robots' trajectories on one backend (see the module docstring).
 
-    def __init__(self, bm, backend: str, cost: C.CostConfig, opt: OptConfig, stall: StallConfig = StallConfig()):
+    ``devices``: 1 (unsharded), N or "all" local devices, or a `RobotMesh` (JAX backends only).
+    """
+
+    def __init__(self, bm, backend: str, cost: C.CostConfig, opt: OptConfig, stall: StallConfig = StallConfig(),
+                 devices=1):
         from ..dynamics.rollout import default_backend
+        from ..dynamics.sharding import RobotMesh, device_count
 
         self.bm = bm
         self.rollouts = 0   # trajectories simulated so far (on the JAX backends every robot's, active or not)
         self.backend = default_backend() if backend == "auto" else backend
         self.cost, self.opt, self.stall = cost, opt, stall
+        if isinstance(devices, RobotMesh):   # an explicit mesh (also of one device: the sharded program on one GPU)
+            self.mesh = devices
+            device_count(devices.size, self.backend)
+        else:
+            n_dev = device_count(devices, self.backend)
+            self.mesh = RobotMesh.make(n_dev) if n_dev > 1 else None   # None: one device, no sharding
+        self._placed = (None, None)                               # (the model placed, its placement on the mesh)
         if self.backend == "native":
             from ..dynamics.native import NativeRollout
 
@@ -125,17 +158,32 @@ class Core:
 
     # -- JAX backends ---------------------------------------------------------
     def _jax(self, kind: str):
-        rt = self._mjx
-        key = (kind, rt.cache_key, self.cost) + ((self.opt, self.stall) if kind == "iterate" else ())
+        rt, mesh = self._mjx, self.mesh
+        key = (kind, rt.cache_key, self.cost) + ((self.opt, self.stall) if kind == "iterate" else ()) + (
+            () if mesh is None else (tuple(d.id for d in mesh.mesh.devices.flat),))
+        specs = lambda: None if mesh is None else mesh.model_specs(rt.mx, rt.mx_axes)  # noqa: E731
         if kind == "iterate":
-            return _cached(key, lambda: _jax_iterate(rt.traced(), self.cost, self.opt, self.stall))
-        return _cached(key, lambda: _jax_evaluate(rt.traced(), self.cost))
+            return _cached(key, lambda: _compiled(_jax_iterate(rt.traced(), self.cost, self.opt, self.stall), mesh, specs(), 7, 4))
+        return _cached(key, lambda: _compiled(_jax_evaluate(rt.traced(), self.cost), mesh, specs(), 4, 2))
+
+    def _model(self):
+        """The stacked model to pass: as it is on one device; on a mesh, padded and placed (redone when it changes)."""
+        mx = self._mjx.mx
+        if self.mesh is None:
+            return mx
+        if self._placed[0] is not mx:
+            self._placed = (mx, self.mesh.place_model(mx, self._mjx.mx_axes, self.bm.R))
+        return self._placed[1]
 
     def _run_jax(self, kind: str, *args):
+        R = self.bm.R
+        if self.mesh is not None:
+            args = self.mesh.place(args, R)
         while True:
-            out = self._jax(kind)(self._mjx.mx, *args)
+            out = self._jax(kind)(self._model(), *args)
             if not bool(out[-1]) or not self._mjx.grow_pool():
-                return out[:-1]
+                out = out[:-1]
+                return out if self.mesh is None else self.mesh.unpad(out, R)
 
     # -- the two calls --------------------------------------------------------
     def iterate(self, x0, st, stall, keys, active, task: C.Task, horizon):
@@ -144,7 +192,8 @@ class Core:
         x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
         if self.backend != "native":
             self.rollouts += self.bm.R * self.opt.k
-            return self._run_jax("iterate", x0, st, stall, keys, jnp.asarray(active), task, horizon)
+            act = jnp.asarray(active) if self.mesh is None else self.mesh.parked_mask(active, self.bm.R)  # parked: never active
+            return self._run_jax("iterate", x0, st, stall, keys, act, task, horizon)
         cand, keys = self._ask(keys, st, jnp.asarray(active))
         ro = self._native_rollout(x0, np.asarray(cand, np.float64), active)
         st, stall, stuck = self._tell(st, stall, cand, ro, task, horizon, jnp.asarray(active))

@@ -180,10 +180,11 @@ class Fleet:
     gain: Callable | None = None   # PGF: features (M, 10) -> predicted gain of help (M,) (rtcjax.predict)
 
     @staticmethod
-    def make(bm, cfg: PlannerConfig, backend: str = "auto", gain: Callable | None = None) -> "Fleet":
+    def make(bm, cfg: PlannerConfig, backend: str = "auto", gain: Callable | None = None, devices: int | str = 1) -> "Fleet":
+        """``devices``: local devices the robot axis is split over ("all" or N; JAX backends only, see `Core`)."""
         if cfg.policy.ask == "gain" and gain is None:
             raise ValueError(f"planner {cfg.planner} needs a predictor of the gain of help")
-        return Fleet(bm, Core(bm, backend, cfg.cost, cfg.opt, cfg.stall), cfg, gain)
+        return Fleet(bm, Core(bm, backend, cfg.cost, cfg.opt, cfg.stall, devices), cfg, gain)
 
     def with_model(self, bm) -> "Fleet":
         """The same fleet on ``bm`` (`BatchModel.with_scenes` of this one's: the compiled core carries over)."""

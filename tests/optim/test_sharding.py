@@ -1,0 +1,77 @@
+"""The fleet's robot axis split over 4 devices (forced host devices) gives every robot the result it gets unsharded.
+
+JAX reads ``--xla_force_host_platform_device_count`` when it starts, so the fleets run in two subprocesses
+(tests/optim/sharded_fleet_probe.py: R = 6 robots, 2 of them parked on the 4-device mesh), side by side: one on
+1 device (today's unsharded program), one split over 4. One MJX shape each; about 2 minutes on 2 idle cores.
+
+Bit for bit? Robots in free motion get exactly their unsharded results. Robots pushing an object agree to a
+few float32 ulps (1e-6 m in an object's position after a push, here 2 ulps of a cost of 300), not exactly:
+the rollout alone differs once XLA compiles the CPU program for more than one device (`shard_map` over a
+mesh of 2 or 4 devices), while the same program on a 1-device mesh, and the unsharded program of another
+fleet size, are exact. Padding, placement and the parked robots are not the cause; MJX's Warp
+implementation (whose physics runs in Warp's kernels, not XLA's) is exact split over 4 devices too.
+The command line's checks of ``--devices`` are cases of tests/test_cli_fuzz.py.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import rtcjax
+
+ROOT = Path(__file__).resolve().parents[2]
+SPLIT = [[0, 2], [2, 4], [4, 6], [6, 8]]     # rows of R_pad = 8 per device: R = 6 robots and 2 parked
+
+
+@pytest.fixture(scope="module")
+def probes(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sharded")
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu",
+               PYTHONPATH=os.pathsep.join([str(Path(rtcjax.__file__).resolve().parents[1]), str(ROOT),
+                                           os.environ.get("PYTHONPATH", "")]))
+    procs = {d: subprocess.Popen([sys.executable, "-m", "tests.optim.sharded_fleet_probe", str(d), str(tmp / f"{d}.json")],
+                                 cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for d in (1, 4)}
+    for d, p in procs.items():
+        out, _ = p.communicate(timeout=1800)
+        assert p.returncode == 0, f"probe on {d} devices failed:\n{out[-4000:]}"
+    return {d: json.loads((tmp / f"{d}.json").read_text()) for d in procs}
+
+
+@pytest.mark.slow
+def test_sharded_fleet_gives_every_robot_its_unsharded_result(probes):
+    one, four = probes[1], probes[4]
+    assert one["devices"] == four["devices"] == 4 and one["mesh"] is None and four["mesh"] == 4
+    assert len(four["results"]) == len(one["results"]) == 6
+    assert four["effects"] == one["effects"]            # the same effects (iterations, finishes) in the same order
+    for r, (a, b) in enumerate(zip(one["results"], four["results"])):
+        assert a["iterations"] == 3 and a["cost"]
+        assert {k: v for k, v in b.items() if k != "cost"} == {k: v for k, v in a.items() if k != "cost"}
+        if r % 2:      # free motion: bit for bit
+            assert b["cost"] == a["cost"], r
+        else:          # pushing a cylinder: XLA's CPU program split over 4 devices rounds a few contact steps differently
+            assert b["cost"] == pytest.approx(a["cost"], rel=1e-5), r
+
+
+@pytest.mark.slow
+def test_the_arrays_are_split_over_the_four_devices(probes):
+    four = probes[4]
+    assert four["model_rows"] and all(rows == SPLIT for rows in four["model_rows"])   # per-robot model fields
+    assert all(n == 4 for n in four["model_shared"])                                   # shared fields: replicated
+    assert four["inputs"] and all(rows == SPLIT for call in four["inputs"] for rows in call)
+    assert four["outputs"] and all(rows == SPLIT for call in four["outputs"] for rows in call)
+
+
+@pytest.mark.slow
+def test_parked_robots_never_act_produce_results_or_count(probes):
+    one, four = probes[1], probes[4]
+    assert four["active_parked"] and all(p == [False, False] for p in four["active_parked"])
+    assert {robot for _, robot in four["effects"]} == set(range(6))
+    assert sum(kind == "Finished" for kind, _ in four["effects"]) == 6
+    assert four["rollouts"] == one["rollouts"] > 0      # rollouts counted for the 6 robots, not the 8 rows
