@@ -53,11 +53,11 @@ def device_count(devices, backend: str | None = None) -> int:
     want = parse_devices(devices)
     have = jax.local_device_count()
     n = have if want == "all" else want
+    if n > 1 and backend == "native":
+        raise DeviceError(f"--devices {n} needs backend mjx or mjx-warp (native runs on the host's threads, one device)")
     if n > have:
         kind = jax.local_devices()[0].platform
         raise DeviceError(f"--devices {n}: this machine has {have} {kind} device{'s' if have != 1 else ''}")
-    if n > 1 and backend == "native":
-        raise DeviceError(f"--devices {n} needs backend mjx or mjx-warp (native runs on the host's threads, one device)")
     return n
 
 

@@ -75,3 +75,21 @@ def test_parked_robots_never_act_produce_results_or_count(probes):
     assert {robot for _, robot in four["effects"]} == set(range(6))
     assert sum(kind == "Finished" for kind, _ in four["effects"]) == 6
     assert four["rollouts"] == one["rollouts"] > 0      # rollouts counted for the 6 robots, not the 8 rows
+
+
+def test_devices_parse_and_a_resumed_warehouse_may_change_them():
+    from rtcjax.dynamics.sharding import DeviceError, device_count, parse_devices
+    from rtcjax.fleet.warehouse import WarehouseConfig, WarehouseError
+
+    assert parse_devices("all") == "all" and parse_devices(" 3 ") == 3 and parse_devices(2) == 2
+    for bad in ("0", "-1", "x", "1.5", True):
+        with pytest.raises(DeviceError):
+            parse_devices(bad)
+    assert device_count("all", "native") == 1           # this process sees one CPU device
+    with pytest.raises(DeviceError, match="needs backend mjx"):
+        device_count(2, "native")
+    assert WarehouseConfig(backend="mjx", devices="4").devices == 4
+    assert WarehouseConfig(backend="mjx", devices=4).same_run(WarehouseConfig(backend="mjx-warp", devices="all"))
+    assert not WarehouseConfig(devices=1).same_run(WarehouseConfig(devices=1, seed=1))
+    with pytest.raises(WarehouseError, match="needs backend mjx"):
+        WarehouseConfig(backend="native", devices=2)
