@@ -5,12 +5,13 @@ fields that differ between robots, states, trajectories, keys, tasks) with
 ``NamedSharding(mesh, P("robots"))``, and a batched function runs under
 `jax.shard_map`: each device runs the unsharded program on its own R / D
 robots (and their samples), so a robot's numbers do not depend on how many
-devices share the fleet. Model fields shared by every robot are replicated.
+devices share the fleet (up to float rounding in XLA's CPU code:
+tests/optim/test_sharding.py). Model fields shared by every robot are replicated.
 
 R not divisible by D is padded to ``D · ceil(R / D)`` robots with *parked*
 robots — copies of robot 0 that the caller keeps inactive and whose rows it
-drops from every result (`unpad`): they never count. Robots per device differ
-by nothing (R_pad / D each), and by at most D − 1 parked rows in total.
+drops from every result (`unpad`): they never count. Every device holds
+R_pad / D rows; at most D − 1 of all rows are parked.
 
 One device (the default everywhere) means no mesh at all: today's program.
 """
