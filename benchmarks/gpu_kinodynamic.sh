@@ -13,7 +13,7 @@
 # .whl/ — and the OMPL wheel for the device's Python 3.12 there too:
 #   pip download --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
 #     --platform manylinux_2_17_x86_64 -d .whl 'ompl==2.0.1'          (4.6 MB)
-# The code under test is $SRC (default $PWD/.gpuwork: a copy of the worktree WITH rtcjax/search), first on
+# The code under test is $SRC (default this tree), first on
 # PYTHONPATH. Knobs: KP_SCENES (0-4), KP_SEEDS (0-1: 20 OMPL runs fill 16 cores), KP_LIMIT (15 s a run), KP_BATCH (4096), KP_WORKERS (all
 # cores), KP_BACKEND (mjx-warp); one deadline DEADLINE_S (560 s) so a 600 s call keeps what it measured.
 set -u
