@@ -40,6 +40,7 @@ from ..optim.phases import FAILURES, Phase
 from ..optim.planners import PLANNERS, PlannerConfig, load
 from ..optim.subgoal import ActionError, validate_action
 from ..scene.spec import Scene
+from .bidding import Bidding
 
 __all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "FleetRun", "OperatorPool", "fcfs", "highest_gain", "solve",
            "solve_fleet",
@@ -200,7 +201,7 @@ class HelpDesk:
                     self.done.append((r, None, p.human_s + self.clock() - p.t0, p.inputs, p.failed))
                     continue
                 self._answered(p, ans.action, float(ans.response_s))
-            elif self.clock() - p.t0 >= p.deadline:    # a person who does not answer in time
+            elif self.source == "person" and self.clock() - p.t0 >= p.deadline:    # a person who does not answer in time
                 p.future.cancel()
                 del self.pending[r]
                 self.done.append((r, None, p.human_s + self.clock() - p.t0, p.inputs, p.failed))
@@ -251,11 +252,10 @@ def fcfs(requests: list[tuple]) -> list[int]:
 
 
 def highest_gain(requests: list[tuple]) -> list[int]:
-    """The PGF allocator (thesis §5.4): of the bids that arrived together, the highest predicted gain first.
+    """The PGF allocator's order of answers that arrived together: the highest predicted gain first.
 
-    The thesis opens a 2 s window at the first bid and gives the operator to the highest
-    bid in it; here the window is the fleet step in which the bids arrive (a simulated
-    operator answers at once, so bids of later steps are booked after these).
+    Which robot gets the operator at all is decided before, by the 2 s bidding windows in
+    simulated time (`rtcjax.fleet.bidding`, driven by `FleetRun`): only window winners ask.
     """
     return [q[0] for q in sorted(requests, key=lambda q: (-q[2], q[1], q[0]))]
 
@@ -288,6 +288,10 @@ class FleetRun:
         self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
         self.on_update, self.on_finish, self.on_effect = on_update, on_finish, on_effect
         self.pool, self.allocator = pool, allocator
+        # PGF: bids go to windows in simulated time (rtcjax.fleet.bidding); the winner's wait for its window
+        self.bids = Bidding(cfg.bid_window) if cfg.policy.ask == "gain" else None
+        self.window_wait: dict[int, float] = {}
+        self._asks: dict[int, S.Ask] = {}
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain)
         self.worlds = [self._world(r) for r in range(R)]
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
@@ -301,8 +305,8 @@ class FleetRun:
         self.asked_at: dict[int, float] = {}
         self.asked_gain: dict[int, float] = {}
         # more hooks: on_answer(robot, action, human_s, queued_s, inputs, failed), on_phase(robot, phase, t_s),
-        # after_step() (the event log syncs there)
-        self.on_answer = self.on_phase = self.after_step = None
+        # after_step() (the event log syncs there), on_window(outcome) (PGF: a bidding window closed)
+        self.on_answer = self.on_phase = self.after_step = self.on_window = None
         self._shown = np.full(R, -1)
         self._prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {self.robot_ids[r]}: ")
 
@@ -348,7 +352,11 @@ class FleetRun:
                 r = e.robot
                 self.asked_at[r] = self.now_s(r)
                 self.asked_gain[r] = e.gain
-                self.desk.submit(e, self.worlds[r].snapshot(), fs.robots.x[r], self.cfg.time_limit - fs.robots.elapsed()[r])
+                if self.bids is not None:
+                    self.bids.bid(r, self.asked_at[r], e.gain)
+                    self._asks[r] = e
+                else:
+                    self._submit(e)
             elif isinstance(e, S.Report):
                 self.desk.report(e.robot, e.action, e.outcome)
             elif isinstance(e, S.Iterated) and self.log:
@@ -361,6 +369,26 @@ class FleetRun:
                     self.on_finish(e.robot, res)
         return reports
 
+    def _submit(self, e: S.Ask, wait_s: float = 0.0) -> None:
+        r, rb = e.robot, self.fs.robots
+        self.desk.submit(e, self.worlds[r].snapshot(), rb.x[r], self.cfg.time_limit - rb.elapsed()[r] - wait_s)
+
+    def _close_windows(self) -> None:
+        """PGF: close the bidding windows no robot can still join; the winner asks, the others plan on."""
+        if self.bids is None or not self.bids.windows:
+            return
+        rb, inside = self.fs.robots, self.bids.bidding()
+        could = [r for r in np.nonzero(S.active(self.fs) & (rb.phase != Phase.WAITING))[0] if r not in inside]
+        for w in self.bids.due(min((self.now_s(r) for r in could), default=float("inf"))):
+            if self.on_window is not None:
+                self.on_window(w)
+            for r in w.losers:
+                self._asks.pop(r)
+                self.fs, eff = S.refuse(self.fleet, self.fs, r, w.waits[r])
+                self._handle(eff)
+            self.window_wait[w.winner] = w.waits[w.winner]
+            self._submit(self._asks.pop(w.winner), w.waits[w.winner])
+
     def _answers(self, block_s: float) -> None:
         got = self.desk.poll(block_s)
         if not got:
@@ -369,9 +397,9 @@ class FleetRun:
         order = self.allocator([(r, self.asked_at.get(r, 0.0), self.asked_gain.get(r, 0.0)) for r in by_robot])
         for r in order:
             _, action, human_s, inputs, failed = by_robot[r]
-            queued = 0.0
+            queued = self.window_wait.pop(r, 0.0)   # PGF: the wait for the bidding window to close
             if self.pool is not None and self.desk.source == "simulated":
-                queued = self.pool.serve(self.asked_at.get(r, 0.0), human_s, r)
+                queued += self.pool.serve(self.asked_at.get(r, 0.0) + queued, human_s, r)
             if self.on_answer is not None:
                 self.on_answer(r, action, human_s, queued, inputs, failed)
             self.fs, eff = S.answer(self.fleet, self.fs, r, action, human_s, inputs, failed, queued_s=queued)
@@ -421,6 +449,7 @@ class FleetRun:
                 reports = self._handle(eff)
                 self.fs, eff = S.observe(self.fleet, self.fs, reports)
                 self._handle(eff)
+                self._close_windows()
                 busy = np.isin(self.fs.robots.phase, (Phase.PLANNING, Phase.EXECUTING, Phase.BACKING_OFF)).any()
                 self._answers(0.0 if busy else 0.05)
                 self._notify()

@@ -1,7 +1,8 @@
 """`rtc train` end to end in one process: generate fleet data, build features, train both predictors, report.
 
 Data: warehouse runs (`rtcjax.fleet.warehouse`) on fresh random ``ch5`` orders — autonomous
-runs for φ_auto, OR-HITL Adaptive runs with the simulated operator for φ_human — written to
+runs for φ_auto; for φ_human, runs of ``or-hitl-sampled`` where the simulated operator answers
+at sampled iterations (probability ``sample_help`` each iteration) and at local minima — written to
 ``DIR/data/auto`` and ``DIR/data/human`` (each resumable). The predictors go to ``DIR/auto`` and
 ``DIR/human`` (orbax checkpoints + meta.json), the report to ``DIR/report.json``,
 ``DIR/scatter.png`` (predicted vs actual on the validation problems) and ``DIR/learning.png``.
@@ -24,14 +25,19 @@ THESIS_RMSE = {"auto": 58.6, "human": 157.5}
 
 
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
-             preset: str = "ch5", progress: Callable | None = None) -> list[dict]:
-    """The event log of a warehouse run producing φ_auto (``kind='auto'``) or φ_human data."""
+             preset: str = "ch5", progress: Callable | None = None, planning_clock_s: float | None = None,
+             sample_help: float = 0.1) -> list[dict]:
+    """The event log of a warehouse run producing φ_auto (``kind='auto'``) or φ_human data (in ``out/data/kind``).
+
+    ``planning_clock_s``: simulated seconds per batched planning call (`warehouse.call_clock`; None: wall time).
+    """
     from .warehouse import EventLog, WarehouseConfig, run_warehouse
 
     folder = Path(out) / "data" / kind
-    planner = "autonomous" if kind == "auto" else "or-hitl-adaptive"
+    planner = "autonomous" if kind == "auto" else "or-hitl-sampled"
     cfg = WarehouseConfig(robots=min(robots, orders), orders=orders, preset=preset, seed=seed + (0 if kind == "auto" else 1),
-                          planner=planner, time_limit=time_limit, backend=backend)
+                          planner=planner, time_limit=time_limit, backend=backend, planning_clock_s=planning_clock_s,
+                          sample_help=sample_help)
     run_warehouse(cfg, folder, resume=(folder / "config.json").exists(), progress=progress)
     return EventLog.read(folder / "events.jsonl")
 
@@ -79,14 +85,16 @@ def _learning(out: Path, metas: dict) -> None:
 
 
 def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, backend: str = "auto", robots: int = 16,
-        time_limit: float = 60.0, gen_progress: Callable | None = None, epoch_progress: Callable | None = None) -> dict:
+        time_limit: float = 60.0, gen_progress: Callable | None = None, epoch_progress: Callable | None = None,
+        planning_clock_s: float | None = None, sample_help: float = 0.1) -> dict:
     """Generate, train and evaluate in one process; returns the report (also ``out/report.json``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data = {}
     for kind, n in (("auto", auto_orders), ("human", human_orders)):
         events = generate(out, kind, n, seed, robots, time_limit, backend,
-                          progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)))
+                          progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
+                          planning_clock_s=planning_clock_s, sample_help=sample_help)
         data[kind] = build([events], human=(kind == "human"))
     metas, scatter = {}, {}
     for kind, ds in data.items():
@@ -104,7 +112,9 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         "thesis_rmse": THESIS_RMSE, "rows": {k: m["rows"] for k, m in metas.items()},
         "epochs_run": {k: m["epochs_run"] for k, m in metas.items()},
         "orders": {"auto": auto_orders, "human": human_orders}, "seed": seed,
-        "operator": "simulated (the φ_human data's help came from the simulated operator)",
+        "operator": "simulated (the φ_human data's help came from the simulated operator, at sampled iterations "
+                    "and local minima)",
+        "planning_clock_s": planning_clock_s, "sample_help": sample_help,
     }
     tmp = out / ".report.json.tmp"
     tmp.write_text(json.dumps(report, indent=1))

@@ -29,6 +29,9 @@ object a line, appended and fsynced after every step; fields ``v`` (schema),
 * ``request`` robot, order, reason, iteration, t_s (the robot's simulated time);
 * ``answer`` robot, order, human_s, queued_s, t_s (when it arrived), action (or
   null), inputs, failed;
+* ``granted`` / ``refused`` (PGF) robot, order, iteration, waited_s, close_s: a
+  bidding window closed; the highest bid (``granted``, with ``bidders``) asks the
+  operator, the others plan on (a refused bid is a ``request`` never answered);
 * ``operator`` operator, robot, start_s, end_s (a booked stretch of help);
 * ``knot`` robot, order, t_s (its start), control [vx, vy, ω, open];
 * ``outcome`` robot, order, start_s, end_s and the `SolveResult` fields.
@@ -81,6 +84,10 @@ class WarehouseConfig:
     friction_scale: float = 1.0
     backend: str = "auto"
     predictor: str | None = None      # planner pgf: the folder `rtc train` wrote (auto/ and human/)
+    planning_clock_s: float | None = None   # s charged per batched planning call (None: measured wall time)
+    bid_threshold: float = 1.0        # pgf: bid when the predicted gain exceeds this (cost units)
+    bid_window: float = 2.0           # pgf: s a bidding window stays open (simulated time)
+    sample_help: float = 0.1          # or-hitl-sampled: probability of asking at each iteration
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -109,6 +116,13 @@ class WarehouseConfig:
             raise WarehouseError(f"--help-after must be a positive number of seconds, got {self.help_after}")
         if not (self.world_noise >= 0 and math.isfinite(self.world_noise)):
             raise WarehouseError(f"--world-noise must be a non-negative number (m/s), got {self.world_noise}")
+        if self.planning_clock_s is not None and not (self.planning_clock_s > 0 and math.isfinite(self.planning_clock_s)):
+            raise WarehouseError(f"--planning-clock must be a positive number of seconds, got {self.planning_clock_s}")
+        if not (math.isfinite(self.bid_threshold) and self.bid_window >= 0 and math.isfinite(self.bid_window)):
+            raise WarehouseError(f"--bid-threshold must be finite and --bid-window non-negative, got {self.bid_threshold}, "
+                                 f"{self.bid_window}")
+        if not 0.0 <= self.sample_help <= 1.0:
+            raise WarehouseError(f"--sample-help must be a probability in [0, 1], got {self.sample_help}")
         if self.world not in ("planar", "3d"):
             raise WarehouseError(f"--world must be planar or 3d, got {self.world!r}")
 
@@ -117,6 +131,23 @@ class WarehouseConfig:
         a, b = asdict(self), asdict(other)
         a.pop("backend"), b.pop("backend")
         return a == b
+
+
+def call_clock(step_s: float) -> Callable[[], float]:
+    """A planning clock in simulated time: every reading advances ``step_s`` seconds.
+
+    The step reads the clock before and after each batched call and charges the
+    difference to every robot in it, so each call costs ``step_s`` whatever the machine's load or the fleet's size: the fleet
+    behaves as if every robot had its own processor (the thesis ran ≤ 30 robots on
+    96 vCPUs), and runs on a shared CPU compare planners fairly.
+    """
+    n = [0]
+
+    def clock() -> float:
+        n[0] += 1
+        return n[0] * step_s
+
+    return clock
 
 
 def order_scene(preset: str, seed: int, i: int):
@@ -234,6 +265,8 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
             gain = Gain(Path(cfg.predictor))
         except PredictorError as e:
             raise WarehouseError(f"--predictor: {e}") from None
+    if cfg.planning_clock_s is not None:
+        clock = call_clock(cfg.planning_clock_s)
     out = Path(out)
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
@@ -263,7 +296,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
         first = [queue.pop(0) for _ in range(R)]
         scenes = [order_scene(cfg.preset, cfg.seed, i) for i in first]
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
-        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after})
+        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
+                                     "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
+                                     "sample_help": cfg.sample_help})
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None
         if planner.policy.answerer == "operator":
@@ -320,7 +355,15 @@ def _run(cfg, out, resume, events, progress, clock, person, gain) -> dict:
                        allocator=highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator],
                        on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain)
         run.base_s[:] = base
-        run.on_answer, run.after_step = on_answer, elog.sync
+        def on_window(w):   # PGF: a bidding window closed
+            its = run.fs.robots.iterations
+            for r in w.losers:
+                elog.write("refused", robot=int(r), order=int(run.orders[r]), iteration=int(its[r]), waited_s=w.waits[r],
+                           close_s=w.close_s)
+            elog.write("granted", robot=int(w.winner), order=int(run.orders[w.winner]), iteration=int(its[w.winner]),
+                       waited_s=w.waits[w.winner], close_s=w.close_s, bidders=len(w.waits))
+
+        run.on_answer, run.after_step, run.on_window = on_answer, elog.sync, on_window
         try:
             run.run(refill)
         finally:
@@ -363,7 +406,9 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
     n = len(outs)
     succ = sum(bool(e["success"]) for e in outs)
     human = sum(e["human_time_s"] for e in outs)
-    reqs = [e for e in events if e["type"] == "request"]
+    bids = [e for e in events if e["type"] == "request"]
+    refused = {(e["order"], e["iteration"]) for e in events if e["type"] == "refused"}
+    reqs = [e for e in bids if (e["order"], e["iteration"]) not in refused]   # requests that reached an operator
     booked = [e for e in events if e["type"] == "operator"]
     makespan = max((e["end_s"] for e in outs), default=0.0)
     busy = sum(e["end_s"] - e["start_s"] for e in booked)
@@ -390,7 +435,11 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
         "orders_per_sim_hour": n / makespan * 3600.0 if makespan > 0 else float("nan"),
         "operator_utilisation": busy / (cfg.operators * makespan) if makespan > 0 else float("nan"),
         "requests": len(reqs),
+        "bids": len(bids),
         "request_iteration_mean": statistics.fmean(e["iteration"] for e in reqs) if reqs else float("nan"),
+        "first_help_iteration_mean": statistics.fmean(helped) if (helped := [e["first_help_iteration"] for e in outs
+                                                                               if e.get("first_help_iteration") is not None])
+        else float("nan"),
         "rohe": rohe(succ, human),
         "rohe_definition": "successes / (1 + human minutes) (after Fleet-DAgger's return on human effort)",
         "wall_s_last_part": wall_s,

@@ -33,7 +33,8 @@ PHASES = tuple(p.label for p in Phase)
 # simulation diverged.
 FAILURES = (None, "optimisation", "execution", "timeout", "unstable")
 
-# Why a robot asks for help (index 0: it does not); "gain": PGF, the predicted gain of help beat the threshold.
-REASONS = (None, "local-minimum", "timeout", "gain")
+# Why a robot asks for help (index 0: it does not); "gain": PGF, the predicted gain of help beat the threshold;
+# "sampled": or-hitl-sampled (φ_human data), help at a randomly drawn iteration.
+REASONS = (None, "local-minimum", "timeout", "gain", "sampled")
 
 __all__ = ["Phase", "PHASES", "FAILURES", "REASONS"]

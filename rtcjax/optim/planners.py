@@ -15,11 +15,16 @@ CLI, experiments, tests, the fleet) builds planners with `load`.
   ``or-hitl-fixed``      online; ask after ``help_after`` s of planning
                          without success (Fixed z).
   ``adaptive-heuristic`` as Adaptive, the straight-line heuristic answering.
+  ``or-hitl-sampled``    as Adaptive, and besides at every iteration with probability
+                         ``sample_help`` (the φ_human training data of ch. 5: help at
+                         sampled iterations, not only at local minima).
   ``pgf``                the Predictive Guided Framework (thesis ch. 5): every
                          iteration each planning robot's predicted gain of help
                          (φ_auto − φ_human, one batched call) is its bid; it asks
                          when the gain exceeds ``bid_threshold`` or at a local
-                         minimum; the allocator serves the highest bid first.
+                         minimum; a bid opens (or joins) a ``bid_window`` s window in
+                         simulated time whose highest bid wins the operator; the
+                         others plan on (`rtcjax.fleet.bidding`).
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ class Policy:
     """What distinguishes the planners: replanning, asking, answering, restarting."""
 
     online: bool = True            # replan after every executed knot (False: execute whole plans)
-    ask: str | None = None         # None | "local-minimum" | "timeout" | "gain": when to ask for help
+    ask: str | None = None         # None | "local-minimum" | "timeout" | "gain" | "sampled": when to ask for help
     answerer: str | None = None    # None | "operator" | "heuristic": who answers
     restarts: bool = True          # restart from a perturbed best after repeated local minima
 
@@ -59,6 +64,8 @@ class PlannerConfig:
     ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
     n_knots: int = N_KNOTS             # knots per trajectory (0.375 s each: 3 s)
     bid_threshold: float = 1.0         # PGF: a robot bids for help when its predicted gain exceeds this (cost units)
+    bid_window: float = 2.0            # PGF: s (simulated) a bidding window stays open after its first bid (thesis: 2 s)
+    sample_help: float = 0.1           # or-hitl-sampled: probability of asking at each iteration
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -67,6 +74,10 @@ class PlannerConfig:
             raise ValueError(f"time limit must be a positive number of seconds, got {self.time_limit}")
         if self.max_iterations is not None and self.max_iterations < 0:
             raise ValueError(f"max_iterations must be non-negative, got {self.max_iterations}")
+        if not (self.bid_window >= 0 and np.isfinite(self.bid_window)):
+            raise ValueError(f"bid_window must be a non-negative number of seconds, got {self.bid_window}")
+        if not 0.0 <= self.sample_help <= 1.0:
+            raise ValueError(f"sample_help must be a probability in [0, 1], got {self.sample_help}")
         if self.n_knots < 1:
             raise ValueError(f"n_knots must be at least 1, got {self.n_knots}")
 
@@ -86,6 +97,8 @@ PLANNERS: dict[str, tuple[Callable[[PlannerConfig], Policy], dict]] = {
     "or-hitl-adaptive": (_policy(ask="local-minimum", answerer="operator", restarts=False), {}),
     "or-hitl-fixed": (_policy(ask="timeout", answerer="operator", restarts=False), {}),
     "adaptive-heuristic": (_policy(ask="local-minimum", answerer="heuristic", restarts=False), {}),
+    # thesis ch. 5's φ_human data: help at sampled iterations (and at local minima, as Adaptive)
+    "or-hitl-sampled": (_policy(ask="sampled", answerer="operator", restarts=False), {}),
     # thesis ch. 5: bid when φ_auto − φ_human > threshold, or at a local minimum; needs a predictor (Fleet.gain)
     "pgf": (_policy(ask="gain", answerer="operator", restarts=False), {}),
 }

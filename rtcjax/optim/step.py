@@ -11,7 +11,8 @@ them:
   (one call for all of them); robots that hold a feasible plan emit the next
   knot to execute (`Execute`); stuck robots whose policy asks emit `Ask`.
 * `observe` — feed the outcome of executed knots (`World.step` reports).
-* `answer` — feed an operator's (or the heuristic's) high-level action.
+* `answer` — feed an operator's (or the heuristic's) high-level action;
+  `refuse` — a PGF bid lost its window: the robot plans on.
 
 Robots executing, waiting, backing off, done or failed never block the
 others. Time: each batched call's measured wall time is charged to every
@@ -49,6 +50,8 @@ _start = jax.jit(start)
 _restart = jax.jit(restart)
 _perturb = jax.jit(perturb, static_argnums=(2, 3))
 _stall_init = jax.jit(stall_init)
+# or-hitl-sampled: one uniform draw per robot from its key (folded, so the draw consumes no key)
+_draws = jax.jit(jax.vmap(lambda k: jax.random.uniform(jax.random.fold_in(k, 0x5A3))))
 
 
 # -- effects (what the edges must do) -------------------------------------------
@@ -372,8 +375,11 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
             effects.append(Iterated(int(r), int(rb.iterations[r]), float(mc[r]), float(cost[r]), breakdown_of(opt, r),
                                     bool(stuck[r]), float(rb.planning_s[r])))
         asks, restarts = np.zeros(R, bool), np.zeros(R, bool)
+        draws = np.asarray(_draws(keys)) if pol.ask == "sampled" else None
         for r in np.nonzero(going & ~succ)[0]:
-            if pol.ask == "local-minimum" and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
+            if pol.ask == "sampled" and draws[r] < cfg.sample_help and rb.iterations[r] >= 3:   # 3: a feature row
+                asks[r], rb.reason[r] = True, REASONS.index("sampled")
+            elif pol.ask in ("local-minimum", "sampled") and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
                 asks[r], rb.reason[r] = True, REASONS.index("local-minimum")
             elif pol.ask == "timeout" and rb.since_help_s[r] >= cfg.help_after:
                 asks[r], rb.reason[r] = True, REASONS.index("timeout")
@@ -419,15 +425,14 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
 
 
 def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> FleetState:
-    """Robot r asks for help (stuck while pushing: that push failed)."""
+    """Robot r asks for help (stuck or out of time while pushing: that push failed; a bid or a sampled
+    request is no verdict on the push)."""
     message = fs.messages[r]
     action = fs.actions[r]
-    if action is not None:
+    if action is not None and REASONS[rb.reason[r]] in ("local-minimum", "timeout"):
         effects.append(Report(int(r), action, "failed: the push could not be planned"))
         rb.failed_inputs[r] += 1
         message = f"push of {action.object} failed"
-    if rb.first_help[r] < 0:
-        rb.first_help[r] = rb.iterations[r]
     rb.phase[r] = int(Phase.WAITING)
     plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
     effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r])))
@@ -484,6 +489,8 @@ def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, i
     ``queued_s``: how long the request waited for a free operator (simulated).
     """
     rb, effects = fs.robots.copy(), []
+    if rb.first_help[r] < 0 and rb.phase[r] == Phase.WAITING:
+        rb.first_help[r] = rb.iterations[r]   # the iteration of the first request that was answered
     rb.human_s[r] += human_s
     rb.queued_s[r] += queued_s
     rb.inputs[r] += inputs
@@ -496,6 +503,15 @@ def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, i
         return fs._replace(robots=rb), effects
     fs = _take(fleet, fs._replace(messages=_set(fs.messages, r, message)), rb, r, action)
     return fs._replace(robots=rb), effects
+
+
+def refuse(fleet: Fleet, fs: FleetState, r: int, waited_s: float = 0.0) -> tuple[FleetState, list]:
+    """Robot r's bid lost its window (PGF): it waited ``waited_s`` (simulated) and plans on where it was."""
+    rb = fs.robots.copy()
+    rb.queued_s[r] += waited_s
+    if rb.phase[r] == Phase.WAITING:
+        rb.phase[r] = int(Phase.PLANNING)
+    return fs._replace(robots=rb), []
 
 
 def reset_robots(fleet: Fleet, fs: FleetState, x0, order_ids, seed: int, robots) -> FleetState:
@@ -537,6 +553,8 @@ def warm_up(fleet: Fleet, fs: FleetState) -> None:
     u, _ = _perturb(fs.keys, fs.opt.best, fleet.cfg.restart_scale, fleet.cfg.opt, none)
     _restart(fs.opt, u, bd, ok, none)
     _stall_init(fs.opt.mean_cost, none, fs.stall)
+    if fleet.policy.ask == "sampled":
+        _draws(fs.keys)
     world_checks(fleet, fs, rb.x)
 
 
@@ -555,4 +573,4 @@ def active(fs: FleetState) -> np.ndarray:
 
 
 __all__ = ["Execute", "Ask", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
-           "answer", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdown_of", "world_checks"]
+           "answer", "refuse", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdown_of", "world_checks"]

@@ -5,8 +5,13 @@ iterations i−2, i−1, i] (reach, contact-force and blocker cost of the best t
 10 numbers; the target is the total cost ``horizon`` (10) iterations later:
 
 * φ_auto — from iterations no human input touched (autonomous runs);
-* φ_human — at iteration i where a human input was given (the request's iteration),
-  the total cost ``horizon`` iterations after it.
+* φ_human — at iteration i where a human input was given (the request's iteration;
+  a PGF bid that lost its window is none), the total cost ``horizon`` iterations after it.
+
+An order that succeeded before iteration i + ``horizon`` has the total of its last
+iteration (its feasible plan) as the target: the optimisation ended there. Without this
+the rows would keep only the problems still unsolved 10 iterations on, and a help that
+solves a problem at once (what φ_human must learn) would never be seen.
 
 Rows are built per (run, order) in iteration order — the iteration number read from the
 event, never the order lines happen to come in (the thesis's code fed its history
@@ -52,21 +57,30 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
     xs, ys, gs = [], [], []
     for run, events in enumerate(runs):
         series = _series(events, run)
+        refused = {(e["order"], int(e["iteration"])) for e in events if e["type"] == "refused"}
+        solved = {(run, e["order"]) for e in events if e["type"] == "outcome" and e.get("success")}
         helped = {}
         for e in events:
-            if e["type"] == "request":
+            if e["type"] == "request" and (e["order"], int(e["iteration"])) not in refused:
                 helped.setdefault((run, e["order"]), []).append(int(e["iteration"]))
         for key, s in series.items():
             gid = hash(key) & 0x7FFFFFFF
             marks = helped.get(key, [])
+            last = max(s)
+
+            def target(i):   # the total ``horizon`` iterations on; an order solved before then: its last total
+                if i + horizon in s:
+                    return float(s[i + horizon]["total"])
+                return float(s[last]["total"]) if key in solved and i + horizon > last else None
+
+            ok = lambda i: all(j in s for j in (i - 2, i - 1, i)) and target(i) is not None  # noqa: E731
             if human:
-                points = [i for i in marks if all(j in s for j in (i - 2, i - 1, i, i + horizon))]
+                points = [i for i in marks if ok(i)]
             else:   # autonomous stretches only: no request between i − 2 and i + horizon
-                points = [i for i in sorted(s) if all(j in s for j in (i - 2, i - 1, i, i + horizon))
-                          and not any(i - 2 <= m <= i + horizon for m in marks)]
+                points = [i for i in sorted(s) if ok(i) and not any(i - 2 <= m <= i + horizon for m in marks)]
             for i in points:
                 xs.append(_row(s, i))
-                ys.append(float(s[i + horizon]["total"]))
+                ys.append(target(i))
                 gs.append(gid)
     if not xs:
         return Dataset(np.zeros((0, len(FEATURES))), np.zeros(0), np.zeros(0, np.int64))

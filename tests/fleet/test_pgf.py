@@ -7,7 +7,7 @@ import pytest
 
 from rtcjax.dynamics import make_batch_model
 from rtcjax.fleet.solve import highest_gain
-from rtcjax.fleet.warehouse import WarehouseConfig, WarehouseError, run_warehouse
+from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, run_warehouse
 from rtcjax.optim import step as S
 from rtcjax.optim.planners import load
 from rtcjax.predict.features import Dataset
@@ -63,8 +63,14 @@ def test_a_pgf_warehouse_runs_on_a_trained_predictor(tmp_path):
     for kind, y in (("auto", x[:, 7] + 100.0), ("human", x[:, 7] - 100.0)):    # gain ≈ 200: every robot bids
         train(Dataset(x, y, np.arange(400) // 4), tmp_path / "pred", kind, ModelConfig(), TrainConfig(epochs=5, seed=0))
     cfg = WarehouseConfig(robots=2, orders=2, preset="heavy-corner", seed=0, planner="pgf", predictor=str(tmp_path / "pred"),
-                          time_limit=6.0, backend="native")
+                          time_limit=6.0, backend="native", planning_clock_s=0.25)
     s = run_warehouse(cfg, tmp_path / "w")
-    assert s["orders"] == 2 and s["requests"] >= 1 and s["human_time_s"] > 0
+    assert s["orders"] == 2 and s["requests"] >= 1 and s["human_time_s"] > 0 and s["bids"] >= s["requests"]
+    ev = EventLog.read(tmp_path / "w" / "events.jsonl")
+    assert len([e for e in ev if e["type"] == "granted"]) == s["requests"]
+    # the simulated planning clock: each batched call costs 0.25 s, whatever the machine's load
+    for e in ev:
+        if e["type"] == "outcome":
+            assert e["planning_time_s"] / 0.25 == pytest.approx(round(e["planning_time_s"] / 0.25))
     with pytest.raises(WarehouseError, match="--predictor: .*meta.json missing"):
         run_warehouse(WarehouseConfig(**{**cfg.__dict__, "predictor": str(tmp_path / "nothing")}), tmp_path / "w2")

@@ -39,6 +39,21 @@ def test_feature_rows_from_a_hand_written_log():
     np.testing.assert_array_equal(hum.y, [950.0])
 
 
+def test_an_order_solved_before_the_horizon_has_its_final_cost_as_target_and_a_refused_bid_is_no_help():
+    ev = [it(9, i, 800 - 100 * i) for i in range(1, 7)]          # solved at iteration 6 (total 200 → its plan)
+    assert len(build([ev]).y) == 0                                  # no outcome: the cost 10 on is unknown
+    ev.append({"v": 1, "type": "outcome", "robot": 0, "order": 9, "success": True})
+    ds = build([ev])
+    np.testing.assert_array_equal(ds.x[:, 7], [500, 400, 300, 200])   # rows i = 3 … 6
+    np.testing.assert_array_equal(ds.y, [200.0] * 4)
+    failed = [e if e["type"] != "outcome" else {**e, "success": False} for e in ev]
+    assert len(build([failed]).y) == 0
+    bid = {"v": 1, "type": "request", "robot": 0, "order": 9, "reason": "gain", "iteration": 4, "t_s": 1.0}
+    refused = {"v": 1, "type": "refused", "robot": 0, "order": 9, "iteration": 4, "waited_s": 2.0}
+    assert len(build([ev + [bid]], human=True).y) == 1 and len(build([ev + [bid]]).y) == 0
+    assert len(build([ev + [bid, refused]], human=True).y) == 0 and len(build([ev + [bid, refused]]).y) == 4
+
+
 def test_lines_out_of_order_give_the_same_rows():
     ev = log()
     shuffled = [ev[i] for i in np.random.default_rng(0).permutation(len(ev))]

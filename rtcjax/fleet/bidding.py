@@ -1,0 +1,72 @@
+"""The PGF allocator's bidding windows in simulated time (thesis §5.4.2, Algorithm 8).
+
+A bid (robot, t, gain) at simulated time t (s, on its robot's timeline) joins the open
+window whose span [open, close] holds t, or opens a window [t, t + window_s]. A window
+is *due* once no robot that could still bid is earlier than its close (the driver passes
+that horizon); then the highest gain in it wins the operator and every other bidder is
+refused and plans on. Every bidder waited from its bid to the close (the thesis's
+robots wait t_window for others to join). Bids are only made above the planner's
+threshold or at a local minimum (`rtcjax.optim.step`), so a lone local-minimum robot
+wins its own window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Window:
+    open_s: float
+    close_s: float
+    bids: dict = field(default_factory=dict)   # robot -> (t, gain)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A closed window: ``winner`` gets the operator at ``close_s``; ``waits`` {robot: s waited} of every bidder."""
+
+    close_s: float
+    winner: int
+    losers: tuple
+    waits: dict
+
+
+class Bidding:
+    """Open windows of bids; `bid` adds one, `due` closes the windows no robot can still join."""
+
+    def __init__(self, window_s: float = 2.0):
+        if not window_s >= 0:
+            raise ValueError(f"window: need a non-negative number of seconds, got {window_s}")
+        self.window_s = float(window_s)
+        self.windows: list[Window] = []
+
+    def bidding(self) -> set:
+        """Robots whose bid waits in an open window."""
+        return {r for w in self.windows for r in w.bids}
+
+    def bid(self, robot: int, t: float, gain: float) -> Window:
+        """Robot ``robot`` bids ``gain`` at simulated time ``t``; returns the window it joined or opened."""
+        for w in self.windows:
+            if w.open_s <= t <= w.close_s:
+                w.bids[robot] = (t, gain)
+                return w
+        w = Window(t, t + self.window_s, {robot: (t, gain)})
+        self.windows.append(w)
+        return w
+
+    def due(self, horizon_s: float) -> list[Outcome]:
+        """Close every window whose close is at or before ``horizon_s`` (the earliest time a robot outside the
+        windows could still bid; +inf when none can), earliest close first."""
+        out = []
+        for w in sorted(self.windows, key=lambda w: w.close_s):
+            if w.close_s > horizon_s:
+                continue
+            self.windows.remove(w)
+            winner = min(w.bids, key=lambda r: (-w.bids[r][1], w.bids[r][0], r))
+            out.append(Outcome(w.close_s, winner, tuple(sorted(set(w.bids) - {winner})),
+                               {r: max(0.0, w.close_s - t) for r, (t, _) in w.bids.items()}))
+        return out
+
+
+__all__ = ["Bidding", "Window", "Outcome"]

@@ -1,0 +1,81 @@
+"""PGF's bidding windows in simulated time (thesis Algorithm 8) and the sampled-help planner of the φ_human data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtcjax.dynamics import make_batch_model
+from rtcjax.fleet.bidding import Bidding
+from rtcjax.fleet.solve import FleetRun
+from rtcjax.human.simulated import SimulatedOperator
+from rtcjax.optim import step as S
+from rtcjax.optim.planners import load
+from tests.optim.test_planner import WALLED, ticking
+
+
+def test_the_highest_bid_inside_the_window_wins_and_the_others_waited_for_its_close():
+    b = Bidding(2.0)
+    b.bid(0, 10.0, 5.0)
+    b.bid(1, 11.0, 40.0)
+    b.bid(2, 11.9, 7.0)
+    assert b.due(11.99) == []                       # a robot could still join before 12 s
+    (w,) = b.due(12.0)
+    assert (w.winner, w.losers, w.close_s) == (1, (0, 2), 12.0)
+    assert w.waits == pytest.approx({0: 2.0, 1: 1.0, 2: 0.1})
+    assert b.windows == []
+
+
+def test_a_bid_after_the_window_closed_is_not_in_it():
+    b = Bidding(2.0)
+    b.bid(0, 0.0, 5.0)
+    b.bid(1, 2.5, 900.0)                           # after 0 + 2 s: a window of its own
+    first, second = b.due(float("inf"))
+    assert (first.winner, first.losers, first.close_s) == (0, (), 2.0)
+    assert (second.winner, second.close_s) == (1, 4.5)
+
+
+def test_a_lone_local_minimum_robot_is_served():
+    b = Bidding(2.0)
+    b.bid(3, 7.0, -50.0)                           # a local minimum bids whatever its gain
+    (w,) = b.due(float("inf"))
+    assert w.winner == 3 and w.losers == () and w.waits[3] == pytest.approx(2.0)
+
+
+def test_in_the_fleet_the_window_gives_the_operator_to_the_highest_gain_and_the_others_plan_on():
+    gains = {0: 30.0, 1: 50.0, 2: 10.0}            # the fake predictor's gain of robot k (rows come in robot order)
+    cfg = load("pgf", {"time_limit": 4.0, "ask_min_iterations": 1000})
+    scenes = [WALLED] * 3
+    windows, answered = [], []
+    run = FleetRun(scenes, cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
+                   orders=[1, 2, 3], gain=lambda x: np.asarray([gains[k] for k in range(len(x))]))
+    run.on_window = windows.append
+    run.on_answer = lambda r, *a: answered.append(r)
+    results = run.run()
+    first = windows[0]
+    assert (first.winner, first.losers) == (1, (0, 2))          # all three bid together at their 3rd iteration
+    assert first.waits == pytest.approx({0: 2.0, 1: 2.0, 2: 2.0})
+    assert answered[0] == 1
+    # the refused robots planned on (more iterations) and were charged the wait; every answer went to a winner
+    assert all(results[r].queued_time_s >= 2.0 for r in (0, 2))
+    assert set(answered) <= {w.winner for w in windows}
+    assert results[1].first_help_iteration == 3 < min(results[r].first_help_iteration or 99 for r in (0, 2))
+
+
+def _asks(p, steps=12):
+    bm = make_batch_model([WALLED])
+    fleet = S.Fleet.make(bm, load("or-hitl-sampled", {"time_limit": 1e6, "sample_help": p, "ask_min_iterations": 1000}),
+                         "native")
+    fs = S.init(fleet, bm.initial_state(), [5], 0)
+    for _ in range(steps):
+        fs, eff = S.step(fleet, fs, ticking())
+        asks = [e for e in eff if isinstance(e, S.Ask)]
+        if asks:
+            return asks
+    return []
+
+
+def test_the_sampled_planner_asks_at_a_sampled_iteration_not_only_at_local_minima():
+    (a,) = _asks(1.0)
+    assert (a.reason, a.iteration) == ("sampled", 3)             # the first iteration with a feature row
+    assert _asks(0.0) == []                                       # no draws, no local minimum allowed: no ask
