@@ -15,11 +15,13 @@ from .common import _check_backend, _fail
 
 def train_cmd(
     generate_auto: int = typer.Option(200, help="ch5 orders run autonomously for φ_auto (thesis: 4000)"),
-    generate_human: int = typer.Option(100, help="ch5 orders run with the simulated operator for φ_human (thesis: 1500)"),
+    generate_human: int = typer.Option(100, help="ch5 orders where the simulated operator answers at sampled iterations, for φ_human (thesis: 1500)"),
     epochs: int = typer.Option(200, help="training epochs at most (early stopping on the validation RMSE)"),
     seed: int = typer.Option(0, help="seed of the orders, the split, the parameters and the batches (≥ 0)"),
     robots: int = typer.Option(16, help="robots of the generating fleets"),
     time_limit: float = typer.Option(60.0, help="seconds per generated order"),
+    planning_clock: float = typer.Option(None, help="simulated seconds per batched planning call (default: measured wall time)"),
+    sample_help: float = typer.Option(0.1, help="φ_human runs: probability that the operator is asked at each iteration"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     out: Path = typer.Option(..., "--out", help="folder: data/, auto/, human/ (orbax checkpoints), report.json, *.png"),
 ):
@@ -37,6 +39,10 @@ def train_cmd(
             _fail(f"{name} must be at least 1, got {v}")
     if seed < 0:
         _fail(f"--seed must be a non-negative integer, got {seed}")
+    if planning_clock is not None and not (0 < planning_clock < float("inf")):
+        _fail(f"--planning-clock must be a positive number of seconds, got {planning_clock}")
+    if not 0.0 <= sample_help <= 1.0:
+        _fail(f"--sample-help must be a probability in [0, 1], got {sample_help}")
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
     bars: dict = {}
@@ -53,7 +59,8 @@ def train_cmd(
         b.refresh()
 
     try:
-        r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep)
+        r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
+                planning_clock_s=planning_clock, sample_help=sample_help)
     except (PredictorError, WarehouseError) as e:
         _fail(str(e))
     finally:

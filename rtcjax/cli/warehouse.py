@@ -20,7 +20,7 @@ def warehouse_cmd(
     orders: int = typer.Option(50, help="orders N (at least R); a robot that finishes one takes the next"),
     preset: str = typer.Option("ch4", help="scene preset of the orders: order i is preset's scene for seed (seed, i)"),
     seed: int = typer.Option(0, help="seed of the orders, optimisers, world noise and simulated operators (≥ 0)"),
-    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, pgf"),
+    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, or-hitl-sampled, pgf"),
     operator: str = typer.Option("simulated", help="who helps: simulated, or console (a person at a browser page)"),
     port: int = typer.Option(8000, help="--operator console: port on 127.0.0.1 (0 picks a free one)"),
     operators: int = typer.Option(1, help="operators H (each helps one robot at a time)"),
@@ -28,6 +28,10 @@ def warehouse_cmd(
     predictor: str = typer.Option(None, help="--planner pgf: the folder rtc train wrote (auto/ and human/ predictors)"),
     time_limit: float = typer.Option(180.0, help="seconds per order: planning (wall) + human + queued + execution (simulated)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: planning seconds without success before asking"),
+    planning_clock: float = typer.Option(None, help="simulated seconds charged per batched planning call (default: measured wall time)"),
+    bid_threshold: float = typer.Option(1.0, help="pgf: a robot bids when its predicted gain of help exceeds this (cost units)"),
+    bid_window: float = typer.Option(2.0, help="pgf: seconds (simulated) a bidding window stays open after its first bid"),
+    sample_help: float = typer.Option(0.1, help="or-hitl-sampled: probability of asking at each iteration"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -46,7 +50,9 @@ def warehouse_cmd(
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
                               operator=operator, allocator=allocator, time_limit=time_limit, help_after=help_after, world_noise=world_noise,
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
-                              friction_scale=mm.friction_scale if mm else 1.0, backend=backend)
+                              friction_scale=mm.friction_scale if mm else 1.0, backend=backend,
+                              planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
+                              sample_help=sample_help)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

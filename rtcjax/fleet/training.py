@@ -42,7 +42,8 @@ def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, tim
     return EventLog.read(folder / "events.jsonl")
 
 
-def _plots(out: Path, models: dict) -> None:
+def plot_scatter(out: Path, models: dict, name: str = "scatter.png", split: str = "validation") -> None:
+    """Predicted vs actual per model: ``models`` {kind: (predicted (M,), actual (M,), rmse)} → ``out/name``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -53,16 +54,17 @@ def _plots(out: Path, models: dict) -> None:
         ax.scatter(actual, pred, s=6, alpha=0.5)
         lo, hi = float(min(actual.min(), pred.min())), float(max(actual.max(), pred.max()))
         ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="perfect")
-        ax.set_title(f"φ_{kind}: validation RMSE {r:.1f} (thesis {THESIS_RMSE[kind]})")
+        ax.set_title(f"φ_{kind}: {split} RMSE {r:.1f} (thesis {THESIS_RMSE[kind]})")
         ax.set_xlabel("actual total cost 10 iterations later")
         ax.set_ylabel("predicted")
         ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "scatter.png", dpi=110)
+    fig.savefig(out / name, dpi=110)
     plt.close(fig)
 
 
-def _learning(out: Path, metas: dict) -> None:
+def plot_learning(out: Path, metas: dict, name: str = "learning.png") -> None:
+    """Train and validation RMSE per epoch of each model's training report → ``out/name``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,7 +82,7 @@ def _learning(out: Path, metas: dict) -> None:
     ax.legend()
     ax.set_title("Learning curves")
     fig.tight_layout()
-    fig.savefig(out / "learning.png", dpi=110)
+    fig.savefig(out / name, dpi=110)
     plt.close(fig)
 
 
@@ -105,8 +107,8 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         p = Predictor(out / kind)
         _, va = split(ds, tc.val_fraction, tc.seed)
         scatter[kind] = (np.asarray(predict(p.model, p.params, p.norm, va.x)), va.y, metas[kind]["rmse_val"])
-    _plots(out, scatter)
-    _learning(out, metas)
+    plot_scatter(out, scatter)
+    plot_learning(out, metas)
     report = {
         "rmse_auto": metas["auto"]["rmse_val"], "rmse_human": metas["human"]["rmse_val"],
         "thesis_rmse": THESIS_RMSE, "rows": {k: m["rows"] for k, m in metas.items()},
@@ -122,4 +124,4 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
     return report
 
 
-__all__ = ["generate", "run", "THESIS_RMSE"]
+__all__ = ["generate", "run", "plot_scatter", "plot_learning", "THESIS_RMSE"]

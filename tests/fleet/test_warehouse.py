@@ -149,6 +149,8 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     (["--allocator", "lottery"], "unknown allocator 'lottery'"),
     (["--operator", "person"], "unknown operator 'person'"),
     (["--operator", "console", "--operators", "2"], "one person at the console"),
+    (["--planning-clock", "0"], "--planning-clock must be a positive number"),
+    (["--sample-help", "2"], "--sample-help must be a probability"),
 ])
 def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("warehouse", "--out", tmp_path / "w", *args, cwd=tmp_path)

@@ -1,0 +1,194 @@
+#!/usr/bin/env python3
+"""Thesis Fig. 5.5: PGF vs OR-HITL (Adaptive) with one operator as the fleet grows; then 100 robots.
+
+Every (planner, robots, operators) cell is one resumable `rtc warehouse` run
+(`rtcjax.fleet.warehouse`) into ``results/warehouse/ch5fleet-<planner>-R<robots>-H<ops>-N<orders>/``
+on the same ``--orders`` fresh ``ch5`` orders (order i is the scene of (seed, i)), so the planners
+are compared order by order. **The operator is simulated**. PGF uses the predictors of
+``--predictor`` (``experiments/ch5_predictor.py`` writes them) with the thesis's 2 s bidding
+window in simulated time and bid threshold 1.0. Planning time: ``--planning-clock`` simulated
+seconds per batched planning call (every robot as if on its own processor, as the thesis's
+96-vCPU host; 0: measured wall time). Writes ``results/<name>.md`` and ``results/<name>.png``
+after every run (a killed sweep continues where it stopped).
+
+  python experiments/ch5_fleet.py --predictor results/ch5_predictor/ckpt [--sizes 1,5,10,20] [--orders 40]
+      [--big 100:1,100:10] [--big-orders 100] [--time-limit 30] [--planning-clock 0.2] [--seed 500]
+
+Thesis scale: --sizes 1,5,10,20,30 --orders 1500 --big 100:1,100:10,1000:1,1000:100 --big-orders 1500 --time-limit 180.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, ci95, run_warehouse
+from rtcjax.sweep.results import hardware_line
+
+PLANNERS = ("pgf", "or-hitl-adaptive")
+LABEL = {"pgf": "PGF", "or-hitl-adaptive": "OR-HITL (Adaptive)"}
+THESIS_ASK = {"pgf": 6, "or-hitl-adaptive": 25}   # mean iteration of asking (thesis §5.6.4)
+THESIS_TREND = "PGF better on planning time and success from 1 to 20 robots, equal at 30 (Fig. 5.5; numbers only in the figure)"
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """95 % Wilson interval of a success rate k/n."""
+    if n == 0:
+        return float("nan"), float("nan")
+    z, p = 1.96, k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return c - h, c + h
+
+
+def run_cell(args, planner: str, robots: int, ops: int, orders: int) -> tuple[dict, dict]:
+    cfg = WarehouseConfig(robots=robots, orders=orders, preset="ch5", seed=args.seed, planner=planner, operators=ops,
+                          time_limit=args.time_limit, backend=args.backend,
+                          predictor=str(args.predictor) if planner == "pgf" else None,
+                          planning_clock_s=args.planning_clock or None, bid_threshold=args.bid_threshold)
+    folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{args.tag}"
+    sfile = folder / "summary.json"
+    done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
+    s = json.loads(sfile.read_text()) if done else run_warehouse(cfg, folder, resume=(folder / "config.json").exists())
+    outs = {e["order"]: e for e in EventLog.read(folder / "events.jsonl") if e["type"] == "outcome"}
+    s["folder"] = str(folder)
+    return s, outs
+
+
+def paired(a: dict, b: dict, key: str) -> tuple[float, float]:
+    """Mean and 95 % CI half-width of a[key] − b[key] over the orders both finished."""
+    d = [float(a[o][key]) - float(b[o][key]) for o in sorted(set(a) & set(b))]
+    return (statistics.fmean(d) if d else float("nan")), ci95(d)
+
+
+def write(args, cells: dict) -> None:
+    keys = sorted({(r, h) for (_, r, h) in cells}, key=lambda k: (k[0], k[1]))
+    lines = [
+        "# PGF vs OR-HITL as the fleet grows, one operator (thesis Fig. 5.5)",
+        "",
+        f"**Reduced scale** (a shared 2-core CPU): {args.orders} `ch5` orders per fleet size (the same orders for every "
+        f"size and planner; thesis: 1 500), {args.time_limit:g} s per order, seed {args.seed}. Planning time: "
+        + (f"**{args.planning_clock:g} s (simulated) per batched planning call**, charged to every robot in it: each "
+           "robot as if on its own processor (the thesis ran on 96 vCPUs), so results do not depend on this machine's load"
+           if args.planning_clock else "measured wall time")
+        + ". **The operator is simulated** (privileged look-ahead, lognormal response time, median 2.5 s, booked in "
+        f"simulated time). PGF: predictors `{args.predictor}`, bid threshold {args.bid_threshold:g}, 2 s bidding window in "
+        "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served.",
+        "",
+        f"Hardware: {hardware_line()}.",
+        "",
+        "| robots | operators | planner | success (95 % CI) | planning s / order (95 % CI) | total s / order | human s / order "
+        "| queued s / order | answered requests | bids | mean iteration of answered requests | first help at iteration "
+        "| thesis: asks at | wall s |",
+        "|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r, h in keys:
+        for p in PLANNERS:
+            if (p, r, h) not in cells:
+                continue
+            s, outs = cells[(p, r, h)]
+            lo, hi = wilson(s["successes"], s["orders"])
+            o = s["optimisation_time_s"]
+            q = statistics.fmean(e["queued_time_s"] for e in outs.values()) if outs else float("nan")
+            lines.append(
+                f"| {r} | {h} | {LABEL[p]} | {s['successes']}/{s['orders']} ({100 * lo:.0f}–{100 * hi:.0f} %) "
+                f"| {o['mean']:.1f} ± {o['ci95']:.1f} | {s['mean_total_time_s']:.1f} | {s['human_time_per_order_s']['mean']:.1f} "
+                f"| {q:.1f} | {s['requests']} | {s.get('bids', s['requests'])} | {s['request_iteration_mean']:.1f} "
+                f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK[p]} | {s['wall_s_last_part']:.0f} |")
+    lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL)", "",
+              "| robots | operators | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict |",
+              "|---:|---:|---|---|---|---|"]
+    for r, h in keys:
+        if ("pgf", r, h) not in cells or ("or-hitl-adaptive", r, h) not in cells:
+            continue
+        (sp, op), (so, oo) = cells[("pgf", r, h)], cells[("or-hitl-adaptive", r, h)]
+        dp, cp = paired(op, oo, "planning_time_s")
+        dt, ct = paired(op, oo, "total_time_s")
+        better_t = dp + cp < 0
+        worse_t = dp - cp > 0
+        succ = "more" if sp["successes"] > so["successes"] else "equal" if sp["successes"] == so["successes"] else "fewer"
+        verdict = ("PGF better" if better_t and succ != "fewer" else "PGF worse" if worse_t or (succ == "fewer" and not better_t)
+                   else "no significant difference" if succ == "equal" else f"mixed (planning n.s., {succ} successes)")
+        lines.append(f"| {r} | {h} | {dp:+.1f} ± {cp:.1f} | {dt:+.1f} ± {ct:.1f} | {sp['successes']} vs {so['successes']} "
+                     f"| {verdict} |")
+    lines += ["", f"Thesis: {THESIS_TREND}; PGF asked at iteration 6 on average, OR-HITL at 25.", "",
+              f"![PGF vs OR-HITL]({args.name}.png)", "", "Runs: " + ", ".join(f"`{s['folder']}`" for s, _ in cells.values()),
+              "", "Thesis scale (a 16-core host, predictors trained at thesis scale):", "", "```",
+              "python experiments/ch5_fleet.py --predictor results/ch5_predictor_full/ckpt --sizes 1,5,10,20,30 --orders 1500 "
+              "--big 100:1,100:10,1000:1,1000:100 --big-orders 1500 --time-limit 180 --planning-clock 0.2 --name ch5_fleet_full",
+              "```"]
+    (args.out / f"{args.name}.md").write_text("\n".join(lines) + "\n")
+    plot(args, cells)
+
+
+def plot(args, cells: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for p, colour in zip(PLANNERS, ("tab:blue", "tab:orange")):
+        pts = sorted((r, s) for (q, r, h), (s, _) in cells.items() if q == p and h == 1)
+        if not pts:
+            continue
+        x = np.array([r for r, _ in pts])
+        m = np.array([s["optimisation_time_s"]["mean"] for _, s in pts])
+        c = np.nan_to_num(np.array([s["optimisation_time_s"]["ci95"] for _, s in pts]))
+        axes[0].plot(x, m, "o-", color=colour, label=LABEL[p])
+        axes[0].fill_between(x, m - c, m + c, color=colour, alpha=0.2)
+        rate = np.array([s["success_rate"] for _, s in pts])
+        wl = np.array([wilson(s["successes"], s["orders"]) for _, s in pts])
+        axes[1].plot(x, 100 * rate, "o-", color=colour, label=LABEL[p])
+        axes[1].fill_between(x, 100 * wl[:, 0], 100 * wl[:, 1], color=colour, alpha=0.2)
+        axes[2].plot(x, [s["request_iteration_mean"] for _, s in pts], "o-", color=colour, label=f"{LABEL[p]} (ours)")
+        axes[2].axhline(THESIS_ASK[p], color=colour, ls="--", lw=1, label=f"{LABEL[p]} (thesis: {THESIS_ASK[p]})")
+    axes[0].set(xlabel="robots (one operator)", ylabel="planning time per order (s)", title="Planning time, 95 % CI")
+    axes[1].set(xlabel="robots (one operator)", ylabel="success (%)", title="Success, 95 % CI (Wilson)")
+    axes[2].set(xlabel="robots (one operator)", ylabel="iteration", title="Mean iteration of answered requests")
+    for ax in axes:
+        ax.legend(fontsize=8)
+    fig.suptitle(f"PGF vs OR-HITL, simulated operator, {args.orders} ch5 orders per size (thesis Fig. 5.5: "
+                 "PGF better up to 20 robots, equal at 30)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(args.out / f"{args.name}.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--predictor", type=Path, required=True)
+    ap.add_argument("--sizes", default="1,5,10,20")
+    ap.add_argument("--orders", type=int, default=40)
+    ap.add_argument("--big", default="", help="R:H pairs after the sweep, e.g. 100:1,100:10")
+    ap.add_argument("--big-orders", type=int, default=100)
+    ap.add_argument("--planners", default=",".join(PLANNERS))
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--planning-clock", type=float, default=0.2)
+    ap.add_argument("--bid-threshold", type=float, default=1.0)
+    ap.add_argument("--seed", type=int, default=500)
+    ap.add_argument("--backend", default="native")
+    ap.add_argument("--tag", default="", help="suffix of the run folders (variants)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--name", default="ch5_fleet")
+    args = ap.parse_args()
+    cells = {}
+    plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]
+    plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
+    for r, h, n in plan:
+        for p in args.planners.split(","):
+            s, outs = run_cell(args, p, r, h, n)
+            cells[(p, r, h)] = (s, outs)
+            print(f"{p:18s} R={r:4d} H={h:3d}: {s['successes']}/{s['orders']}, planning {s['optimisation_time_s']['mean']:.1f} s, "
+                  f"asks at {s['request_iteration_mean']:.1f}, wall {s['wall_s_last_part']:.0f} s", flush=True)
+            write(args, cells)
+    print(f"wrote {args.out / (args.name + '.md')}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,154 @@
+#!/usr/bin/env python3
+"""Thesis Fig. 5.3: the φ_auto and φ_human predictors, RMSE on held-out ch5 scenes, predicted vs actual.
+
+Data (resumable warehouse runs, `rtcjax.fleet.training.generate`): ``--auto`` fresh random ``ch5``
+orders planned autonomously (φ_auto) and ``--human`` orders of ``or-hitl-sampled``, where **the
+simulated operator** answers at sampled iterations and at local minima (φ_human). Each dataset is
+split by problem: ``--test-fraction`` of the problems are held out (never seen by training or early
+stopping); training (flax + optax, orbax checkpoints in ``OUT/ckpt/{auto,human}``: the folder
+``rtc warehouse --planner pgf --predictor`` takes) splits the rest 80/20 for early stopping.
+Writes ``results/ch5_predictor.md``, ``ch5_predictor_scatter.png``, ``ch5_predictor_learning.png``.
+
+  python experiments/ch5_predictor.py [--auto 150] [--human 60] [--time-limit 30] [--planning-clock 0.2]
+      [--robots 16] [--epochs 300] [--seed 0] [--backend native] [--out results/ch5_predictor]
+
+Thesis scale: --auto 4000 --human 1500 (on a many-core host or a GPU: --backend auto).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rtcjax.fleet.training import THESIS_RMSE, generate, plot_learning, plot_scatter
+from rtcjax.predict.features import build, split
+from rtcjax.predict.model import ModelConfig
+from rtcjax.predict.train import Predictor, TrainConfig, train
+from rtcjax.sweep.results import hardware_line
+
+
+def rmse(a, b) -> float:
+    return float(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2))) if len(b) else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--auto", type=int, default=150, help="ch5 orders for φ_auto (thesis 4000)")
+    ap.add_argument("--human", type=int, default=60, help="ch5 orders for φ_human (thesis 1500)")
+    ap.add_argument("--robots", type=int, default=16)
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--planning-clock", type=float, default=0.2, help="simulated s per batched planning call (0: wall time)")
+    ap.add_argument("--sample-help", type=float, default=0.1)
+    ap.add_argument("--epochs", type=int, default=300)
+    ap.add_argument("--test-fraction", type=float, default=0.2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--backend", default="native")
+    ap.add_argument("--out", type=Path, default=Path("results/ch5_predictor"))
+    ap.add_argument("--report", type=Path, default=Path("results/ch5_predictor.md"))
+    args = ap.parse_args()
+    clock = args.planning_clock or None
+
+    t0 = time.perf_counter()
+    data, gen_s = {}, {}
+    for kind, n in (("auto", args.auto), ("human", args.human)):
+        t = time.perf_counter()
+        events = generate(args.out, kind, n, args.seed, args.robots, args.time_limit, args.backend,
+                          progress=lambda c, kind=kind: print(f"φ_{kind}: {c['orders']}/{c['total']} orders", flush=True),
+                          planning_clock_s=clock, sample_help=args.sample_help)
+        gen_s[kind] = time.perf_counter() - t
+        data[kind] = (build([events], human=(kind == "human")), events)
+    ckpt = args.out / "ckpt"
+    rows, scatter, metas = {}, {}, {}
+    for kind, (ds, events) in data.items():
+        trval, test = split(ds, args.test_fraction, args.seed + 1000)    # held-out problems
+        meta = train(trval, ckpt, kind, ModelConfig(dropout=0.1 if kind == "human" else 0.0),
+                     TrainConfig(epochs=args.epochs, seed=args.seed),
+                     progress=lambda e, a, b, kind=kind: print(f"φ_{kind} epoch {e}: train {a:.1f} val {b:.1f}", flush=True)
+                     if e % 25 == 0 else None)
+        p = Predictor(ckpt / kind)
+        pred = p(test.x)
+        tr_y = trval.y
+        rows[kind] = {
+            "problems": {"all": int(len(np.unique(ds.groups))), "test": int(len(np.unique(test.groups)))},
+            "rows": {"train+val": int(len(trval.y)), "test": int(len(test.y))},
+            "rmse_test": rmse(pred, test.y), "rmse_val": meta["rmse_val"], "rmse_train": meta["rmse_train"],
+            # baselines on the same test rows: the training mean; the current total (cost at i stays)
+            "rmse_mean": rmse(np.full(len(test.y), tr_y.mean()), test.y),
+            "rmse_persist": rmse(test.x[:, 7:10].sum(axis=1), test.y),
+            "target_std": float(test.y.std()) if len(test.y) else float("nan"),
+            "epochs_run": meta["epochs_run"], "gen_wall_s": gen_s[kind],
+            "orders": sum(e["type"] == "outcome" for e in events),
+            "successes": sum(e["type"] == "outcome" and bool(e["success"]) for e in events),
+            "requests": sum(e["type"] == "request" for e in events),
+        }
+        scatter[kind] = (pred, test.y, rows[kind]["rmse_test"])
+        metas[kind] = meta
+        print(f"φ_{kind}: test RMSE {rows[kind]['rmse_test']:.1f} on {len(test.y)} rows (thesis {THESIS_RMSE[kind]})", flush=True)
+    args.report.parent.mkdir(parents=True, exist_ok=True)
+    plot_scatter(args.report.parent, scatter, "ch5_predictor_scatter.png", split="held-out test")
+    plot_learning(args.report.parent, metas, "ch5_predictor_learning.png")
+    # the gain the PGF planner would bid with, on the held-out φ_auto rows (its deployment distribution)
+    _, test_auto = split(data["auto"][0], args.test_fraction, args.seed + 1000)
+    from rtcjax.predict.train import Gain
+
+    gain = Gain(ckpt)(test_auto.x)
+    summary = {"rows": rows, "thesis_rmse": THESIS_RMSE, "gain_on_test_auto_rows": {
+        "mean": float(gain.mean()), "median": float(np.median(gain)), "above_1": float((gain > 1.0).mean())},
+        "args": {k: str(v) for k, v in vars(args).items()}, "wall_s": time.perf_counter() - t0}
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
+    a, h = rows["auto"], rows["human"]
+    lines = [
+        "# Chapter 5 predictors (thesis Fig. 5.3): φ_auto and φ_human on held-out ch5 scenes",
+        "",
+        f"**Reduced scale**: {args.auto} autonomous + {args.human} human-guided `ch5` orders (thesis: 4 000 + 1 500), "
+        f"{args.robots} robots per generating fleet, {args.time_limit:g} s per order, planning clock "
+        + (f"{clock:g} s (simulated) per batched planning call" if clock else "measured wall time")
+        + f". **The operator is simulated** (`or-hitl-sampled`: it answers at sampled iterations, p = {args.sample_help:g} "
+        "per iteration, and at local minima); no person took part. Each dataset is split by problem: "
+        f"{100 * args.test_fraction:.0f} % of the problems are held out as the test set below; the rest is split 80/20 "
+        "for early stopping (validation). Features and targets as the thesis: [n_obj, (c_d, c_f, c_b) at i−2, i−1, i] → "
+        "total cost 10 iterations later (an order solved before then: its final cost).",
+        "",
+        f"Hardware: {hardware_line()}. Wall: {summary['wall_s']:.0f} s (generation φ_auto {a['gen_wall_s']:.0f} s, "
+        f"φ_human {h['gen_wall_s']:.0f} s).",
+        "",
+        "| model | problems (test) | rows train+val / test | test RMSE | validation RMSE | thesis RMSE | baseline: train mean "
+        "| baseline: cost stays | test target std | epochs |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for kind, r in rows.items():
+        lines.append(f"| φ_{kind} | {r['problems']['all']} ({r['problems']['test']}) | {r['rows']['train+val']} / "
+                     f"{r['rows']['test']} | **{r['rmse_test']:.1f}** | {r['rmse_val']:.1f} | {THESIS_RMSE[kind]} "
+                     f"| {r['rmse_mean']:.1f} | {r['rmse_persist']:.1f} | {r['target_std']:.1f} | {r['epochs_run']} |")
+    g = summary["gain_on_test_auto_rows"]
+    lines += [
+        "",
+        f"Data runs: φ_auto {a['successes']}/{a['orders']} orders solved; φ_human {h['successes']}/{h['orders']} solved "
+        f"with {h['requests']} answered requests.",
+        f"Predicted gain φ_auto − φ_human on the held-out φ_auto rows: mean {g['mean']:.1f}, median {g['median']:.1f}; "
+        f"{100 * g['above_1']:.0f} % above the bid threshold 1.0.",
+        "",
+        "![predicted vs actual](ch5_predictor_scatter.png)",
+        "",
+        "![learning curves](ch5_predictor_learning.png)",
+        "",
+        f"Checkpoints: `{ckpt}` (orbax; `rtc warehouse --planner pgf --predictor {ckpt}`). The thesis's RMSEs are on its "
+        "own validation split (80/20), of a cost scale that differs from ours; compare them with the baselines beside.",
+        "",
+        "Thesis scale (a many-core host; `--backend auto` on a GPU):",
+        "",
+        "```",
+        "python experiments/ch5_predictor.py --auto 4000 --human 1500 --robots 64 --time-limit 60 --planning-clock 0.2 "
+        "--epochs 500 --out results/ch5_predictor_full --report results/ch5_predictor_full.md",
+        "```",
+    ]
+    args.report.write_text("\n".join(lines) + "\n")
+    print(f"wrote {args.report}")
+
+
+if __name__ == "__main__":
+    main()
