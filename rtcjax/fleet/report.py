@@ -36,7 +36,8 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
     """Per robot, (start s, end s, phase) stretches of simulated time.
 
     Executing: each logged knot (``knot_s`` long; a back-off knot too); waiting:
-    from a request until its answer (queued + response); planning: the rest of
+    from a request until its answer (queued + response), or until its bidding window
+    closed for a refused PGF bid; planning: the rest of
     each order, from its start to its end.
     """
     spans: dict[int, list[tuple[float, float, str]]] = {}
@@ -46,6 +47,8 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
             spans.setdefault(r, []).append((e["t_s"], e["t_s"] + knot_s, "executing"))
         elif e["type"] == "answer" and "t_s" in e:
             spans.setdefault(r, []).append((e["t_s"] - e["human_s"] - e["queued_s"], e["t_s"], "waiting"))
+        elif e["type"] == "refused":   # PGF: a bid that waited for its window and lost
+            spans.setdefault(r, []).append((e["close_s"] - e["waited_s"], e["close_s"], "waiting"))
         elif e["type"] == "outcome":
             spans.setdefault(r, []).append((e["start_s"], e["end_s"], "planning"))
     # planning underneath, the rest drawn over it

@@ -425,11 +425,11 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
 
 
 def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> FleetState:
-    """Robot r asks for help (stuck or out of time while pushing: that push failed; a bid or a sampled
-    request is no verdict on the push)."""
+    """Robot r asks for help (stuck or out of time while pushing: that push failed; a PGF bid, which may
+    be refused and plan on, or a sampled request is no verdict on the push)."""
     message = fs.messages[r]
     action = fs.actions[r]
-    if action is not None and REASONS[rb.reason[r]] in ("local-minimum", "timeout"):
+    if action is not None and fleet.policy.ask != "gain" and REASONS[rb.reason[r]] in ("local-minimum", "timeout"):
         effects.append(Report(int(r), action, "failed: the push could not be planned"))
         rb.failed_inputs[r] += 1
         message = f"push of {action.object} failed"

@@ -79,3 +79,10 @@ def test_the_sampled_planner_asks_at_a_sampled_iteration_not_only_at_local_minim
     (a,) = _asks(1.0)
     assert (a.reason, a.iteration) == ("sampled", 3)             # the first iteration with a feature row
     assert _asks(0.0) == []                                       # no draws, no local minimum allowed: no ask
+
+
+def test_a_refused_bid_shows_on_the_timeline_as_waiting_for_its_window():
+    from rtcjax.fleet.report import phase_spans
+
+    ev = [{"v": 1, "type": "refused", "robot": 2, "order": 1, "iteration": 4, "waited_s": 1.5, "close_s": 10.0}]
+    assert phase_spans(ev)[2] == [(8.5, 10.0, "waiting")]
