@@ -2,7 +2,8 @@
 
 Data: warehouse runs (`rtcjax.fleet.warehouse`) on fresh random ``ch5`` orders — autonomous
 runs for φ_auto; for φ_human, runs of ``or-hitl-sampled`` where the simulated operator answers
-at sampled iterations (probability ``sample_help`` each iteration) and at local minima — written to
+at sampled iterations (probability ``sample_help`` each iteration) and at local minima, one
+operator per robot (no queue: the data shows what help does) — written to
 ``DIR/data/auto`` and ``DIR/data/human`` (each resumable). The predictors go to ``DIR/auto`` and
 ``DIR/human`` (orbax checkpoints + meta.json), the report to ``DIR/report.json``,
 ``DIR/scatter.png`` (predicted vs actual on the validation problems) and ``DIR/learning.png``.
@@ -18,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from ..predict.features import build, split
-from ..predict.model import ModelConfig, predict
+from ..predict.model import ModelConfig
 from ..predict.train import Predictor, TrainConfig, train
 
 THESIS_RMSE = {"auto": 58.6, "human": 157.5}
@@ -35,9 +36,12 @@ def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, tim
 
     folder = Path(out) / "data" / kind
     planner = "autonomous" if kind == "auto" else "or-hitl-sampled"
-    cfg = WarehouseConfig(robots=min(robots, orders), orders=orders, preset=preset, seed=seed + (0 if kind == "auto" else 1),
-                          planner=planner, time_limit=time_limit, backend=backend, planning_clock_s=planning_clock_s,
-                          sample_help=sample_help)
+    human = kind != "auto"
+    R = min(robots, orders)
+    # φ_human: an operator per robot, so the data shows what help does, not how long a request queues
+    cfg = WarehouseConfig(robots=R, orders=orders, preset=preset, seed=seed + (1 if human else 0), planner=planner,
+                          operators=R if human else 1, time_limit=time_limit, backend=backend,
+                          planning_clock_s=planning_clock_s, sample_help=sample_help if human else 0.1)
     run_warehouse(cfg, folder, resume=(folder / "config.json").exists(), progress=progress)
     return EventLog.read(folder / "events.jsonl")
 
@@ -106,7 +110,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
                             progress=None if epoch_progress is None else (lambda e, a, b, kind=kind: epoch_progress(kind, e, a, b)))
         p = Predictor(out / kind)
         _, va = split(ds, tc.val_fraction, tc.seed)
-        scatter[kind] = (np.asarray(predict(p.model, p.params, p.norm, va.x)), va.y, metas[kind]["rmse_val"])
+        scatter[kind] = (p(va.x), va.y, metas[kind]["rmse_val"])
     plot_scatter(out, scatter)
     plot_learning(out, metas)
     report = {

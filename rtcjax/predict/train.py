@@ -25,7 +25,7 @@ import numpy as np
 import optax
 
 from .features import FEATURES, HORIZON, SCHEMA_VERSION, Dataset, split
-from .model import ModelConfig, make, predict
+from .model import ModelConfig, base, make, predict
 
 
 class PredictorError(ValueError):
@@ -58,10 +58,11 @@ def _f(v) -> np.ndarray:
     return np.asarray(v, np.float32)
 
 
-def _norm(ds: Dataset) -> dict:
+def _norm(ds: Dataset, residual: bool) -> dict:
     sd = ds.x.std(axis=0)
+    y = ds.y - np.asarray(base(ds.x, residual), np.float64)
     return {"x_mean": ds.x.mean(axis=0).astype(np.float32), "x_std": np.where(sd > 1e-9, sd, 1.0).astype(np.float32),
-            "y_mean": np.float32(ds.y.mean()), "y_std": np.float32(max(float(ds.y.std()), 1e-6))}
+            "y_mean": np.float32(y.mean()), "y_std": np.float32(max(float(y.std()), 1e-6))}
 
 
 def _manager(folder: Path):
@@ -70,10 +71,10 @@ def _manager(folder: Path):
     return ocp.CheckpointManager(folder.resolve(), options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True))
 
 
-def rmse(model, params, norm, ds: Dataset) -> float:
+def rmse(model, params, norm, ds: Dataset, residual: bool = False) -> float:
     if len(ds.y) == 0:
         return float("nan")
-    return float(jnp.sqrt(jnp.mean((predict(model, params, norm, ds.x) - ds.y) ** 2)))
+    return float(jnp.sqrt(jnp.mean((predict(model, params, norm, ds.x, residual) - ds.y) ** 2)))
 
 
 def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfig(), cfg: TrainConfig = TrainConfig(),
@@ -88,7 +89,8 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
     tr, va = split(ds, cfg.val_fraction, cfg.seed)
     if len(tr.y) < 2 or len(va.y) < 1:
         raise PredictorError(f"{name}: too little data ({len(ds.y)} rows in {len(np.unique(ds.groups))} problems) to train")
-    norm = _norm(tr)
+    res = model_cfg.residual
+    norm = _norm(tr, res)
     model = make(model_cfg)
     key = jax.random.PRNGKey(cfg.seed)
     params = model.init(jax.random.fold_in(key, 1), jnp.zeros((1, len(FEATURES))))["params"]
@@ -104,7 +106,7 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
         raise PredictorError(f"{folder}: cannot resume from its checkpoint ({type(e).__name__}: "
                              f"{str(e).splitlines()[0][:160] if str(e) else 'damaged'})") from None
     zx = (tr.x - norm["x_mean"]) / norm["x_std"]
-    zy = (tr.y - norm["y_mean"]) / norm["y_std"]
+    zy = (tr.y - np.asarray(base(tr.x, res), np.float64) - norm["y_mean"]) / norm["y_std"]
 
     @jax.jit
     def step(params, opt, xb, yb, k):
@@ -126,7 +128,7 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
             idx = perm[lo: lo + cfg.batch]
             params, opt = step(params, opt, jnp.asarray(zx[idx], jnp.float32), jnp.asarray(zy[idx], jnp.float32),
                                jax.random.fold_in(ke, b))
-        r_tr, r_va = rmse(model, params, norm, tr), rmse(model, params, norm, va)
+        r_tr, r_va = rmse(model, params, norm, tr, res), rmse(model, params, norm, va, res)
         hist = np.asarray(state["history"]).copy()
         hist[e] = (r_tr, r_va)
         better = r_va < float(state["best_rmse"])
@@ -145,7 +147,7 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
     meta = {"schema": SCHEMA_VERSION, "features": list(FEATURES), "horizon": HORIZON, "model": asdict(model_cfg),
             "train": asdict(cfg), "norm": {k: np.asarray(v).tolist() for k, v in norm.items()},
             "epochs_run": int(state["epoch"]), "finished": finished, "rows": {"train": len(tr.y), "validation": len(va.y)},
-            "rmse_val": float(state["best_rmse"]), "rmse_train": rmse(model, state["best"], norm, tr),
+            "rmse_val": float(state["best_rmse"]), "rmse_train": rmse(model, state["best"], norm, tr, res),
             "history": np.asarray(state["history"])[: int(state["epoch"])].tolist(),
             "n_objects": sorted({int(v) for v in ds.x[:, 0]})}
     tmp = folder / ".meta.json.tmp"
@@ -170,7 +172,8 @@ class Predictor:
         if meta.get("schema") != SCHEMA_VERSION or meta.get("features") != list(FEATURES):
             raise PredictorError(f"{folder}: feature schema {meta.get('schema')!r}; this rtcjax reads {SCHEMA_VERSION}")
         self.meta = meta
-        self.model = make(ModelConfig(tuple(meta["model"]["hidden"]), meta["model"]["dropout"]))
+        self.residual = bool(meta["model"].get("residual", False))   # checkpoints before the option fit the total
+        self.model = make(ModelConfig(tuple(meta["model"]["hidden"]), meta["model"]["dropout"], self.residual))
         self.norm = {k: np.asarray(v, np.float32) for k, v in meta["norm"].items()}
         like = self.model.init(jax.random.PRNGKey(0), jnp.zeros((1, len(FEATURES))))["params"]
         try:
@@ -198,7 +201,7 @@ class Predictor:
 
     def __call__(self, x) -> np.ndarray:
         self.check(x)
-        return np.asarray(predict(self.model, self.params, self.norm, x))
+        return np.asarray(predict(self.model, self.params, self.norm, x, self.residual))
 
 
 class Gain:
