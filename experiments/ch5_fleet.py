@@ -31,9 +31,16 @@ from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, ci95, run_warehous
 from rtcjax.sweep.results import hardware_line
 
 PLANNERS = ("pgf", "or-hitl-adaptive")
-LABEL = {"pgf": "PGF", "or-hitl-adaptive": "OR-HITL (Adaptive)"}
+LABEL = {"pgf": "PGF", "or-hitl-adaptive": "OR-HITL (Adaptive)", "autonomous": "Autonomous (no help; context)"}
 THESIS_ASK = {"pgf": 6, "or-hitl-adaptive": 25}   # mean iteration of asking (thesis §5.6.4)
 THESIS_TREND = "PGF better on planning time and success from 1 to 20 robots, equal at 30 (Fig. 5.5; numbers only in the figure)"
+
+
+VARIANTS: dict = {}   # planner key "pgf<tag>" -> bid threshold (--pgf-variants)
+
+
+def label(p: str) -> str:
+    return LABEL.get(p) or f"PGF (bid threshold {VARIANTS[p]:g})"
 
 
 def wilson(k: int, n: int) -> tuple[float, float]:
@@ -46,12 +53,13 @@ def wilson(k: int, n: int) -> tuple[float, float]:
     return c - h, c + h
 
 
-def run_cell(args, planner: str, robots: int, ops: int, orders: int) -> tuple[dict, dict]:
+def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None):
     cfg = WarehouseConfig(robots=robots, orders=orders, preset="ch5", seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
-                          planning_clock_s=args.planning_clock or None, bid_threshold=args.bid_threshold)
-    folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{args.tag}"
+                          planning_clock_s=args.planning_clock or None,
+                          bid_threshold=args.bid_threshold if threshold is None else threshold)
+    folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{args.tag or tag}"
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     s = json.loads(sfile.read_text()) if done else run_warehouse(cfg, folder, resume=(folder / "config.json").exists())
@@ -87,8 +95,9 @@ def write(args, cells: dict) -> None:
         "| thesis: asks at | wall s |",
         "|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
+    kinds = sorted({p for (p, _, _) in cells}, key=lambda p: (p == "or-hitl-adaptive", p))
     for r, h in keys:
-        for p in PLANNERS:
+        for p in kinds:
             if (p, r, h) not in cells:
                 continue
             s, outs = cells[(p, r, h)]
@@ -96,17 +105,18 @@ def write(args, cells: dict) -> None:
             o = s["optimisation_time_s"]
             q = statistics.fmean(e["queued_time_s"] for e in outs.values()) if outs else float("nan")
             lines.append(
-                f"| {r} | {h} | {LABEL[p]} | {s['successes']}/{s['orders']} ({100 * lo:.0f}–{100 * hi:.0f} %) "
+                f"| {r} | {h} | {label(p)} | {s['successes']}/{s['orders']} ({100 * lo:.0f}–{100 * hi:.0f} %) "
                 f"| {o['mean']:.1f} ± {o['ci95']:.1f} | {s['mean_total_time_s']:.1f} | {s['human_time_per_order_s']['mean']:.1f} "
                 f"| {q:.1f} | {s['requests']} | {s.get('bids', s['requests'])} | {s['request_iteration_mean']:.1f} "
-                f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK[p]} | {s['wall_s_last_part']:.0f} |")
+                f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK.get(p[:3] if p.startswith('pgf') else p, '—')} "
+                f"| {s['wall_s_last_part']:.0f} |")
     lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL)", "",
-              "| robots | operators | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict |",
-              "|---:|---:|---|---|---|---|"]
-    for r, h in keys:
-        if ("pgf", r, h) not in cells or ("or-hitl-adaptive", r, h) not in cells:
+              "| robots | operators | PGF | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict |",
+              "|---:|---:|---|---|---|---|---|"]
+    for (r, h), pk in ((k, p) for k in keys for p in kinds if p.startswith("pgf")):
+        if (pk, r, h) not in cells or ("or-hitl-adaptive", r, h) not in cells:
             continue
-        (sp, op), (so, oo) = cells[("pgf", r, h)], cells[("or-hitl-adaptive", r, h)]
+        (sp, op), (so, oo) = cells[(pk, r, h)], cells[("or-hitl-adaptive", r, h)]
         dp, cp = paired(op, oo, "planning_time_s")
         dt, ct = paired(op, oo, "total_time_s")
         better_t = dp + cp < 0
@@ -114,7 +124,7 @@ def write(args, cells: dict) -> None:
         succ = "more" if sp["successes"] > so["successes"] else "equal" if sp["successes"] == so["successes"] else "fewer"
         verdict = ("PGF better" if better_t and succ != "fewer" else "PGF worse" if worse_t or (succ == "fewer" and not better_t)
                    else "no significant difference" if succ == "equal" else f"mixed (planning n.s., {succ} successes)")
-        lines.append(f"| {r} | {h} | {dp:+.1f} ± {cp:.1f} | {dt:+.1f} ± {ct:.1f} | {sp['successes']} vs {so['successes']} "
+        lines.append(f"| {r} | {h} | {label(pk)} | {dp:+.1f} ± {cp:.1f} | {dt:+.1f} ± {ct:.1f} | {sp['successes']} vs {so['successes']} "
                      f"| {verdict} |")
     lines += ["", f"Thesis: {THESIS_TREND}; PGF asked at iteration 6 on average, OR-HITL at 25.", "",
               f"![PGF vs OR-HITL]({args.name}.png)", "", "Runs: " + ", ".join(f"`{s['folder']}`" for s, _ in cells.values()),
@@ -133,21 +143,25 @@ def plot(args, cells: dict) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    for p, colour in zip(PLANNERS, ("tab:blue", "tab:orange")):
+    kinds = sorted({p for (p, _, _) in cells}, key=lambda p: (p == "or-hitl-adaptive", p))
+    for p, colour in zip(kinds, ("tab:blue", "tab:green", "tab:purple", "tab:red")):
+        if p == "or-hitl-adaptive":
+            colour = "tab:orange"
         pts = sorted((r, s) for (q, r, h), (s, _) in cells.items() if q == p and h == 1)
         if not pts:
             continue
         x = np.array([r for r, _ in pts])
         m = np.array([s["optimisation_time_s"]["mean"] for _, s in pts])
         c = np.nan_to_num(np.array([s["optimisation_time_s"]["ci95"] for _, s in pts]))
-        axes[0].plot(x, m, "o-", color=colour, label=LABEL[p])
+        axes[0].plot(x, m, "o-", color=colour, label=label(p))
         axes[0].fill_between(x, m - c, m + c, color=colour, alpha=0.2)
         rate = np.array([s["success_rate"] for _, s in pts])
         wl = np.array([wilson(s["successes"], s["orders"]) for _, s in pts])
-        axes[1].plot(x, 100 * rate, "o-", color=colour, label=LABEL[p])
+        axes[1].plot(x, 100 * rate, "o-", color=colour, label=label(p))
         axes[1].fill_between(x, 100 * wl[:, 0], 100 * wl[:, 1], color=colour, alpha=0.2)
-        axes[2].plot(x, [s["request_iteration_mean"] for _, s in pts], "o-", color=colour, label=f"{LABEL[p]} (ours)")
-        axes[2].axhline(THESIS_ASK[p], color=colour, ls="--", lw=1, label=f"{LABEL[p]} (thesis: {THESIS_ASK[p]})")
+        axes[2].plot(x, [s["request_iteration_mean"] for _, s in pts], "o-", color=colour, label=f"{label(p)} (ours)")
+        if p in THESIS_ASK:
+            axes[2].axhline(THESIS_ASK[p], color=colour, ls="--", lw=1, label=f"{label(p)} (thesis: {THESIS_ASK[p]})")
     axes[0].set(xlabel="robots (one operator)", ylabel="planning time per order (s)", title="Planning time, 95 % CI")
     axes[1].set(xlabel="robots (one operator)", ylabel="success (%)", title="Success, 95 % CI (Wilson)")
     axes[2].set(xlabel="robots (one operator)", ylabel="iteration", title="Mean iteration of answered requests")
@@ -173,16 +187,24 @@ def main() -> None:
     ap.add_argument("--bid-threshold", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=500)
     ap.add_argument("--backend", default="native")
-    ap.add_argument("--tag", default="", help="suffix of the run folders (variants)")
+    ap.add_argument("--tag", default="", help="suffix of every run folder")
+    ap.add_argument("--pgf-variants", default="", help="TAG:THRESHOLD pairs: PGF runs with another bid threshold, "
+                    "e.g. -t90:-16.2 (folders end in TAG)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch5_fleet")
     args = ap.parse_args()
     cells = {}
     plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]
     plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
+    runs = [(p, "", None) for p in args.planners.split(",")]
+    for spec in filter(None, args.pgf_variants.split(",")):
+        tag, _, thr = spec.rpartition(":")
+        VARIANTS["pgf" + tag] = float(thr)
+        runs.append(("pgf", tag, float(thr)))
     for r, h, n in plan:
-        for p in args.planners.split(","):
-            s, outs = run_cell(args, p, r, h, n)
+        for p, tag, thr in runs:
+            s, outs = run_cell(args, p, r, h, n, tag, thr)
+            p = p + tag
             cells[(p, r, h)] = (s, outs)
             print(f"{p:18s} R={r:4d} H={h:3d}: {s['successes']}/{s['orders']}, planning {s['optimisation_time_s']['mean']:.1f} s, "
                   f"asks at {s['request_iteration_mean']:.1f}, wall {s['wall_s_last_part']:.0f} s", flush=True)

@@ -5,7 +5,8 @@ window whose span [open, close] holds t, or opens a window [t, t + window_s]. A 
 is *due* once no robot that could still bid is earlier than its close (the driver passes
 that horizon); then the highest gain in it wins the operator and every other bidder is
 refused and plans on. Every bidder waited from its bid to the close (the thesis's
-robots wait t_window for others to join). Bids are only made above the planner's
+robots wait t_window for others to join) — unless no other robot is left to join (a
+fleet of one): then the window closes at its last bid. Bids are only made above the planner's
 threshold or at a local minimum (`rtcjax.optim.step`), so a lone local-minimum robot
 wins its own window.
 """
@@ -55,14 +56,20 @@ class Bidding:
         self.windows.append(w)
         return w
 
-    def due(self, horizon_s: float) -> list[Outcome]:
+    def due(self, horizon_s: float, alone: bool = False) -> list[Outcome]:
         """Close every window whose close is at or before ``horizon_s`` (the earliest time a robot outside the
-        windows could still bid; +inf when none can), earliest close first."""
+        windows could still bid; +inf when none can), earliest close first.
+
+        ``alone``: no robot outside the windows is left at all (a fleet of one, or the last order running):
+        nobody can join, so each window closes at its last bid instead of waiting out its span.
+        """
         out = []
         for w in sorted(self.windows, key=lambda w: w.close_s):
             if w.close_s > horizon_s:
                 continue
             self.windows.remove(w)
+            if alone:
+                w.close_s = max(t for t, _ in w.bids.values())
             winner = min(w.bids, key=lambda r: (-w.bids[r][1], w.bids[r][0], r))
             out.append(Outcome(w.close_s, winner, tuple(sorted(set(w.bids) - {winner})),
                                {r: max(0.0, w.close_s - t) for r, (t, _) in w.bids.items()}))

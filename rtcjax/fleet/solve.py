@@ -379,7 +379,8 @@ class FleetRun:
             return
         rb, inside = self.fs.robots, self.bids.bidding()
         could = [r for r in np.nonzero(S.active(self.fs) & (rb.phase != Phase.WAITING))[0] if r not in inside]
-        for w in self.bids.due(min((self.now_s(r) for r in could), default=float("inf"))):
+        alone = not (S.active(self.fs) & ~np.isin(np.arange(len(rb.phase)), list(inside))).any()
+        for w in self.bids.due(min((self.now_s(r) for r in could), default=float("inf")), alone):
             if self.on_window is not None:
                 self.on_window(w)
             for r in w.losers:

@@ -43,22 +43,23 @@ def test_a_lone_local_minimum_robot_is_served():
 
 
 def test_in_the_fleet_the_window_gives_the_operator_to_the_highest_gain_and_the_others_plan_on():
-    gains = {0: 30.0, 1: 50.0, 2: 10.0}            # the fake predictor's gain of robot k (rows come in robot order)
+    # the fake predictor: when all four are ready (their 3rd iteration; rows in robot order) robot k's gain is
+    # gains[k], later 0; robot 3 never bids but could: the window waits for it
     cfg = load("pgf", {"time_limit": 4.0, "ask_min_iterations": 1000})
-    scenes = [WALLED] * 3
+    scenes = [WALLED] * 4
     windows, answered = [], []
     run = FleetRun(scenes, cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
-                   orders=[1, 2, 3], gain=lambda x: np.asarray([gains[k] for k in range(len(x))]))
+                   orders=[1, 2, 3, 4], gain=lambda x: np.asarray([30.0, 50.0, 10.0, 0.5]) if len(x) == 4 else np.zeros(len(x)))
     run.on_window = windows.append
     run.on_answer = lambda r, *a: answered.append(r)
     results = run.run()
     first = windows[0]
-    assert (first.winner, first.losers) == (1, (0, 2))          # all three bid together at their 3rd iteration
+    assert (first.winner, first.losers) == (1, (0, 2))          # the three bid together at their 3rd iteration
     assert first.waits == pytest.approx({0: 2.0, 1: 2.0, 2: 2.0})
     assert answered[0] == 1
     # the refused robots planned on (more iterations) and were charged the wait; every answer went to a winner
     assert all(results[r].queued_time_s >= 2.0 for r in (0, 2))
-    assert set(answered) <= {w.winner for w in windows}
+    assert set(answered) <= {w.winner for w in windows} and 3 not in answered
     assert results[1].first_help_iteration == 3 < min(results[r].first_help_iteration or 99 for r in (0, 2))
 
 
@@ -86,3 +87,22 @@ def test_a_refused_bid_shows_on_the_timeline_as_waiting_for_its_window():
 
     ev = [{"v": 1, "type": "refused", "robot": 2, "order": 1, "iteration": 4, "waited_s": 1.5, "close_s": 10.0}]
     assert phase_spans(ev)[2] == [(8.5, 10.0, "waiting")]
+
+
+def test_with_no_robot_left_to_join_a_window_closes_at_its_last_bid():
+    b = Bidding(2.0)
+    b.bid(0, 5.0, 3.0)
+    b.bid(1, 5.5, 9.0)
+    (w,) = b.due(float("inf"), alone=True)
+    assert (w.winner, w.close_s) == (1, 5.5) and w.waits == pytest.approx({0: 0.5, 1: 0.0})
+
+
+def test_a_lone_pgf_robot_waits_for_no_window():
+    cfg = load("pgf", {"time_limit": 3.0, "ask_min_iterations": 1000})
+    run = FleetRun([WALLED], cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
+                   orders=[1], gain=lambda x: np.full(len(x), 30.0))
+    windows = []
+    run.on_window = windows.append
+    (res,) = run.run()
+    assert windows and all(w.waits == {0: 0.0} for w in windows)
+    assert res.human_inputs >= 1 and res.queued_time_s == 0.0
