@@ -59,7 +59,7 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold)
-    folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{args.tag or tag}"
+    folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{args.tag}"
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     s = json.loads(sfile.read_text()) if done else run_warehouse(cfg, folder, resume=(folder / "config.json").exists())
