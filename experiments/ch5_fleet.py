@@ -54,6 +54,8 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 
 def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None):
+    """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
+    not finished)."""
     cfg = WarehouseConfig(robots=robots, orders=orders, preset="ch5", seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
@@ -62,6 +64,8 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
     folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{args.tag}"
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
+    if not done and args.only_finished:
+        return None, None
     s = json.loads(sfile.read_text()) if done else run_warehouse(cfg, folder, resume=(folder / "config.json").exists())
     outs = {e["order"]: e for e in EventLog.read(folder / "events.jsonl") if e["type"] == "outcome"}
     s["folder"] = str(folder)
@@ -190,6 +194,7 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="suffix of every run folder")
     ap.add_argument("--pgf-variants", default="", help="TAG:THRESHOLD pairs: PGF runs with another bid threshold, "
                     "e.g. -t90:-16.2 (folders end in TAG)")
+    ap.add_argument("--only-finished", action="store_true", help="run nothing: tabulate the cells already finished")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch5_fleet")
     args = ap.parse_args()
@@ -204,6 +209,8 @@ def main() -> None:
     for r, h, n in plan:
         for p, tag, thr in runs:
             s, outs = run_cell(args, p, r, h, n, tag, thr)
+            if s is None:
+                continue
             p = p + tag
             cells[(p, r, h)] = (s, outs)
             print(f"{p:18s} R={r:4d} H={h:3d}: {s['successes']}/{s['orders']}, planning {s['optimisation_time_s']['mean']:.1f} s, "
