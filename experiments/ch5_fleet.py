@@ -72,6 +72,18 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
     return s, outs
 
 
+def mcnemar(a: dict, b: dict) -> tuple[int, int, float]:
+    """Orders only a solved, only b solved, and the exact two-sided McNemar p-value of that split."""
+    both = sorted(set(a) & set(b))
+    x = sum(bool(a[o]["success"]) and not b[o]["success"] for o in both)
+    y = sum(bool(b[o]["success"]) and not a[o]["success"] for o in both)
+    n = x + y
+    if n == 0:
+        return x, y, 1.0
+    tail = sum(math.comb(n, k) for k in range(0, min(x, y) + 1)) / 2 ** n
+    return x, y, min(1.0, 2 * tail)
+
+
 def paired(a: dict, b: dict, key: str) -> tuple[float, float]:
     """Mean and 95 % CI half-width of a[key] − b[key] over the orders both finished."""
     d = [float(a[o][key]) - float(b[o][key]) for o in sorted(set(a) & set(b))]
@@ -115,7 +127,8 @@ def write(args, cells: dict) -> None:
                 f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK.get(p[:3] if p.startswith('pgf') else p, '—')} "
                 f"| {s['wall_s_last_part']:.0f} |")
     lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL)", "",
-              "| robots | operators | PGF | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict |",
+              "| robots | operators | PGF | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict "
+              "(paired: planning Δ CI; successes: exact McNemar on the orders only one solved) |",
               "|---:|---:|---|---|---|---|---|"]
     for (r, h), pk in ((k, p) for k in keys for p in kinds if p.startswith("pgf")):
         if (pk, r, h) not in cells or ("or-hitl-adaptive", r, h) not in cells:
@@ -123,11 +136,15 @@ def write(args, cells: dict) -> None:
         (sp, op), (so, oo) = cells[(pk, r, h)], cells[("or-hitl-adaptive", r, h)]
         dp, cp = paired(op, oo, "planning_time_s")
         dt, ct = paired(op, oo, "total_time_s")
-        better_t = dp + cp < 0
-        worse_t = dp - cp > 0
-        succ = "more" if sp["successes"] > so["successes"] else "equal" if sp["successes"] == so["successes"] else "fewer"
-        verdict = ("PGF better" if better_t and succ != "fewer" else "PGF worse" if worse_t or (succ == "fewer" and not better_t)
-                   else "no significant difference" if succ == "equal" else f"mixed (planning n.s., {succ} successes)")
+        plan = "lower" if dp + cp < 0 else "higher" if dp - cp > 0 else "n.s."
+        b, c, pval = mcnemar(op, oo)
+        succ = (f"{'more' if b > c else 'fewer' if c > b else 'equal'} (PGF-only {b}, OR-only {c}, exact p = {pval:.2f})")
+        sig_fewer, sig_more = c > b and pval < 0.05, b > c and pval < 0.05
+        verdict = ("PGF better" if plan == "lower" and not sig_fewer and b >= c
+                   else "PGF worse" if plan == "higher" or sig_fewer
+                   else "no significant difference" if plan == "n.s." and not sig_more
+                   else "mixed")
+        verdict += f": planning {plan}; successes {succ}"
         lines.append(f"| {r} | {h} | {label(pk)} | {dp:+.1f} ± {cp:.1f} | {dt:+.1f} ± {ct:.1f} | {sp['successes']} vs {so['successes']} "
                      f"| {verdict} |")
     lines += ["", f"Thesis: {THESIS_TREND}; PGF asked at iteration 6 on average, OR-HITL at 25.", "",

@@ -111,7 +111,8 @@ def main() -> None:
         "per iteration, and at local minima); no person took part. Each dataset is split by problem: "
         f"{100 * args.test_fraction:.0f} % of the problems are held out as the test set below; the rest is split 80/20 "
         "for early stopping (validation). Features and targets as the thesis: [n_obj, (c_d, c_f, c_b) at i−2, i−1, i] → "
-        "total cost 10 iterations later (an order solved before then: its final cost).",
+        "total cost 10 iterations later (an order solved before then: its final cost); the networks learn the change "
+        "from the current total (`ModelConfig.residual`).",
         "",
         f"Hardware: {hardware_line()}. Wall: {summary['wall_s']:.0f} s (generation φ_auto {a['gen_wall_s']:.0f} s, "
         f"φ_human {h['gen_wall_s']:.0f} s).",
