@@ -165,6 +165,8 @@ def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
     (["--allocator", "lottery"], "unknown allocator 'lottery'"),
     (["--operator", "person"], "unknown operator 'person'"),
     (["--operator", "console", "--operators", "2"], "one person at the console"),
+    (["--planning-clock", "0"], "--planning-clock must be a positive number"),
+    (["--sample-help", "2"], "--sample-help must be a probability"),
 ])
 def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("warehouse", "--out", tmp_path / "w", *args, cwd=tmp_path)
