@@ -6,6 +6,10 @@
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s; run folders /root/runs/wh_{warp,native} (a later call on the
 #                     warm machine resumes them), their summaries, reports and logs copied to $OUT/wh_*
+#   STAGES=parity     issue 10 §3: the same scenes (PAR_SETS, default ch4:10 ch4:20 ch5:10 ch5:20; PAR_SEEDS seeds
+#                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
+#                     bounded by --max-iterations PAR_ITERS (default 150) instead of wall time, so that the two
+#                     backends differ only in their physics; parity.md compares success and execution failures
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: a first call
 # stashes .wp1 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
 set -u
@@ -34,4 +38,17 @@ warehouse)
     mkdir -p "$OUT/wh_$b" && cp "$run"/summary.json "$run"/report.md "$run"/*.png "$OUT/wh_$b/" 2>/dev/null
     python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','complete')})" "$run/summary.json" || true
   done;;
+parity)
+  P=$OUT/parity; mkdir -p "$P"
+  for set in ${PAR_SETS:-ch4:10 ch4:20 ch5:10 ch5:20}; do
+    pre=${set%%:*}; nob=${set##*:}; d=/tmp/parity_scenes/${pre}_$nob; mkdir -p "$d"
+    for s in $(seq 0 $(( ${PAR_SEEDS:-10} - 1 ))); do
+      [ -f "$d/s$s.json" ] || python3 -m rtcjax.cli scene random --preset "$pre" --seed "$s" --objects "$nob" --out "$d/s$s.json" > /dev/null
+    done
+    for be in mjx-warp native; do
+      stage "parity-$set-$be" "${PAR_S:-150}" python3 -m rtcjax.cli solve "$d"/s*.json --planner autonomous --backend "$be" \
+        --max-iterations "${PAR_ITERS:-150}" --time-limit 100000 --seed 0 --quiet --out "$P/${pre}_${nob}_$be" > "$P/${pre}_${nob}_$be.log" 2>&1
+    done
+  done
+  python3 "$SRC/benchmarks/parity_table.py" "$P" | tee "$OUT/parity.md";;
 esac; done

@@ -62,7 +62,8 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"])
         fleet.devices = devices
         rows.append(fleet)
-        log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s")
+        log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
+            f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts)")
         if baseline:
             solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
             one_stats: dict = {"rollouts": 0}

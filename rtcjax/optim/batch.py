@@ -3,6 +3,17 @@
 `Core.iterate` runs ask (noisy samples) → rollout → costs → tell (select,
 stall update) for the robots in ``active``; `Core.evaluate` rolls out one given
 trajectory per robot (the check of a shifted plan, a fresh start, a restart).
+`Core.plan` does both at once for two disjoint sets of robots — the fleet
+step's one call: one trajectory each for the robots in ``evals`` (priced at
+two horizons), an iteration for the robots in ``going``.
+
+* On the JAX backends `plan` is **one jit-compiled call** of W worlds, the
+  eval robots' one each and the iterating robots' k each, gathered from the R
+  robots' models and scattered back. W is rounded up to a *bucket*
+  (``min_bucket`` · 2^j, at most R·k: one compile per bucket), so a call costs
+  what its robots need, not what the whole fleet would: on a GPU a call
+  below a few thousand worlds costs the same latency whatever its size
+  (`min_bucket` 2048 there), on a CPU every world costs (one bucket, R·k).
 
 * On the JAX backends (``mjx``, ``mjx-warp``) each is **one jit-compiled
   call** over all R robots (the rollout traced inside, the models passed as
@@ -37,6 +48,8 @@ from .trajopt import OptConfig, ask, tell
 # How often each compiled program was traced (tests count compilations with it).
 TRACES: Counter = Counter()
 _JIT: dict = {}
+# A fused call below this many worlds costs a GPU the same (its latency: the knots' steps in sequence).
+GPU_MIN_BUCKET = 2048
 
 
 def _price(ro, task, horizon, cost: C.CostConfig):
@@ -89,6 +102,54 @@ def _compiled(fn, mesh, model_specs, n_args: int, n_out: int):
     return jax.jit(mesh.shard(local, (model_specs,) + (P(AXIS),) * n_args, (P(AXIS),) * n_out + (P(),)))
 
 
+def _jax_plan(run, cost, opt, stall_cfg, mx_axes):
+    """The fused call: W worlds (``rows`` (W,) robot of each world, R for padding; ``samp`` (W,) −1: the eval
+    trajectory, s ≥ 0: sample s of the iteration) gathered from R robots, rolled out, scattered back, priced."""
+    def plan(mx, x0, u_eval, h_eval, st, stall, keys, going, task, horizon, rows, samp):
+        TRACES["plan"] += 1
+        R = x0.shape[0]
+        rows, samp = rows.reshape(-1), samp.reshape(-1)
+        cand, new_keys = ask(keys, st, opt, going)
+        K = cand.shape[1]
+        real = rows < R
+        rc = jnp.minimum(rows, R - 1)
+        sc = jnp.maximum(samp, 0)
+        is_e = real & (samp < 0)
+        leaves, treedef = jax.tree_util.tree_flatten(mx)
+        axes = treedef.flatten_up_to(mx_axes)
+        mw = treedef.unflatten([leaf if ax is None else jnp.take(leaf, rc, axis=0) for leaf, ax in zip(leaves, axes)])
+        u = jnp.where(is_e[:, None, None], u_eval[rc], cand[rc, sc])
+        ro, ovf = run(mw, x0[rc][:, None], u[:, None])
+        e_idx = jnp.where(is_e, rc, R)
+        i_idx = jnp.where(real & (samp >= 0), rc, R)
+
+        def scatter(a, idx, cols, col_idx, fill):
+            base = jnp.full((R, cols) + a.shape[2:], fill, a.dtype)
+            return base.at[idx, col_idx].set(a[:, 0], mode="drop")
+
+        zero = jnp.zeros_like(rows)
+        ro_e = type(ro)(*(scatter(a, e_idx, 1, zero, name == "unstable") for name, a in zip(type(ro)._fields, ro)))
+        ro_i = type(ro)(*(scatter(a, i_idx, K, sc, name == "unstable") for name, a in zip(type(ro)._fields, ro)))
+        bd_h, ok_h = _price(ro_e, task, h_eval, cost)
+        bd_n, ok_n = _price(ro_e, task, horizon, cost)
+        bd, ok = _price(ro_i, task, horizon, cost)
+        st, stall, stuck = _tell_step(st, stall, cand, bd, ok, going, opt, stall_cfg)
+        return (bd_h, ok_h, bd_n, ok_n, st, stall, stuck, new_keys), jnp.any(ovf[:, 0] & real)
+
+    return plan
+
+
+def bucket(worlds: int, limit: int, min_bucket: int | None) -> int:
+    """The world count a fused call of ``worlds`` runs at: ``min_bucket`` · 2^j ≥ worlds, at most ``limit``
+    (``min_bucket`` None: always ``limit``)."""
+    if min_bucket is None:
+        return limit
+    b = max(1, int(min_bucket))
+    while b < worlds:
+        b *= 2
+    return min(b, limit)
+
+
 def _native_tell(cost, opt, stall_cfg):
     def f(st, stall, cand, ro, task, horizon, active):
         TRACES["native-tell"] += 1
@@ -126,10 +187,13 @@ class Core:
     """Iterate and evaluate R robots' trajectories on one backend (see the module docstring).
 
     ``devices``: 1 (unsharded), N or "all" local devices, or a `RobotMesh` (JAX backends only).
+    ``min_bucket``: the smallest world count of a fused `plan` call on a JAX backend ("auto": 2048 on a GPU,
+    none on a CPU — every call at R·k worlds; an int buckets from there; ignored on a mesh, whose devices run
+    their own R / D robots each).
     """
 
     def __init__(self, bm, backend: str, cost: C.CostConfig, opt: OptConfig, stall: StallConfig = StallConfig(),
-                 devices=1):
+                 devices=1, min_bucket: int | str | None = "auto"):
         from ..dynamics.rollout import default_backend
         from ..dynamics.sharding import RobotMesh, device_count
 
@@ -144,6 +208,9 @@ class Core:
             n_dev = device_count(devices, self.backend)
             self.mesh = RobotMesh.make(n_dev) if n_dev > 1 else None   # None: one device, no sharding
         self._placed = (None, None)                               # (the model placed, its placement on the mesh)
+        if min_bucket == "auto":
+            min_bucket = GPU_MIN_BUCKET if jax.default_backend() == "gpu" else None
+        self.min_bucket = None if self.mesh is not None else min_bucket
         if self.backend == "native":
             from ..dynamics.native import NativeRollout
 
@@ -164,6 +231,10 @@ class Core:
         specs = lambda: None if mesh is None else mesh.model_specs(rt.mx, rt.mx_axes)  # noqa: E731
         if kind == "iterate":
             return _cached(key, lambda: _compiled(_jax_iterate(rt.traced(), self.cost, self.opt, self.stall), mesh, specs(), 7, 4))
+        if kind == "plan":
+            key = key + (self.opt, self.stall)
+            return _cached(key, lambda: _compiled(_jax_plan(rt.traced(), self.cost, self.opt, self.stall, rt.mx_axes),
+                                                  mesh, specs(), 11, 1))
         return _cached(key, lambda: _compiled(_jax_evaluate(rt.traced(), self.cost), mesh, specs(), 4, 2))
 
     def _model(self):
@@ -210,6 +281,87 @@ class Core:
         ro = self._native_rollout(x0, np.asarray(controls, np.float64)[:, None], active)
         return self._price(ro, task, horizon)
 
+    def plan(self, x0, u_eval, evals, h_eval, st, stall, keys, going, task: C.Task, horizon, clock=None):
+        """The fleet step's one call: roll out ``u_eval`` (R, n, 4) for the robots in ``evals`` and make one
+        iteration for the robots in ``going`` (R,) bool (disjoint sets).
+
+        Returns ``(eval_h, eval_n, (st, stall, stuck, keys), waited)``: the eval trajectories' (Breakdown, ok)
+        of (R, 1) priced at ``h_eval`` (R,) knots and at ``horizon`` (R,), the iteration's outcome as
+        `iterate`'s, and (R,) the wall seconds (``clock()``) each robot waited for its part: the whole call on
+        the JAX backends, its own engine call on ``native``.
+        """
+        clock = clock or (lambda: 0.0)
+        t0 = clock()
+        waited = np.zeros(self.bm.R)
+        evals, going = np.asarray(evals, bool), np.asarray(going, bool)
+        if (evals & going).any():
+            raise ValueError("a robot cannot evaluate and iterate in the same call")
+        R, K = self.bm.R, self.opt.k
+        x0, task = jnp.asarray(x0, jnp.float32), _device(task)
+        h_eval, horizon = jnp.asarray(h_eval, jnp.int32), jnp.asarray(horizon, jnp.int32)
+        u_eval = jnp.asarray(u_eval, jnp.float32)
+        if self.backend == "native":   # the engine's threads: only the robots that take part, two calls
+            eval_h = eval_n = (None, None)
+            if evals.any():
+                ro = self._native_rollout(x0, np.asarray(u_eval, np.float64)[:, None], evals)
+                eval_h, eval_n = self._price(ro, task, h_eval), self._price(ro, task, horizon)
+                jax.block_until_ready(eval_n)
+                t1 = clock()
+                waited[evals], t0 = t1 - t0, t1
+            out = (st, stall, jnp.zeros(R, bool), keys)
+            if going.any():
+                out = self.iterate(x0, st, stall, keys, going, task, horizon)
+                jax.block_until_ready(out)
+                waited[going] = clock() - t0
+            return eval_h, eval_n, out, waited
+        e_rows, i_rows = np.nonzero(evals)[0], np.nonzero(going)[0]
+        if self.mesh is None:
+            rows, samp = self._worlds(e_rows, i_rows)
+            self.rollouts += len(e_rows) + K * len(i_rows)
+            gm = jnp.asarray(going)
+        else:   # each device: its own R_pad / D robots at R_pad / D · k worlds (rows local to the device)
+            Rp = self.mesh.padded(R)
+            loc = Rp // self.mesh.size
+            ev = np.zeros(Rp, bool)
+            ev[:R] = evals
+            gp = np.zeros(Rp, bool)
+            gp[:R] = going
+            rows, samp = np.full((Rp, K), loc, np.int64), np.zeros((Rp, K), np.int64)
+            local = np.arange(Rp) % loc
+            rows[ev, 0], samp[ev, 0] = local[ev], -1
+            rows[gp], samp[gp] = local[gp, None], np.arange(K)
+            # each robot's row holds its k world slots (parked rows: padding), so device d holds its robots' worlds
+            rows, samp = jnp.asarray(rows, jnp.int32), jnp.asarray(samp, jnp.int32)
+            self.rollouts += len(e_rows) + K * len(i_rows)
+            gm = self.mesh.parked_mask(going, R)
+        (bd_h, ok_h, bd_n, ok_n, st, stall, stuck, keys), = self._run_jax(
+            "plan", x0, u_eval, h_eval, st, stall, keys, gm, task, horizon, rows, samp)
+        waited[evals | going] = clock() - t0   # the overflow flag was read: the call has finished
+        return (bd_h, ok_h), (bd_n, ok_n), (st, stall, stuck, keys), waited
+
+    def buckets(self) -> list[int]:
+        """Every world count a fused `plan` call can run at (unsharded JAX backends)."""
+        R, K = self.bm.R, self.opt.k
+        out, w = [], 1
+        while True:
+            b = bucket(w, R * K, self.min_bucket)
+            if not out or b != out[-1]:
+                out.append(b)
+            if b >= R * K:
+                return out
+            w = b + 1
+
+    def _worlds(self, e_rows, i_rows, worlds: int | None = None):
+        """(rows, samp) (W,) int32 of a fused call: the eval robots' worlds, then k per iterating robot, padded
+        with row R to the bucket (or to ``worlds``)."""
+        R, K = self.bm.R, self.opt.k
+        rows = np.concatenate([e_rows, np.repeat(i_rows, K)]).astype(np.int64)
+        samp = np.concatenate([np.full(len(e_rows), -1), np.tile(np.arange(K), len(i_rows))]).astype(np.int64)
+        W = bucket(len(rows), R * K, self.min_bucket) if worlds is None else worlds
+        pad = W - len(rows)
+        rows, samp = np.concatenate([rows, np.full(pad, R)]), np.concatenate([samp, np.zeros(pad, np.int64)])
+        return jnp.asarray(rows, jnp.int32), jnp.asarray(samp, jnp.int32)
+
     def _native_rollout(self, x0, u, active) -> Rollout:
         """The active robots' rollouts of ``u`` (R, K, n, 4) on the engine, padded to all R."""
         rows = np.nonzero(active)[0]
@@ -219,15 +371,30 @@ class Core:
             return _empty(self.bm, R, K, n)
         return _padded(self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows), rows, R)
 
-    def warm_up(self, x0, st, stall, keys, task: C.Task, n: int) -> None:
-        """Compile (or load from the cache) both calls for these shapes, outside any timed planning.
+    def warm_up(self, x0, st, stall, keys, task: C.Task, n: int):
+        """Compile (or load from the cache) what `plan` runs for these shapes, outside any timed planning: on
+        ``native`` the ask, the tell and the pricing, on the JAX backends the fused call at every bucket.
 
-        On the JAX backends this runs one iteration's rollouts; nothing changes state.
+        Rolls out nothing that counts and changes no state; returns an eval's (Breakdown, ok) of (R, 1) for
+        callers that warm up what follows.
         """
         R = x0.shape[0]
-        none = np.zeros(R, bool)
-        self.iterate(x0, st, stall, keys, none, task, np.full(R, n))
-        self.evaluate(x0, st.mean, none, task, np.full(R, n))
+        none, h = np.zeros(R, bool), np.full(R, n)
+        if self.backend == "native":
+            self.iterate(x0, st, stall, keys, none, task, h)
+            return self.evaluate(x0, st.mean, none, task, h)
+        args = (jnp.asarray(x0, jnp.float32), jnp.asarray(st.mean, jnp.float32), jnp.asarray(h, jnp.int32), st, stall,
+                keys, jnp.asarray(none) if self.mesh is None else self.mesh.parked_mask(none, R), _device(task),
+                jnp.asarray(h, jnp.int32))
+        if self.mesh is not None:   # one shape on a mesh
+            Rp, K = self.mesh.padded(R), self.opt.k
+            rows = jnp.full((Rp, K), Rp // self.mesh.size, jnp.int32)
+            worlds = [(rows, jnp.zeros((Rp, K), jnp.int32))]
+        else:                       # every bucket: no compile inside timed planning
+            worlds = [self._worlds(np.zeros(0, int), np.zeros(0, int), W) for W in self.buckets()]
+        for rows, samp in worlds:
+            (_, _, bd, ok, *_), = self._run_jax("plan", *args, rows, samp)
+        return bd, ok
 
 
 def _device(task: C.Task) -> C.Task:

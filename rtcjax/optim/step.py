@@ -5,11 +5,14 @@ phase machine, JAX arrays for the optimiser), and three functions advance it,
 state in, state out, returning *effects* for the edges instead of performing
 them:
 
-* `step` — every robot in `Phase.PLANNING` makes one planner iteration, all
-  of them in **one** batched rollout call (`rtcjax.optim.batch.Core`);
-  robots that start an optimisation episode first check their shifted plan
-  (one call for all of them); robots that hold a feasible plan emit the next
-  knot to execute (`Execute`); stuck robots whose policy asks emit `Ask`.
+* `step` — every robot in `Phase.PLANNING` takes part in **one** batched
+  call (`rtcjax.optim.batch.Core.plan`): a robot that starts an optimisation
+  episode checks its shifted plan (or, after a restart, rolls out its
+  perturbed mean), every other robot without a feasible plan makes one
+  optimiser iteration; robots that hold a feasible plan emit the next knot to
+  execute (`Execute`); stuck robots whose policy asks emit `Ask`. A robot
+  whose check fails iterates from the next step on, so each robot sees the
+  same sequence of rollouts and draws as in a loop of its own.
 * `observe` — feed the outcome of executed knots (`World.step` reports).
 * `answer` — feed an operator's (or the heuristic's) high-level action;
   `refuse` — a PGF bid lost its window: the robot plans on.
@@ -109,7 +112,8 @@ class Robots(NamedTuple):
     """Host-side per-robot arrays (leading axis R). Times in seconds.
 
     phase: `Phase` values; fresh: planning robots that start an optimisation
-    episode at the next step; x: (R, nx) last observed world state;
+    episode at the next step; restart: planning robots whose perturbed mean
+    (held in ``traj``) the next step rolls out; x: (R, nx) last observed world state;
     traj: (R, n, 4) the plan to start from, or being executed; deadline: the
     knot by which the plan promised its goal (−1: none); cursor/end: the
     knots of ``traj`` being executed; iterations, replans, restarts: totals;
@@ -125,6 +129,7 @@ class Robots(NamedTuple):
 
     phase: np.ndarray
     fresh: np.ndarray
+    restart: np.ndarray
     x: np.ndarray
     traj: np.ndarray
     deadline: np.ndarray
@@ -217,7 +222,7 @@ def init(fleet: Fleet, x0, order_ids, seed: int) -> FleetState:
     traj = np.stack([initial.reach(bm.robot_pose(x0[r]), bm.object_poses(x0[r])[bm.goal_slot[r], :2], n, fleet.dt) for r in range(R)])
     zi, zf = np.zeros(R, np.int64), np.zeros(R)
     robots = Robots(
-        phase=np.full(R, int(Phase.PLANNING), np.int8), fresh=np.ones(R, bool), x=x0.copy(), traj=traj,
+        phase=np.full(R, int(Phase.PLANNING), np.int8), fresh=np.ones(R, bool), restart=np.zeros(R, bool), x=x0.copy(), traj=traj,
         deadline=np.full(R, -1, np.int64), cursor=zi.copy(), end=zi.copy(), iterations=zi.copy(), replans=zi.copy(),
         restarts=zi.copy(), spent=zi.copy(), phase_iters=zi.copy(), minima=zi.copy(), knots=zi.copy(),
         planning_s=zf.copy(), exec_s=zf.copy(), human_s=zf.copy(), queued_s=zf.copy(), since_help_s=zf.copy(),
@@ -287,7 +292,7 @@ def _take(fleet: Fleet, fs: FleetState, rb: Robots, r: int, action) -> FleetStat
         tol = cfg.cost.push_tol_cylinder if scene.objects[i].shape == "cylinder" else cfg.cost.push_tol_box
         task = C.with_push(fs.task, r, slot, (action.x, action.y), tol)
         rb.traj[r] = initial.push(pose, bm.object_poses(x)[slot, :2], (action.x, action.y), n, fleet.dt)
-    rb.phase[r], rb.fresh[r], rb.deadline[r], rb.phase_iters[r] = int(Phase.PLANNING), True, -1, 0
+    rb.phase[r], rb.fresh[r], rb.restart[r], rb.deadline[r], rb.phase_iters[r] = int(Phase.PLANNING), True, False, -1, 0
     return fs._replace(task=task, actions=_set(fs.actions, r, action))
 
 
@@ -322,48 +327,44 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
     R = rb.phase.shape[0]
     planning = rb.phase == Phase.PLANNING
 
-    def charge(mask, t0):
-        dt = clock() - t0
-        rb.planning_s[mask] += dt
-        rb.since_help_s[mask] += dt
-
-    # 1. episode starts: the time limit, then check the shifted plan against its deadline
-    fresh = planning & rb.fresh
-    for r in np.nonzero(fresh & (rb.elapsed() >= cfg.time_limit))[0]:
+    # 1. who takes part in this step's one call: robots starting an episode (the check of their shifted plan)
+    #    or a restart evaluate a trajectory; robots without a feasible plan iterate (the two sets are disjoint)
+    for r in np.nonzero(planning & (rb.fresh | rb.restart | ~np.asarray(opt.success)) & (rb.elapsed() >= cfg.time_limit))[0]:
         _fail(rb, r, _time_failure(rb, r), effects)
-    fresh &= rb.phase == Phase.PLANNING
-    if fresh.any():
-        t0 = clock()
-        check = fresh & (rb.deadline >= 1)
-        passed = np.zeros(R, bool)
-        if check.any():
-            bd, ok = core.evaluate(rb.x, rb.traj, check, fs.task, np.where(check, rb.deadline, n))
-            opt = _start(rb.traj, bd, ok, check, opt)
-            passed = check & np.asarray(ok)[:, 0]
-        full = fresh & ~passed
-        if full.any():
-            bd, ok = core.evaluate(rb.x, rb.traj, full, fs.task, np.full(R, n))
-            opt = _start(rb.traj, bd, ok, full, opt)
-            rb.deadline[full] = n
-        stall = _stall_init(opt.mean_cost, fresh, stall)
-        rb.minima[fresh], rb.spent[fresh], rb.fresh[fresh] = 0, 0, False
-        charge(fresh, t0)
-
-    # 2. one iteration for every planning robot without a feasible plan
     planning = rb.phase == Phase.PLANNING
-    succ = np.asarray(opt.success)
-    going = planning & ~succ
-    for r in np.nonzero(going)[0]:
-        if cfg.max_iterations is not None and rb.iterations[r] >= cfg.max_iterations:
+    evals = planning & (rb.fresh | rb.restart)
+    going = planning & ~evals & ~np.asarray(opt.success)
+    if cfg.max_iterations is not None:
+        for r in np.nonzero(going & (rb.iterations >= cfg.max_iterations))[0]:
             _fail(rb, r, "optimisation", effects)
-        elif rb.elapsed()[r] >= cfg.time_limit:
-            _fail(rb, r, _time_failure(rb, r), effects)
-    going &= rb.phase == Phase.PLANNING
+        going &= rb.phase == Phase.PLANNING
+    if not (evals.any() or going.any()):
+        return _execute(fleet, fs, rb, opt, stall, keys, effects)
+    fresh, restarts = evals & rb.fresh, evals & rb.restart & ~rb.fresh   # a new episode drops a pending restart
+    check = fresh & (rb.deadline >= 1)
+    (bd_h, ok_h), (bd_n, ok_n), (opt_i, stall_i, stuck, keys), waited = core.plan(
+        rb.x, rb.traj, evals, np.where(check, rb.deadline, n), opt, stall, keys, going, fs.task, np.full(R, n), clock)
+    rb.planning_s[:] += waited
+    rb.since_help_s[:] += waited
+    opt, stall = opt_i, stall_i
+
+    # 2a. the evaluated robots: a shifted plan that still keeps its deadline goes on; else the whole horizon
+    if evals.any():
+        passed = check & np.asarray(ok_h)[:, 0]
+        mp = jnp.asarray(passed)
+        bd = C.Breakdown(*(jnp.where(mp[:, None], h, f) for h, f in zip(bd_h, bd_n)))
+        ok = jnp.where(mp[:, None], ok_h, ok_n)
+        opt = _start(rb.traj, bd, ok, fresh, opt)
+        rb.deadline[fresh & ~passed] = n
+        rb.minima[fresh], rb.spent[fresh], rb.fresh[fresh] = 0, 0, False
+        if restarts.any():
+            opt = _restart(opt, jnp.asarray(rb.traj, jnp.float32), bd_n, ok_n, restarts)
+        rb.restart[evals] = False
+        stall = _stall_init(opt.mean_cost, evals, stall)
+
+    # 2b. the iterated robots: their counters, then who asks for help and who restarts (at the next call)
     if going.any():
-        t0 = clock()
-        opt, stall, stuck, keys = core.iterate(rb.x, opt, stall, keys, going, fs.task, np.full(R, n))
         stuck = np.asarray(stuck)
-        charge(going, t0)
         rb.iterations[going] += 1
         rb.spent[going] += 1
         rb.phase_iters[going] += 1
@@ -397,20 +398,22 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
                 asks[r], rb.reason[r] = True, REASONS.index("local-minimum")   # a robot at a local minimum bids too
             elif pol.restarts and rb.minima[r] >= cfg.restart_patience:
                 restarts[r] = True
-        if restarts.any():
-            t0 = clock()
+        if restarts.any():   # the perturbed means are drawn now; the next call rolls them out
             u, keys = _perturb(keys, opt.best, cfg.restart_scale, cfg.opt, restarts)
-            bd, ok = core.evaluate(rb.x, u, restarts, fs.task, np.full(R, n))
-            opt = _restart(opt, u, bd, ok, restarts)
-            stall = _stall_init(opt.mean_cost, restarts, stall)
+            rb.traj[restarts] = np.asarray(u)[restarts]
+            rb.restart[restarts] = True
             rb.minima[restarts] = 0
             rb.restarts[restarts] += 1
-            charge(restarts, t0)
         fs = fs._replace(opt=opt)
         for r in np.nonzero(asks)[0]:
             fs = _ask(fleet, fs, rb, r, effects)
-        succ = np.asarray(opt.success)
+    return _execute(fleet, fs, rb, opt, stall, keys, effects)
 
+
+def _execute(fleet: Fleet, fs: FleetState, rb: Robots, opt, stall, keys, effects: list) -> tuple[FleetState, list]:
+    """The end of `step`: robots with a feasible plan start executing it; every executing robot's next knot."""
+    cfg, pol, n = fleet.cfg, fleet.policy, fleet.n
+    succ = np.asarray(opt.success)
     # 3. a feasible plan is executed
     best = None
     for r in np.nonzero((rb.phase == Phase.PLANNING) & succ)[0]:
@@ -555,8 +558,7 @@ def warm_up(fleet: Fleet, fs: FleetState) -> None:
     """
     rb, n, R = fs.robots, fleet.n, fs.robots.phase.shape[0]
     none = np.zeros(R, bool)
-    fleet.core.warm_up(rb.x, fs.opt, fs.stall, fs.keys, fs.task, n)
-    bd, ok = fleet.core.evaluate(rb.x, rb.traj, none, fs.task, np.full(R, n))
+    bd, ok = fleet.core.warm_up(rb.x, fs.opt, fs.stall, fs.keys, fs.task, n)
     _start(rb.traj, bd, ok, none, fs.opt)
     u, _ = _perturb(fs.keys, fs.opt.best, fleet.cfg.restart_scale, fleet.cfg.opt, none)
     _restart(fs.opt, u, bd, ok, none)

@@ -1,0 +1,67 @@
+"""The fleet step's one call (`Core.plan`): evals and iterations of disjoint robots in one compiled call of
+W worlds, bucketed, and the same numbers as the separate `evaluate` and `iterate` calls.
+
+Uses the suite's one MJX model shape (tests/dynamics/conftest.py: R = 2, n = 3 knots) with K = 5 samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtcjax.dynamics import make_batch_model
+from rtcjax.optim import costs as C
+from rtcjax.optim.batch import TRACES, Core, bucket
+from tests.dynamics.conftest import SCENE_A, SCENE_B
+from tests.optim.test_fleet_mjx import OPT, _start
+
+
+def test_buckets_double_from_the_floor_and_stop_at_the_full_call():
+    assert [bucket(w, 120, 8) for w in (0, 1, 8, 9, 33, 119, 120)] == [8, 8, 8, 16, 64, 120, 120]
+    assert bucket(3, 120, None) == 120          # no floor: every call at R · k worlds
+    assert bucket(500, 120, 2048) == 120
+
+
+def _plan(core, x0, st, stall, keys, task, h, u):
+    evals, going = np.array([True, False]), np.array([False, True])
+    return core.plan(x0, u, evals, np.array([2, 3]), st, stall, keys, going, task, h)
+
+
+@pytest.mark.slow
+def test_one_fused_call_gives_what_evaluate_and_iterate_give_apart_and_compiles_once_per_bucket():
+    bm = make_batch_model([SCENE_A, SCENE_B])
+    full = Core(bm, "mjx", C.CostConfig(), OPT, min_bucket=None)     # one shape: R · k = 10 worlds
+    small = Core(bm, "mjx", C.CostConfig(), OPT, min_bucket=4)       # 1 eval + 5 samples = 6 worlds → bucket 8
+    assert small.buckets() == [4, 8, 10] and full.buckets() == [10]
+    x0, task, st, stall, keys, on, h = _start(full, bm)
+    u = np.asarray(st.mean)
+    before = TRACES["plan"]
+    (bh, okh), (bn, okn), (st_f, stall_f, stuck_f, keys_f), waited = _plan(full, x0, st, stall, keys, task, h, u)
+    (sbh, sokh), (sbn, sokn), (st_s, _, _, keys_s), _ = _plan(small, x0, st, stall, keys, task, h, u)
+    _plan(small, x0, st, stall, keys, task, h, u)
+    assert TRACES["plan"] == before + 2          # W = 10 and W = 8, each once
+    assert small.rollouts == 2 * 6 and waited.shape == (2,) and (waited >= 0).all()
+
+    # the bucketed call computes the same numbers as the full one
+    np.testing.assert_allclose(np.asarray(sbn.total), np.asarray(bn.total), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(st_s.cost), np.asarray(st_f.cost), rtol=1e-5)
+    np.testing.assert_array_equal(np.asarray(keys_s), np.asarray(keys_f))
+    # robot 0's eval is the evaluate call's; robot 1's iteration is the iterate call's; robot 0 did not iterate
+    ebd_h, _ = full.evaluate(x0, u, np.array([True, False]), task, np.array([2, 3]))
+    ebd_n, _ = full.evaluate(x0, u, np.array([True, False]), task, h)
+    np.testing.assert_allclose(np.asarray(bh.total)[0], np.asarray(ebd_h.total)[0], rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(bn.total)[0], np.asarray(ebd_n.total)[0], rtol=1e-5)
+    assert float(np.asarray(bh.total)[0, 0]) != float(np.asarray(bn.total)[0, 0])   # two horizons, two prices
+    st_i, _, _, keys_i = full.iterate(x0, st, stall, keys, np.array([False, True]), task, h)
+    np.testing.assert_allclose(np.asarray(st_f.cost)[1], np.asarray(st_i.cost)[1], rtol=1e-5)
+    np.testing.assert_array_equal(np.asarray(keys_f), np.asarray(keys_i))
+    assert int(st_f.iteration[0]) == 0 and int(st_f.iteration[1]) == 1
+    np.testing.assert_array_equal(np.asarray(st_f.mean[0]), np.asarray(st.mean[0]))
+
+
+def test_a_robot_cannot_evaluate_and_iterate_in_one_call():
+    bm = make_batch_model([SCENE_A, SCENE_B])
+    core = Core(bm, "native", C.CostConfig(), OPT)
+    both = np.array([True, False])
+    with pytest.raises(ValueError, match="cannot evaluate and iterate"):
+        core.plan(bm.initial_state(), np.zeros((2, 3, 4)), both, np.full(2, 3), None, None, None, both, None, np.full(2, 3))
