@@ -4,12 +4,11 @@ JAX reads ``--xla_force_host_platform_device_count`` when it starts, so the flee
 (tests/optim/sharded_fleet_probe.py: R = 6 robots, 2 of them parked on the 4-device mesh), side by side: one on
 1 device (today's unsharded program), one split over 4. One MJX shape each; about 2 minutes on 2 idle cores.
 
-Bit for bit? Robots in free motion get exactly their unsharded results. Robots pushing an object agree to a
-few float32 ulps (1e-6 m in an object's position after a push, here 2 ulps of a cost of 300), not exactly:
-the rollout alone differs once XLA compiles the CPU program for more than one device (`shard_map` over a
-mesh of 2 or 4 devices), while the same program on a 1-device mesh, and the unsharded program of another
-fleet size, are exact. Padding, placement and the parked robots are not the cause; MJX's Warp
-implementation (whose physics runs in Warp's kernels, not XLA's) is exact split over 4 devices too.
+Bit for bit, every robot, pushing or not. Each device runs the fleet step's one call (`Core.plan`) on its
+own robots' worlds, each world through the same compiled body (on a CPU a `lax.map` over worlds), so a
+robot's numbers do not depend on how many devices, or which other robots, share the call. (Before the
+fused call, robots pushing an object differed by a few float32 ulps once XLA compiled the CPU program for
+more than one device.) MJX's Warp implementation is exact split over 4 devices too.
 The command line's checks of ``--devices`` are cases of tests/test_cli_fuzz.py.
 """
 
@@ -52,11 +51,7 @@ def test_sharded_fleet_gives_every_robot_its_unsharded_result(probes):
     assert four["effects"] == one["effects"]            # the same effects (iterations, finishes) in the same order
     for r, (a, b) in enumerate(zip(one["results"], four["results"])):
         assert a["iterations"] == 3 and a["cost"]
-        assert {k: v for k, v in b.items() if k != "cost"} == {k: v for k, v in a.items() if k != "cost"}
-        if r % 2:      # free motion: bit for bit
-            assert b["cost"] == a["cost"], r
-        else:          # pushing a cylinder: XLA's CPU program split over 4 devices rounds a few contact steps differently
-            assert b["cost"] == pytest.approx(a["cost"], rel=1e-5), r
+        assert b == a, r                                 # bit for bit: costs, iterations, plans
 
 
 @pytest.mark.slow
