@@ -129,18 +129,28 @@ def stack_models(mx_list):
     import jax
     import jax.numpy as jnp
 
-    mx_list = _harmonize(list(mx_list))
-    leaves0, treedef = jax.tree_util.tree_flatten(mx_list[0])
+    mx_list = list(mx_list)
+    # robots may share one mjx.Model (`MjxRollout._put_cached`): harmonize, flatten and read each distinct one once
+    uniq = list({id(m): m for m in mx_list}.values())
+    once = {id(u): jax.tree_util.tree_flatten(h) for u, h in zip(uniq, _harmonize(uniq))}
+    flat = [once[id(m)] for m in mx_list]
+    leaves0, treedef = flat[0]
     all_leaves = [leaves0]
-    for r, mx in enumerate(mx_list[1:], 1):
-        leaves, td = jax.tree_util.tree_flatten(mx)
+    for r, (leaves, td) in enumerate(flat[1:], 1):
         if td != treedef:
             raise ValueError(f"robot {r}'s model has another static structure than robot 0's")
         all_leaves.append(leaves)
+    host: dict = {}
+
+    def read(leaf):
+        if id(leaf) not in host:
+            host[id(leaf)] = np.asarray(leaf)
+        return host[id(leaf)]
+
     stacked, axes = [], []
     for i, l0 in enumerate(leaves0):
-        col = [np.asarray(ls[i]) for ls in all_leaves]
-        if all(c.shape == col[0].shape and np.array_equal(c, col[0], equal_nan=True) for c in col[1:]):
+        col = [read(ls[i]) for ls in all_leaves]
+        if all(c is col[0] or (c.shape == col[0].shape and np.array_equal(c, col[0], equal_nan=True)) for c in col[1:]):
             stacked.append(_to_default_device(l0))
             axes.append(None)
         else:
@@ -182,7 +192,8 @@ class MjxRollout:
         # cores). So on a CPU every (robot, sample) runs in a `lax.map`.
         # Warp batches worlds itself, on a CPU too.
         self.sequential = (jax.default_backend() == "cpu" if sequential is None else sequential) and impl == "jax"
-        self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
+        self._puts: dict = {}     # `_put_cached`: one mjx.Model per distinct MuJoCo model
+        self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in bm.models])
         self._key = self._static_key()
         self._shared_host = None   # `replaced`: host copies of the shared fields
 
@@ -209,6 +220,28 @@ class MjxRollout:
         with where:
             return _warp_model(self.mjx, m, self.warp_graph) if self.impl == "warp" else self.mjx.put_model(m)
 
+    def _put_cached(self, m):
+        """`_put` once per distinct model: robots whose MuJoCo models are byte for byte the same but for
+        their keyframes (scenes that differ only in where things start: the state, which an mjx.Model does
+        not hold) share one mjx.Model.
+
+        A fleet of 1 000 robots of one layout then costs a few puts (~70–160 ms each for Warp), not 1 000.
+        """
+        import copy
+        import hashlib
+
+        import mujoco
+
+        bare = copy.deepcopy(m)
+        for name in ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl"):
+            getattr(bare, name)[...] = 0
+        buf = np.empty(mujoco.mj_sizeModel(bare), np.uint8)
+        mujoco.mj_saveModel(bare, None, buf)
+        key = hashlib.blake2b(buf.tobytes(), digest_size=16).digest()
+        if key not in self._puts:
+            self._puts[key] = self._put(m)
+        return self._puts[key]
+
     def replaced(self, bm: BatchModel, robots) -> "MjxRollout":
         """This rollout moved onto ``bm`` (same layout, ``robots``' scenes replaced).
 
@@ -225,7 +258,7 @@ class MjxRollout:
         if not rows:
             self.bm = bm
             return self
-        new = [[np.asarray(v) for v in jax.tree_util.tree_leaves(_harmonize([self._put(bm.models[r])])[0])] for r in rows]
+        new = [[np.asarray(v) for v in jax.tree_util.tree_leaves(_harmonize([self._put_cached(bm.models[r])])[0])] for r in rows]
         if self._shared_host is None:   # host copies of the shared fields, read back once
             self._shared_host = [None if ax == 0 else np.asarray(leaf) for leaf, ax in zip(leaves, axes)]
         for i, (leaf, ax) in enumerate(zip(leaves, axes)):
@@ -234,7 +267,7 @@ class MjxRollout:
             ref = self._shared_host[i]
             if not all(nl[i].shape == ref.shape and np.array_equal(nl[i], ref, equal_nan=True) for nl in new):
                 self.bm = bm
-                self.mx, self.mx_axes = stack_models([self._put(m) for m in bm.models])
+                self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in bm.models])
                 self._key, self._shared_host = self._static_key(), None
                 return self
         idx = np.asarray(rows)

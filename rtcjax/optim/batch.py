@@ -139,11 +139,8 @@ def _jax_plan(run, cost, opt, stall_cfg, mx_axes):
     return plan
 
 
-def bucket(worlds: int, limit: int, min_bucket: int | None) -> int:
-    """The world count a fused call of ``worlds`` runs at: ``min_bucket`` · 2^j ≥ worlds, at most ``limit``
-    (``min_bucket`` None: always ``limit``)."""
-    if min_bucket is None:
-        return limit
+def bucket(worlds: int, limit: int, min_bucket: int) -> int:
+    """The world count a fused call of ``worlds`` runs at: ``min_bucket`` · 2^j ≥ worlds, at most ``limit``."""
     b = max(1, int(min_bucket))
     while b < worlds:
         b *= 2
@@ -188,8 +185,8 @@ class Core:
 
     ``devices``: 1 (unsharded), N or "all" local devices, or a `RobotMesh` (JAX backends only).
     ``min_bucket``: the smallest world count of a fused `plan` call on a JAX backend ("auto": 2048 on a GPU,
-    none on a CPU — every call at R·k worlds; an int buckets from there; ignored on a mesh, whose devices run
-    their own R / D robots each).
+    None on a CPU — two buckets, R and R·k worlds; an int m: buckets m · 2^j; ignored on a mesh, whose
+    devices run their own R / D robots at R / D · k worlds each).
     """
 
     def __init__(self, bm, backend: str, cost: C.CostConfig, opt: OptConfig, stall: StallConfig = StallConfig(),
@@ -340,8 +337,10 @@ class Core:
         return (bd_h, ok_h), (bd_n, ok_n), (st, stall, stuck, keys), waited
 
     def buckets(self) -> list[int]:
-        """Every world count a fused `plan` call can run at (unsharded JAX backends)."""
+        """Every world count a fused `plan` call can run at (unsharded JAX backends), smallest first."""
         R, K = self.bm.R, self.opt.k
+        if self.min_bucket is None:
+            return sorted({R, R * K})
         out, w = [], 1
         while True:
             b = bucket(w, R * K, self.min_bucket)
@@ -357,7 +356,7 @@ class Core:
         R, K = self.bm.R, self.opt.k
         rows = np.concatenate([e_rows, np.repeat(i_rows, K)]).astype(np.int64)
         samp = np.concatenate([np.full(len(e_rows), -1), np.tile(np.arange(K), len(i_rows))]).astype(np.int64)
-        W = bucket(len(rows), R * K, self.min_bucket) if worlds is None else worlds
+        W = next(b for b in self.buckets() if b >= len(rows)) if worlds is None else worlds
         pad = W - len(rows)
         rows, samp = np.concatenate([rows, np.full(pad, R)]), np.concatenate([samp, np.zeros(pad, np.int64)])
         return jnp.asarray(rows, jnp.int32), jnp.asarray(samp, jnp.int32)

@@ -50,3 +50,30 @@ def test_a_replaced_robot_rolls_out_as_a_freshly_built_model(probe_model, probe_
     before = MjxRollout(probe_model)(x0, u)
     np.testing.assert_array_equal(np.asarray(a.objects)[0], np.asarray(before.objects)[0])    # robot 0 untouched
     assert not np.array_equal(np.asarray(a.objects)[1], np.asarray(before.objects)[1])        # robot 1 is heavier
+
+
+def test_robots_whose_models_differ_only_in_their_start_share_one_put_and_stack_as_separate_puts_do():
+    """`MjxRollout._put_cached`: ch4 scenes of one layout differ only in where things start (the keyframe, not
+    what an mjx.Model holds), so 3 robots cost one put; a heavier object is another model and another put; the
+    stacked model equals the one stacked from a put per robot, leaf for leaf, shared fields and robot axes alike."""
+    import dataclasses
+
+    import jax
+    import numpy as np
+
+    from rtcjax.dynamics.mjx_backend import stack_models
+
+    scenes = [random_scene("ch4", s) for s in range(3)]
+    heavier = dataclasses.replace(scenes[2], objects=tuple(dataclasses.replace(o, mass=o.mass * 2.0) for o in scenes[2].objects))
+    bm = make_batch_model(scenes[:2] + [heavier])
+    assert not np.array_equal(bm.models[0].key_qpos, bm.models[1].key_qpos)
+    rt = MjxRollout(bm)
+    assert len(rt._puts) == 2                      # robots 0 and 1 share one; the heavier robot has its own
+    ref, ref_axes = stack_models([rt._put(m) for m in bm.models])
+    got, ref_l = jax.tree_util.tree_leaves(rt.mx), jax.tree_util.tree_leaves(ref)
+    assert jax.tree_util.tree_structure(rt.mx) == jax.tree_util.tree_structure(ref)
+    assert jax.tree_util.tree_leaves(rt.mx_axes, is_leaf=lambda a: a is None) == \
+        jax.tree_util.tree_leaves(ref_axes, is_leaf=lambda a: a is None)
+    assert any(a == 0 for a in jax.tree_util.tree_leaves(rt.mx_axes))      # the masses differ: a robot axis
+    for a, b in zip(got, ref_l):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -18,7 +18,6 @@ from tests.optim.test_fleet_mjx import OPT, _start
 
 def test_buckets_double_from_the_floor_and_stop_at_the_full_call():
     assert [bucket(w, 120, 8) for w in (0, 1, 8, 9, 33, 119, 120)] == [8, 8, 8, 16, 64, 120, 120]
-    assert bucket(3, 120, None) == 120          # no floor: every call at R · k worlds
     assert bucket(500, 120, 2048) == 120
 
 
@@ -30,9 +29,9 @@ def _plan(core, x0, st, stall, keys, task, h, u):
 @pytest.mark.slow
 def test_one_fused_call_gives_what_evaluate_and_iterate_give_apart_and_compiles_once_per_bucket():
     bm = make_batch_model([SCENE_A, SCENE_B])
-    full = Core(bm, "mjx", C.CostConfig(), OPT, min_bucket=None)     # one shape: R · k = 10 worlds
+    full = Core(bm, "mjx", C.CostConfig(), OPT, min_bucket=None)     # the CPU's two: R = 2 (checks only), R · k = 10
     small = Core(bm, "mjx", C.CostConfig(), OPT, min_bucket=4)       # 1 eval + 5 samples = 6 worlds → bucket 8
-    assert small.buckets() == [4, 8, 10] and full.buckets() == [10]
+    assert small.buckets() == [4, 8, 10] and full.buckets() == [2, 10]
     x0, task, st, stall, keys, on, h = _start(full, bm)
     u = np.asarray(st.mean)
     before = TRACES["plan"]
