@@ -38,6 +38,44 @@ class SearchSolveResult(SolveResult):
     force_limit: float | None = None
 
 
+def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
+                  force_limit: float | None = None, batch: int | None = None) -> G.GRTCConfig:
+    """The `GRTCConfig` ``rtc solve --planner planner`` runs with (see `solve_search`)."""
+    base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
+            "force_limit": force_limit}
+    cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
+    return G.scaled(cfg, batch) if batch is not None else cfg
+
+
+def search_runner(scene: Scene, cfg: G.GRTCConfig, seed: int = 0, backend: str = "native", world_noise: float = 0.0,
+                  log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None) -> G.Runner:
+    """The `grtc.Runner` of one ``rtc solve`` run: search key fold_in(key(seed), order id), world seeded (seed, order id)."""
+    order = order_id(scene)
+    key = jax.random.fold_in(jax.random.key(seed), order)
+    return G.Runner(scene, cfg, key, backend=backend, world_noise=world_noise, seed=[seed, order], log=log,
+                    world_real=world_real, mismatch=mismatch)
+
+
+def search_result(out: G.Outcome, planner: str, cfg: G.GRTCConfig, backend: str, seed: int, world_noise: float,
+                  operator: str | None, force_limit: float | None = None) -> SearchSolveResult:
+    """The `SearchSolveResult` of an `Outcome`; ``operator``: the action source's label (None: no source).
+    ``total_time_s`` = planning + guidance + waiting for the operator (``queued_time_s``) + execution."""
+    human = out.guidance_time_s if operator not in (None, "heuristic") else 0.0
+    return SearchSolveResult(
+        success=out.success, failure=out.failure, planning_time_s=out.planning_time_s,
+        execution_time_s=out.execution_time_s,
+        total_time_s=out.planning_time_s + out.guidance_time_s + out.waiting_time_s + out.execution_time_s,
+        iterations=out.iterations, replanning_iterations=0, restarts=0, cost={}, controls=list(out.controls),
+        planner=planner, backend=backend, seed=seed, world_noise=world_noise, human_time_s=human,
+        queued_time_s=out.waiting_time_s,
+        human_inputs=out.actions, failed_inputs=out.failed_actions, operator=operator,
+        robot_poses=out.robot_poses, object_poses=out.object_poses, openings=out.openings,
+        tree_nodes=out.tree_nodes, propagations=out.propagations, searches=out.searches,
+        successful_actions=out.successful_actions, guidance_time_s=out.guidance_time_s, low_level=cfg.planner,
+        control_duration_s=float(out.control_duration_s), force_limit=force_limit,
+    )
+
+
 def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: int = 0, backend: str = "native",
                  operator=None, world_noise: float = 0.0, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
                  log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None,
@@ -57,38 +95,26 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
         raise ValueError("planner grtc-hitl needs an operator")
     backend = default_backend() if backend == "auto" else backend
     order = order_id(scene)
-    base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
-            "force_limit": force_limit}
-    cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
-    if batch is not None:
-        cfg = G.scaled(cfg, batch)
-    key = jax.random.fold_in(jax.random.key(seed), order)
-    kw = dict(backend=backend, world_noise=world_noise, seed=[seed, order], log=log, world_real=world_real, mismatch=mismatch)
+    cfg = search_config(planner, time_limit, cfg, low_level, force_limit, batch)
+    run = search_runner(scene, cfg, seed, backend, world_noise, log, world_real, mismatch)
     source = None
     if planner in ("rrt", "kpiece"):
-        out = G.solve_unguided(scene, cfg, key, **kw)
-    elif planner == "grtc-heuristic":
-        source = G.HeuristicSource(np.random.default_rng([seed, order, 7919]), backend="native")
-        out = G.solve_grtc(scene, source, cfg, key, **kw)
-    elif planner == "grtc-hitl":
-        source = G.OperatorSource(operator, order=order)
-        out = G.solve_grtc(scene, source, cfg, key, **kw)
+        out = run.reach()
+    elif planner in ("grtc-heuristic", "grtc-hitl"):
+        if planner == "grtc-heuristic":
+            source = G.HeuristicSource(np.random.default_rng([seed, order, 7919]), backend="native")
+        else:
+            source = G.OperatorSource(operator, order=order)
+        out = G.drive(G.grtc_steps(run, lambda a, outcome: G._report(source, a, outcome)),
+                      lambda ask: G.Reply(*source.next(ask.scene, ask.x, ask.message)))
     else:
-        from ..search.namo import solve_namo
+        from ..search.namo import NamoSource
 
-        out = solve_namo(scene, cfg, key, rng=np.random.default_rng([seed, order, 7919]), **kw)
-    human = out.guidance_time_s if source is not None and source.label != "heuristic" else 0.0
-    return SearchSolveResult(
-        success=out.success, failure=out.failure, planning_time_s=out.planning_time_s,
-        execution_time_s=out.execution_time_s, total_time_s=out.planning_time_s + out.guidance_time_s + out.execution_time_s,
-        iterations=out.iterations, replanning_iterations=0, restarts=0, cost={}, controls=list(out.controls),
-        planner=planner, backend=backend, seed=seed, world_noise=world_noise, human_time_s=human,
-        human_inputs=out.actions, failed_inputs=out.failed_actions, operator=None if source is None else source.label,
-        robot_poses=out.robot_poses, object_poses=out.object_poses, openings=out.openings,
-        tree_nodes=out.tree_nodes, propagations=out.propagations, searches=out.searches,
-        successful_actions=out.successful_actions, guidance_time_s=out.guidance_time_s, low_level=cfg.planner,
-        control_duration_s=float(out.control_duration_s), force_limit=force_limit,
-    )
+        source = NamoSource(np.random.default_rng([seed, order, 7919]))
+        out = G.drive(G.grtc_steps(run), lambda ask: G.Reply(*source.next(ask.scene, ask.x, ask.message)))
+        source = None   # NAMO's plans are the planner's own: no guidance source is reported
+    return search_result(out, planner, cfg, backend, seed, world_noise, None if source is None else source.label,
+                         force_limit)
 
 
-__all__ = ["SEARCH_PLANNERS", "SearchSolveResult", "solve_search"]
+__all__ = ["SEARCH_PLANNERS", "SearchSolveResult", "search_config", "search_runner", "search_result", "solve_search"]

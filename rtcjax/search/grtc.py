@@ -13,8 +13,13 @@ Action sources: the straight-line heuristic (`HeuristicSource`, GRTC-Heuristic) 
 same `HelpRequest` and validated as in OR-HITL.
 
 Time: ``t_overall`` counts planning (wall) and guidance time (a simulated operator's simulated
-response times; the heuristic's wall time); execution is simulated and reported apart
-(thesis §3.5.2: the human-interaction time is inside the overall limit).
+response times; the heuristic's wall time) and, when robots share an operator, the time spent
+waiting for it; execution is simulated and reported apart (thesis §3.5.2: the
+human-interaction time is inside the overall limit).
+
+The loop is resumable: `grtc_steps` is a generator that yields an `Ask` each time it needs an
+action and is sent a `Reply`, so one driver can interleave several robots that share one
+operator (`rtcjax.fleet.search_parallel`); `solve_grtc` drives it with one action source.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import asyncio
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Callable, Generator, Protocol
 
 import jax
 import numpy as np
@@ -133,8 +138,9 @@ class OperatorSource:
         """Tell the operator what became of its action ("done", "failed: …"), as OR-HITL does."""
         self.operator.report(self.robot, action, outcome)
 
-    def next(self, scene, x, message):
-        req = HelpRequest(self.robot, scene, "retry" if message else "local-minimum", (), message, order=self.order)
+    def next(self, scene, x, message, t_s: float | None = None):
+        """``t_s``: the robot's simulated time when it asks (s; None: unknown), passed on in the request."""
+        req = HelpRequest(self.robot, scene, "retry" if message else "local-minimum", (), message, order=self.order, t_s=t_s)
         ans = asyncio.run(self.operator.ask(req))
         return ans.action, float(ans.response_s)
 
@@ -182,6 +188,7 @@ class Outcome:
                                         # a full tree) | "timeout" | "execution" (the world missed the goal) | "unstable"
     planning_time_s: float = 0.0
     guidance_time_s: float = 0.0
+    waiting_time_s: float = 0.0          # queued for an operator busy with other robots (simulated; 0 alone)
     execution_time_s: float = 0.0
     tree_nodes: int = 0
     propagations: int = 0
@@ -225,7 +232,12 @@ class Runner:
             self.echo(line)
 
     def spent(self) -> float:
-        return self.out.planning_time_s + self.out.guidance_time_s
+        """Seconds counted against ``t_overall``: planning + guidance + waiting for the operator."""
+        return self.out.planning_time_s + self.out.guidance_time_s + self.out.waiting_time_s
+
+    def timeline(self) -> float:
+        """Where the robot is on its own timeline (s): `spent` plus the (simulated) execution so far."""
+        return self.spent() + self.out.execution_time_s
 
     def left(self) -> float:
         return self.cfg.t_overall - self.spent()
@@ -301,27 +313,56 @@ def _report(source, action, outcome: str) -> None:
         source.report(action, outcome)
 
 
-def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -> Outcome:
-    """Algorithm 1 with ``source`` giving the high-level actions; see the module doc."""
-    run = Runner(scene, cfg, key, **kw)
-    o, bm = run.out, run.bm
+@dataclass(frozen=True)
+class Ask:
+    """GRTC asks for its next high-level action: the world's snapshot ``scene``, the state ``x`` (nx,),
+    why the previous action failed (``message``; None: it did not, or there was none) and when, on the
+    robot's timeline (``t_s``: planning + guidance + waiting + execution so far, s)."""
+
+    scene: Scene
+    x: np.ndarray
+    message: str | None
+    t_s: float
+
+
+@dataclass(frozen=True)
+class Reply:
+    """The answer to an `Ask`: the action (None: the source has none), the seconds producing it took
+    (guidance time) and the seconds the robot queued before its answer began (waiting time)."""
+
+    action: HighLevelAction | None
+    took_s: float
+    waited_s: float = 0.0
+
+
+def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | None = None) -> Generator[Ask, Reply, Outcome]:
+    """Algorithm 1 on ``run`` as a generator: yields an `Ask` whenever it needs an action, is sent the
+    `Reply`, and returns the `Outcome`. ``report(action, outcome)`` hears what became of each action
+    ("done", "failed: …"), as OR-HITL tells its operator."""
+    cfg, o, bm = run.cfg, run.out, run.bm
+    tell = report or (lambda a, outcome: None)
     message = None
     while run.left() > 0 and o.actions < cfg.max_actions:
         snap = run.snapshot()
-        act, took = source.next(snap, run.x, message)
-        o.guidance_time_s += took
+        reply = yield Ask(snap, run.x, message, run.timeline())
+        act = reply.action
+        o.guidance_time_s += reply.took_s
+        o.waiting_time_s += reply.waited_s
         if act is None:                      # the source has no action to give (NAMO found no plan)
             run.note("no high-level action: the action source found no plan")
             o.failure = "optimisation"
             return o
         o.actions += 1
+        if run.left() <= 0:                  # the answer came after the overall limit
+            run.note(f"action {o.actions}: arrived after T_overall ({run.spent():.1f} s)")
+            break
         try:
             act = validate_action(snap, act)
         except ActionError as e:
             o.failed_actions += 1
             message = f"rejected: {e}"
             run.note(f"action {o.actions}: {message}")
-            _report(source, act, f"failed: {message}")
+            tell(act, f"failed: {message}")
             continue
         if act.is_reach(snap):
             run.note(f"action {o.actions}: reach the goal")
@@ -336,31 +377,48 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
             o.failed_actions += 1
             message = f"{act.object} cannot be approached for that push: both approach states are in a wall"
             run.note(f"action {o.actions}: {message}")
-            _report(source, act, f"failed: {message}")
+            tell(act, f"failed: {message}")
             continue
         a = run.plan(P.pose_problem(run.prop, run.x, poses, cfg.approach_tol_xy, cfg.approach_tol_yaw),
                      min(cfg.t_pushing, run.left()), "approach")
         if not a.solved:
             o.failed_actions += 1
             message = f"could not plan the approach to {act.object}"
-            _report(source, act, f"failed: {message}")
+            tell(act, f"failed: {message}")
             continue
         b = run.plan(P.push_problem(run.prop, a.states[-1], slot, (act.x, act.y), cfg.push_tol),
                      min(cfg.t_pushing, run.left()), "push")
         if not b.solved:
             o.failed_actions += 1
             message = f"could not plan the push of {act.object}"
-            _report(source, act, f"failed: {message}")
+            tell(act, f"failed: {message}")
             continue
         if not run.execute(np.concatenate([a.controls, b.controls])):
             return o
         o.successful_actions += 1
-        _report(source, act, "done")
+        tell(act, "done")
         message = None
     o.failure = "timeout"
     return o
 
 
+def drive(steps: Generator[Ask, Reply, Outcome], answer: Callable[[Ask], Reply]) -> Outcome:
+    """Run one `grtc_steps` generator to its end, answering each `Ask` with ``answer``."""
+    try:
+        ask = next(steps)
+        while True:
+            ask = steps.send(answer(ask))
+    except StopIteration as stop:
+        return stop.value
+
+
+def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -> Outcome:
+    """Algorithm 1 with ``source`` giving the high-level actions; see the module doc."""
+    run = Runner(scene, cfg, key, **kw)
+    return drive(grtc_steps(run, lambda a, outcome: _report(source, a, outcome)),
+                 lambda ask: Reply(*source.next(ask.scene, ask.x, ask.message)))
+
+
 __all__ = ["APPROACH_OFFSET", "approach_states", "clear_of_walls", "approachable", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
-           "Outcome",
-           "Runner", "solve_unguided", "solve_grtc"]
+           "Outcome", "Ask", "Reply",
+           "Runner", "solve_unguided", "grtc_steps", "drive", "solve_grtc"]
