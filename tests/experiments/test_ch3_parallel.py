@@ -1,0 +1,53 @@
+"""experiments/ch3_parallel.py (Table 3.2): refuses bad input before running anything; a tiny run of one
+group of two writes both modes' rows and a report with the operator labelled simulated and the thesis beside it."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("ch3_parallel", ROOT / "experiments" / "ch3_parallel.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--group", "1"], "--group"),
+    (["--scenes", "6", "--group", "4"], "multiple of --group"),
+    (["--t-overall", "0"], "--t-overall"),
+    (["--switch-s", "-1"], "--switch-s"),
+    (["--runs", "0"], "--scenes and --runs"),
+    (["--backend", "gpu"], "--backend"),
+])
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
+    assert _load().main(argv + ["--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rtc: error: ") and msg in err and err.count("\n") == 1
+    assert not list(tmp_path.iterdir())
+
+
+def test_tiny_run_writes_both_modes_and_the_table(tmp_path):
+    argv = ["--scenes", "2", "--group", "2", "--t-overall", "6", "--t-pushing", "2", "--median-s", "3",
+            "--out", str(tmp_path), "--name", "t"]
+    assert _load().main(argv) == 0
+    with open(tmp_path / "t.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted((r["planner"], r["scene"]) for r in rows) == [("individual", "0"), ("individual", "1"),
+                                                                ("parallel", "0"), ("parallel", "1")]
+    assert all(float(r["waiting_time_s"]) == 0.0 for r in rows if r["planner"] == "individual")
+    par = [r for r in rows if r["planner"] == "parallel"]
+    assert sum(float(r["waiting_time_s"]) > 0.0 for r in par) >= 1      # both ask at t = 0: one of them queues
+    for r in rows:
+        assert float(r["overall_s"]) == pytest.approx(float(r["planning_time_s"]) + float(r["guidance_time_s"])
+                                                      + float(r["waiting_time_s"]), abs=2e-3)
+    md = (tmp_path / "t.md").read_text()
+    assert "**The operator is simulated**" in md and "60 %" in md and "70 %" in md and "14.8 ± 9.4" in md
+    assert "Reduced run" in md
