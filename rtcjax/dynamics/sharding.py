@@ -5,7 +5,7 @@ fields that differ between robots, states, trajectories, keys, tasks) with
 ``NamedSharding(mesh, P("robots"))``, and a batched function runs under
 `jax.shard_map`: each device runs the unsharded program on its own R / D
 robots (and their samples), so a robot's numbers do not depend on how many
-devices share the fleet (up to float rounding in XLA's CPU code:
+devices share the fleet (on a CPU's forced devices bit for bit:
 tests/optim/test_sharding.py). Model fields shared by every robot are replicated.
 
 R not divisible by D is padded to ``D · ceil(R / D)`` robots with *parked*
