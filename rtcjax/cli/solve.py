@@ -56,7 +56,7 @@ def solve_cmd(
     paths: list[Path] = typer.Argument(..., help="scene JSON files: one robot each, all planned as one fleet"),
     planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic; "
                                 "tree search (thesis ch. 3): rrt, kpiece, grtc-heuristic, grtc-hitl, namo"),
-    operator: str = typer.Option("simulated", help="who answers the OR-HITL planners: simulated or console (a person, in a browser)"),
+    operator: str = typer.Option("simulated", help="who answers the OR-HITL planners and grtc-hitl: simulated or console (a person, in a browser)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
     port: int = typer.Option(8000, help="console operator: port on 127.0.0.1"),
@@ -138,8 +138,6 @@ def solve_cmd(
         _fail(f"--batch must be a positive number of nodes for a tree-search planner, got {batch} for {planner}")
     if force_limit is not None and planner not in SEARCH_PLANNERS:
         _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
-    if planner == "grtc-hitl" and operator != "simulated":
-        _fail("planner grtc-hitl takes --operator simulated (the console serves the OR-HITL planners)")
     mm = parse_mismatch(mismatch)
     _writable_file(json_out, "--json")
     _writable_file(render, "--render")
@@ -152,7 +150,7 @@ def solve_cmd(
     scenes = [_load_scene(p) for p in paths]
     if planner in SEARCH_PLANNERS:
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                             json_out, out, render, force_limit, batch)
+                             json_out, out, render, force_limit, batch, operator, port)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -219,27 +217,56 @@ def solve_cmd(
 
 
 def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                  json_out, out, render, force_limit=None, batch=None) -> None:
-    """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs."""
-    import time
-    from types import SimpleNamespace
+                  json_out, out, render, force_limit=None, batch=None, operator="simulated", port=8000) -> None:
+    """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs.
 
-    from ..fleet.search_solve import solve_search
-
+    ``grtc-hitl`` asks the simulated operator, or with ``operator="console"`` a person in the browser
+    console (the OR-HITL protocol and validation; each scene is robot 0 of the page in turn).
+    """
     op = None
-    if planner == "grtc-hitl":
+    if planner == "grtc-hitl" and operator == "simulated":
         from ..human.simulated import SimulatedOperator
         from ..search.grtc import approachable
 
         op = SimulatedOperator(seed=seed, poor=poor, backend="native", accept=approachable)
         typer.echo("operator: simulated (not a person)")
+    elif planner == "grtc-hitl":
+        from ..console import ConsoleOperator
+
+        op = ConsoleOperator(port=port)
+        try:
+            op.start()
+        except OSError as e:
+            _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+        typer.echo(f"operator: a person at the console, {op.url}")
+    try:
+        results = _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level,
+                               quiet, force_limit, batch)
+    finally:
+        if op is not None and not op.simulated:
+            op.stop()
+    _search_report(paths, scenes, planner, time_limit, seed, results, json_out, out, render)
+
+
+def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level, quiet,
+                 force_limit, batch) -> tuple[list, float]:
+    """Solve the scenes one after the other; (results, wall s)."""
+    import time
+
+    from ..fleet.search_solve import solve_search
+
     one = len(scenes) == 1
     log = None if quiet or not one else (lambda line: typer.echo(line))
     t0 = time.perf_counter()
     results = []
     for p, sc in zip(paths, scenes):
+        if op is not None and not op.simulated:
+            op.label(0, p.stem)
+            op.update(0, "planning", sc)
         res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
                            world_real=world, mismatch=mm, force_limit=force_limit, batch=batch)
+        if op is not None and not op.simulated:
+            op.update(0, "done" if res.success else "failed", sc)
         results.append(res)
         verdict = "success" if res.success else f"failure ({res.failure})"
         typer.echo(("" if one else f"{p.name}: ")
@@ -247,7 +274,15 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
                    f"{res.searches} searches, {res.iterations} iterations, {res.tree_nodes} tree nodes, {res.propagations} propagations"
                    + (f"; guidance {res.guidance_time_s:.1f} s ({res.operator}), {res.human_inputs} actions, "
                       f"{res.successful_actions} pushed, {res.failed_inputs} failed" if res.operator else ""))
-    wall = time.perf_counter() - t0
+    return results, time.perf_counter() - t0
+
+
+def _search_report(paths, scenes, planner, time_limit, seed, results_wall, json_out, out, render) -> None:
+    """The summary line, the result files; exit 1 when a scene was not solved."""
+    from types import SimpleNamespace
+
+    results, wall = results_wall
+    one = len(scenes) == 1
     solved = sum(bool(r.success) for r in results)
     if not one:
         typer.echo(f"{solved}/{len(scenes)} solved in {wall:.1f} s of wall time (one after another, backend {results[0].backend})")

@@ -43,7 +43,7 @@ def test_grtc_hitl_with_the_simulated_operator(scene_file, tmp_path):
     assert d["success"] is True and d["operator"] == "simulated" and d["human_inputs"] >= 1 and d["human_time_s"] > 0
 
 
-@pytest.mark.parametrize("args, msg", [(("--planner", "grtc-hitl", "--operator", "console"), "--operator simulated"),
+@pytest.mark.parametrize("args, msg", [(("--planner", "grtc-hitl", "--operator", "nobody"), "unknown operator"),
                                        (("--planner", "kpiece", "--low-level", "prm"), "--low-level")])
 def test_bad_input_is_one_line_and_exit_2(scene_file, tmp_path, args, msg):
     r = rtc("solve", scene_file, *args, "--json", tmp_path / "x.json", cwd=tmp_path)
