@@ -20,6 +20,21 @@ def _fail(msg: str) -> None:
     raise typer.Exit(2)
 
 
+def _serve_console(port: int, op=None):
+    """A started `ConsoleOperator` on 127.0.0.1:``port`` (``op``: one made already, e.g. with an allocator);
+    a port in use or out of range is a one-line error, exit 2."""
+    from ..console import ConsoleOperator
+
+    if isinstance(port, bool) or not 0 <= port <= 65535:
+        _fail(f"--port must be 0 … 65535, got {port}")
+    op = ConsoleOperator(port=port) if op is None else op
+    try:
+        op.start()
+    except OSError as e:
+        _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+    return op
+
+
 @contextlib.contextmanager
 def _output(out: Path):
     """Yield a scratch path (same name, in a fresh folder beside ``out``); on success move it to ``out``.

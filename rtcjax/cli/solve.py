@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from .common import _check_backend, _devices, _fail, _load_scene, _output
+from .common import _check_backend, _devices, _fail, _load_scene, _output, _serve_console
 
 
 def _writable_file(path: Path | None, option: str) -> None:
@@ -182,10 +182,7 @@ def solve_cmd(
             bar.update(1)
 
     if person:
-        try:
-            op.start()
-        except OSError as e:
-            _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+        _serve_console(port, op)
         typer.echo(f"operator: a person at the console, {op.url}")
     on_update = (lambda r, phase, sc, plan: op.update(r, phase, sc, plan)) if person else None
     import time
@@ -231,13 +228,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
         op = SimulatedOperator(seed=seed, poor=poor, backend="native", accept=approachable)
         typer.echo("operator: simulated (not a person)")
     elif planner == "grtc-hitl":
-        from ..console import ConsoleOperator
-
-        op = ConsoleOperator(port=port)
-        try:
-            op.start()
-        except OSError as e:
-            _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+        op = _serve_console(port)
         typer.echo(f"operator: a person at the console, {op.url}")
     try:
         results = _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import typer
 
-from .common import _check_backend, _fail
+from .common import _check_backend, _fail, _serve_console
 from .solve import parse_mismatch
 
 
@@ -72,15 +72,7 @@ def warehouse_cmd(
 
     person = None
     if cfg.operator == "console":
-        from ..console import ConsoleOperator
-
-        if not 0 <= port <= 65535:
-            _fail(f"--port must be 0 … 65535, got {port}")
-        person = ConsoleOperator(port=port)
-        try:
-            person.start()
-        except OSError as e:
-            _fail(f"cannot serve the console on 127.0.0.1:{port} ({e.strerror or e})")
+        person = _serve_console(port)
         typer.echo(f"console: {person.url}  (a person answers every robot's requests)")
     try:
         s = run_warehouse(cfg, out, resume=resume, progress=progress, person=person, part_s=part_s)
