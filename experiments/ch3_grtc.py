@@ -79,11 +79,9 @@ def _f(r, k) -> float:
 
 
 def _ms(xs) -> str:
-    xs = list(xs)
-    if not xs:
-        return "–"
-    sd = statistics.stdev(xs) if len(xs) > 1 else 0.0
-    return f"{statistics.mean(xs):.1f} ± {sd:.1f}"
+    from rtcjax.sweep.results import mean_sd
+
+    return mean_sd(xs)
 
 
 def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: list[str]) -> str:

@@ -88,11 +88,9 @@ def _ok(r) -> bool:
 
 
 def _ms(xs) -> str:
-    xs = list(xs)
-    if not xs:
-        return "–"
-    sd = statistics.stdev(xs) if len(xs) > 1 else 0.0
-    return f"{statistics.mean(xs):.1f} ± {sd:.1f}"
+    from rtcjax.sweep.results import mean_sd
+
+    return mean_sd(xs)
 
 
 def summarise(rows: list[dict], args, hw: str, groups: list[dict]) -> str:

@@ -17,6 +17,15 @@ def ci95(xs) -> float:
     return 1.96 * statistics.stdev(xs) / math.sqrt(len(xs))
 
 
+def mean_sd(xs) -> str:
+    """"μ ± σ" of ``xs`` to one decimal (the thesis tables' form); "–" when empty, σ 0 for one value."""
+    xs = list(xs)
+    if not xs:
+        return "–"
+    sd = statistics.stdev(xs) if len(xs) > 1 else 0.0
+    return f"{statistics.mean(xs):.1f} ± {sd:.1f}"
+
+
 def hardware_line() -> str:
     from ..bench.rollout import hardware
 
