@@ -9,11 +9,13 @@ two horizons), an iteration for the robots in ``going``.
 
 * On the JAX backends `plan` is **one jit-compiled call** of W worlds, the
   eval robots' one each and the iterating robots' k each, gathered from the R
-  robots' models and scattered back. W is rounded up to a *bucket*
-  (``min_bucket`` · 2^j, at most R·k: one compile per bucket), so a call costs
-  what its robots need, not what the whole fleet would: on a GPU a call
-  below a few thousand worlds costs the same latency whatever its size
-  (`min_bucket` 2048 there), on a CPU every world costs (one bucket, R·k).
+  robots' models and scattered back. W is rounded up to a *bucket* (one
+  compile each), so a call costs what its robots need, not what the whole
+  fleet would: on a GPU a call below a few thousand worlds costs the same
+  latency whatever its size (buckets 2048 · 2^j, up to R·k); on a CPU every
+  world costs and every compile is slow (two buckets: R worlds for a call of
+  checks only, R·k for one with iterations). On a mesh each device runs its
+  own robots' R / D · k world slots.
 
 * On the JAX backends (``mjx``, ``mjx-warp``) each is **one jit-compiled
   call** over all R robots (the rollout traced inside, the models passed as
@@ -311,26 +313,9 @@ class Core:
                 jax.block_until_ready(out)
                 waited[going] = clock() - t0
             return eval_h, eval_n, out, waited
-        e_rows, i_rows = np.nonzero(evals)[0], np.nonzero(going)[0]
-        if self.mesh is None:
-            rows, samp = self._worlds(e_rows, i_rows)
-            self.rollouts += len(e_rows) + K * len(i_rows)
-            gm = jnp.asarray(going)
-        else:   # each device: its own R_pad / D robots at R_pad / D · k worlds (rows local to the device)
-            Rp = self.mesh.padded(R)
-            loc = Rp // self.mesh.size
-            ev = np.zeros(Rp, bool)
-            ev[:R] = evals
-            gp = np.zeros(Rp, bool)
-            gp[:R] = going
-            rows, samp = np.full((Rp, K), loc, np.int64), np.zeros((Rp, K), np.int64)
-            local = np.arange(Rp) % loc
-            rows[ev, 0], samp[ev, 0] = local[ev], -1
-            rows[gp], samp[gp] = local[gp, None], np.arange(K)
-            # each robot's row holds its k world slots (parked rows: padding), so device d holds its robots' worlds
-            rows, samp = jnp.asarray(rows, jnp.int32), jnp.asarray(samp, jnp.int32)
-            self.rollouts += len(e_rows) + K * len(i_rows)
-            gm = self.mesh.parked_mask(going, R)
+        rows, samp = self._worlds(evals, going)
+        self.rollouts += int(evals.sum()) + K * int(going.sum())
+        gm = jnp.asarray(going) if self.mesh is None else self.mesh.parked_mask(going, R)
         (bd_h, ok_h, bd_n, ok_n, st, stall, stuck, keys), = self._run_jax(
             "plan", x0, u_eval, h_eval, st, stall, keys, gm, task, horizon, rows, samp)
         waited[evals | going] = clock() - t0   # the overflow flag was read: the call has finished
@@ -350,10 +335,25 @@ class Core:
                 return out
             w = b + 1
 
-    def _worlds(self, e_rows, i_rows, worlds: int | None = None):
-        """(rows, samp) (W,) int32 of a fused call: the eval robots' worlds, then k per iterating robot, padded
-        with row R to the bucket (or to ``worlds``)."""
+    def _worlds(self, evals, going, worlds: int | None = None):
+        """(rows, samp) int32 of a fused call for the robots in ``evals`` and ``going`` (R,) bool: each world's
+        robot (padding: the row count) and −1 (the eval trajectory) or its sample.
+
+        Unsharded: (W,), the eval robots' worlds, then k per iterating robot, padded to the bucket (or to
+        ``worlds``). On a mesh: (R_pad, k), robot r's k world slots in row r, with rows local to the device
+        that holds the robot, so each device rolls out only its own robots.
+        """
         R, K = self.bm.R, self.opt.k
+        if self.mesh is not None:
+            Rp = self.mesh.padded(R)
+            loc = Rp // self.mesh.size
+            ev, gp = self.mesh.parked_mask(evals, R), self.mesh.parked_mask(going, R)
+            rows, samp = np.full((Rp, K), loc, np.int64), np.zeros((Rp, K), np.int64)
+            local = np.arange(Rp) % loc
+            rows[ev, 0], samp[ev, 0] = local[ev], -1
+            rows[gp], samp[gp] = local[gp, None], np.arange(K)
+            return jnp.asarray(rows, jnp.int32), jnp.asarray(samp, jnp.int32)
+        e_rows, i_rows = np.nonzero(evals)[0], np.nonzero(going)[0]
         rows = np.concatenate([e_rows, np.repeat(i_rows, K)]).astype(np.int64)
         samp = np.concatenate([np.full(len(e_rows), -1), np.tile(np.arange(K), len(i_rows))]).astype(np.int64)
         W = next(b for b in self.buckets() if b >= len(rows)) if worlds is None else worlds
@@ -385,12 +385,8 @@ class Core:
         args = (jnp.asarray(x0, jnp.float32), jnp.asarray(st.mean, jnp.float32), jnp.asarray(h, jnp.int32), st, stall,
                 keys, jnp.asarray(none) if self.mesh is None else self.mesh.parked_mask(none, R), _device(task),
                 jnp.asarray(h, jnp.int32))
-        if self.mesh is not None:   # one shape on a mesh
-            Rp, K = self.mesh.padded(R), self.opt.k
-            rows = jnp.full((Rp, K), Rp // self.mesh.size, jnp.int32)
-            worlds = [(rows, jnp.zeros((Rp, K), jnp.int32))]
-        else:                       # every bucket: no compile inside timed planning
-            worlds = [self._worlds(np.zeros(0, int), np.zeros(0, int), W) for W in self.buckets()]
+        # every bucket (one shape on a mesh): no compile inside timed planning
+        worlds = [self._worlds(none, none)] if self.mesh is not None else [self._worlds(none, none, W) for W in self.buckets()]
         for rows, samp in worlds:
             (_, _, bd, ok, *_), = self._run_jax("plan", *args, rows, samp)
         return bd, ok
