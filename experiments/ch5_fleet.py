@@ -2,8 +2,8 @@
 """Thesis Fig. 5.5: PGF vs OR-HITL (Adaptive) with one operator as the fleet grows; then 100 robots.
 
 Every (planner, robots, operators) cell is one resumable `rtc warehouse` run
-(`rtcjax.fleet.warehouse`) into ``results/warehouse/ch5fleet-<planner>-R<robots>-H<ops>-N<orders>/``
-on the same ``--orders`` fresh ``ch5`` orders (order i is the scene of (seed, i)), so the planners
+(`rtcjax.fleet.warehouse`) into ``results/warehouse/<preset>fleet-<planner>-R<robots>-H<ops>-N<orders>/``
+on the same ``--orders`` fresh ``--preset`` orders (default ``ch5``) (order i is the scene of (seed, i)), so the planners
 are compared order by order. **The operator is simulated**. PGF uses the predictors of
 ``--predictor`` (``experiments/ch5_predictor.py`` writes them) with the thesis's 2 s bidding
 window in simulated time and bid threshold 1.0. Planning time: ``--planning-clock`` simulated
@@ -56,12 +56,12 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None):
     """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
     not finished)."""
-    cfg = WarehouseConfig(robots=robots, orders=orders, preset="ch5", seed=args.seed, planner=planner, operators=ops,
+    cfg = WarehouseConfig(robots=robots, orders=orders, preset=args.preset, seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold)
-    folder = args.out / "warehouse" / f"ch5fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{args.tag}"
+    folder = args.out / "warehouse" / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{args.tag}"
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     if not done and args.only_finished:
@@ -95,7 +95,7 @@ def write(args, cells: dict) -> None:
     lines = [
         "# PGF vs OR-HITL as the fleet grows, one operator (thesis Fig. 5.5)",
         "",
-        f"**Reduced scale** (a shared 2-core CPU): {args.orders} `ch5` orders per fleet size (the same orders for every "
+        f"**Reduced scale** (a shared 2-core CPU): {args.orders} `{args.preset}` orders per fleet size (the same orders for every "
         f"size and planner; thesis: 1 500), {args.time_limit:g} s per order, seed {args.seed}. Planning time: "
         + (f"**{args.planning_clock:g} s (simulated) per batched planning call**, charged to every robot in it: each "
            "robot as if on its own processor (the thesis ran on 96 vCPUs), so results do not depend on this machine's load"
@@ -188,7 +188,7 @@ def plot(args, cells: dict) -> None:
     axes[2].set(xlabel="robots (one operator)", ylabel="iteration", title="Mean iteration of answered requests")
     for ax in axes:
         ax.legend(fontsize=8)
-    fig.suptitle(f"PGF vs OR-HITL, simulated operator, {args.orders} ch5 orders per size (thesis Fig. 5.5: "
+    fig.suptitle(f"PGF vs OR-HITL, simulated operator, {args.orders} {args.preset} orders per size (thesis Fig. 5.5: "
                  "PGF better up to 20 robots, equal at 30)", fontsize=10)
     fig.tight_layout()
     fig.savefig(args.out / f"{args.name}.png", dpi=110)
@@ -213,6 +213,8 @@ def main() -> None:
                     "e.g. -t90:-16.2 (folders end in TAG)")
     ap.add_argument("--only-finished", action="store_true", help="run nothing: tabulate the cells already finished")
     ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--preset", default="ch5", help="scene preset of the orders (rtcjax.scene.random.PRESETS); the "
+                    "predictor must have been trained on it")
     ap.add_argument("--name", default="ch5_fleet")
     args = ap.parse_args()
     cells = {}

@@ -47,6 +47,7 @@ def main() -> None:
     ap.add_argument("--test-fraction", type=float, default=0.2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--backend", default="native")
+    ap.add_argument("--preset", default="ch5", help="scene preset of the generated orders (rtcjax.scene.random.PRESETS)")
     ap.add_argument("--out", type=Path, default=Path("results/ch5_predictor"))
     ap.add_argument("--report", type=Path, default=Path("results/ch5_predictor.md"))
     args = ap.parse_args()
@@ -58,7 +59,7 @@ def main() -> None:
         t = time.perf_counter()
         events = generate(args.out, kind, n, args.seed, args.robots, args.time_limit, args.backend,
                           progress=lambda c, kind=kind: print(f"φ_{kind}: {c['orders']}/{c['total']} orders", flush=True),
-                          planning_clock_s=clock, sample_help=args.sample_help)
+                          preset=args.preset, planning_clock_s=clock, sample_help=args.sample_help)
         gen_s[kind] = time.perf_counter() - t
         data[kind] = (build([events], human=(kind == "human")), events)
     ckpt = args.out / "ckpt"
@@ -89,8 +90,9 @@ def main() -> None:
         metas[kind] = meta
         print(f"φ_{kind}: test RMSE {rows[kind]['rmse_test']:.1f} on {len(test.y)} rows (thesis {THESIS_RMSE[kind]})", flush=True)
     args.report.parent.mkdir(parents=True, exist_ok=True)
-    plot_scatter(args.report.parent, scatter, "ch5_predictor_scatter.png", split="held-out test")
-    plot_learning(args.report.parent, metas, "ch5_predictor_learning.png")
+    scatter_png, learning_png = f"{args.report.stem}_scatter.png", f"{args.report.stem}_learning.png"
+    plot_scatter(args.report.parent, scatter, scatter_png, split="held-out test")
+    plot_learning(args.report.parent, metas, learning_png)
     # the gain the PGF planner would bid with, on the held-out φ_auto rows (its deployment distribution)
     _, test_auto = split(data["auto"][0], args.test_fraction, args.seed + 1000)
     from rtcjax.predict.train import Gain
@@ -102,9 +104,9 @@ def main() -> None:
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     a, h = rows["auto"], rows["human"]
     lines = [
-        "# Chapter 5 predictors (thesis Fig. 5.3): φ_auto and φ_human on held-out ch5 scenes",
+        f"# Chapter 5 predictors (thesis Fig. 5.3): φ_auto and φ_human on held-out {args.preset} scenes",
         "",
-        f"**Reduced scale**: {args.auto} autonomous + {args.human} human-guided `ch5` orders (thesis: 4 000 + 1 500), "
+        f"**Reduced scale**: {args.auto} autonomous + {args.human} human-guided `{args.preset}` orders (thesis: 4 000 + 1 500), "
         f"{args.robots} robots per generating fleet, {args.time_limit:g} s per order, planning clock "
         + (f"{clock:g} s (simulated) per batched planning call" if clock else "measured wall time")
         + f". **The operator is simulated** (`or-hitl-sampled`: it answers at sampled iterations, p = {args.sample_help:g} "
@@ -133,9 +135,9 @@ def main() -> None:
         f"Predicted gain φ_auto − φ_human on the held-out φ_auto rows: mean {g['mean']:.1f}, median {g['median']:.1f}; "
         f"{100 * g['above_1']:.0f} % above the bid threshold 1.0.",
         "",
-        "![predicted vs actual](ch5_predictor_scatter.png)",
+        f"![predicted vs actual]({scatter_png})",
         "",
-        "![learning curves](ch5_predictor_learning.png)",
+        f"![learning curves]({learning_png})",
         "",
         f"Checkpoints: `{ckpt}` (orbax; `rtc warehouse --planner pgf --predictor {ckpt}`). The thesis's RMSEs are on its "
         "own validation split (80/20), of a cost scale that differs from ours; compare them with the baselines beside.",

@@ -23,6 +23,7 @@ def train_cmd(
     planning_clock: float = typer.Option(None, help="simulated seconds per batched planning call (default: measured wall time)"),
     sample_help: float = typer.Option(0.1, help="φ_human runs: probability that the operator is asked at each iteration"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
+    preset: str = typer.Option("ch5", help="scene preset of the generated orders (ch5 as the thesis; heavy, … where help matters more)"),
     out: Path = typer.Option(..., "--out", help="folder: data/, auto/, human/ (orbax checkpoints), report.json, *.png"),
 ):
     """Generate data with the batched fleet, train both predictors (flax, optax), checkpoint them (orbax), report RMSE."""
@@ -37,6 +38,10 @@ def train_cmd(
                     ("--robots", robots)):
         if v < 1:
             _fail(f"{name} must be at least 1, got {v}")
+    from ..scene.random import PRESETS
+
+    if preset not in PRESETS:
+        _fail(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     if seed < 0:
         _fail(f"--seed must be a non-negative integer, got {seed}")
     if planning_clock is not None and not (0 < planning_clock < float("inf")):
@@ -60,7 +65,7 @@ def train_cmd(
 
     try:
         r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
-                planning_clock_s=planning_clock, sample_help=sample_help)
+                planning_clock_s=planning_clock, sample_help=sample_help, preset=preset)
     except (PredictorError, WarehouseError) as e:
         _fail(str(e))
     finally:

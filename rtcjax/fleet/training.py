@@ -92,13 +92,13 @@ def plot_learning(out: Path, metas: dict, name: str = "learning.png") -> None:
 
 def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, backend: str = "auto", robots: int = 16,
         time_limit: float = 60.0, gen_progress: Callable | None = None, epoch_progress: Callable | None = None,
-        planning_clock_s: float | None = None, sample_help: float = 0.1) -> dict:
+        planning_clock_s: float | None = None, sample_help: float = 0.1, preset: str = "ch5") -> dict:
     """Generate, train and evaluate in one process; returns the report (also ``out/report.json``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data = {}
     for kind, n in (("auto", auto_orders), ("human", human_orders)):
-        events = generate(out, kind, n, seed, robots, time_limit, backend,
+        events = generate(out, kind, n, seed, robots, time_limit, backend, preset,
                           progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
                           planning_clock_s=planning_clock_s, sample_help=sample_help)
         data[kind] = build([events], human=(kind == "human"))
@@ -120,7 +120,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         "orders": {"auto": auto_orders, "human": human_orders}, "seed": seed,
         "operator": "simulated (the φ_human data's help came from the simulated operator, at sampled iterations "
                     "and local minima)",
-        "planning_clock_s": planning_clock_s, "sample_help": sample_help,
+        "planning_clock_s": planning_clock_s, "sample_help": sample_help, "preset": preset,
     }
     tmp = out / ".report.json.tmp"
     tmp.write_text(json.dumps(report, indent=1))

@@ -11,6 +11,7 @@ from tests.test_cli import rtc
     (["--generate-auto", "0"], "--generate-auto must be at least 1"),
     (["--planning-clock", "0"], "--planning-clock must be a positive number"),
     (["--sample-help", "1.5"], "--sample-help must be a probability"),
+    (["--preset", "attic"], "--preset must be one of"),
 ])
 def test_train_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("train", "--out", tmp_path / "ckpt", *args, cwd=tmp_path)
