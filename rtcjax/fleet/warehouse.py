@@ -23,8 +23,8 @@ Event log (``events.jsonl`` in the run folder, schema `SCHEMA`): one JSON
 object a line, appended and fsynced after every step; fields ``v`` (schema),
 ``type`` and, per type:
 
-* ``iteration`` robot, order, iteration, n_objects, reach, push, outside, force,
-  static, blocker, total (the best trajectory's cost terms), mean_cost, stuck,
+* ``iteration`` robot, order, iteration, n_objects, task ("goal" or "push"), reach, push, outside, force,
+  static, blocker, total (the best trajectory's cost terms of that task), mean_cost, stuck,
   planning_s;
 * ``request`` robot, order, reason, iteration, t_s (the robot's simulated time);
 * ``answer`` robot, order, human_s, queued_s, t_s (when it arrived), action (or
@@ -360,7 +360,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             o = int(run_.orders[r]) if r is not None else None
             if isinstance(e, S.Iterated):
                 elog.write("iteration", robot=r, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
-                           planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), **e.breakdown)
+                           planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), task=e.task, **e.breakdown)
             elif isinstance(e, S.Ask):
                 elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
             elif isinstance(e, S.Execute):

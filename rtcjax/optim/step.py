@@ -98,6 +98,7 @@ class Iterated:
     breakdown: dict
     stuck: bool
     planning_s: float
+    task: str = "goal"    # "goal": reaching the goal object; "push": a human input's push
 
 
 @dataclass(frozen=True)
@@ -373,8 +374,11 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
         terms = breakdowns(opt)
         hist = np.stack([terms["reach"], terms["force"], terms["blocker"]], -1)
         rb.history[going] = np.concatenate([rb.history[going, 1:], hist[going, None]], axis=1)
+        # the predictors and the sampled requests of the φ_human data are about the goal task: a push in progress
+        # neither bids nor draws (it still asks at a local minimum, as OR-HITL)
+        reaching = np.asarray(fs.task.push_slot) < 0
         if pol.ask == "gain":     # every planning robot's bid, in one batched call of the predictor
-            ready = going & ~succ & (rb.phase_iters >= 3)
+            ready = going & ~succ & (rb.phase_iters >= 3) & reaching
             rb.gain[:] = 0.0
             if ready.any():
                 n_obj = np.array([len(s.objects) for s in fleet.bm.scenes], float)
@@ -382,11 +386,11 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
                 rb.gain[ready] = np.asarray(fleet.gain(x), float)
         for r in np.nonzero(going)[0]:
             effects.append(Iterated(int(r), int(rb.iterations[r]), float(mc[r]), float(cost[r]), breakdown_of(opt, r, terms),
-                                    bool(stuck[r]), float(rb.planning_s[r])))
+                                    bool(stuck[r]), float(rb.planning_s[r]), "goal" if reaching[r] else "push"))
         asks, restarts = np.zeros(R, bool), np.zeros(R, bool)
         draws = np.asarray(_draws(keys)) if pol.ask == "sampled" else None
         for r in np.nonzero(going & ~succ)[0]:
-            if pol.ask == "sampled" and draws[r] < cfg.sample_help and rb.iterations[r] >= 3:   # 3: a feature row
+            if pol.ask == "sampled" and reaching[r] and draws[r] < cfg.sample_help and rb.phase_iters[r] >= 3:   # a row
                 asks[r], rb.reason[r] = True, REASONS.index("sampled")
             elif pol.ask in ("local-minimum", "sampled") and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
                 asks[r], rb.reason[r] = True, REASONS.index("local-minimum")

@@ -8,10 +8,17 @@ iterations i−2, i−1, i] (reach, contact-force and blocker cost of the best t
 * φ_human — at iteration i where a human input was given (the request's iteration;
   a PGF bid that lost its window is none), the total cost ``horizon`` iterations after it.
 
-An order that succeeded before iteration i + ``horizon`` has the total of its last
+Costs are those of the **goal task** (reaching the goal object; the thesis's c_d, c_f, c_b
+of the RTC problem): the iterations a robot spends planning a human input's push (event
+``task`` "push") carry the push task's own costs and are not on that scale, so features
+come from goal-task iterations only, and the target is the goal task's total at its last
+iteration at or before i + ``horizon`` — iterations spent pushing count as time in which
+the goal cost did not move (a help whose push takes all 10 iterations gains nothing).
+An order that succeeded before iteration i + ``horizon`` has the total of its last goal
 iteration (its feasible plan) as the target: the optimisation ended there. Without this
 the rows would keep only the problems still unsolved 10 iterations on, and a help that
-solves a problem at once (what φ_human must learn) would never be seen.
+solves a problem at once (what φ_human must learn) would never be seen. Logs written
+before the ``task`` field existed: an iteration with a push cost or no reach cost is a push.
 
 Rows are built per (run, order) in iteration order — the iteration number read from the
 event, never the order lines happen to come in (the thesis's code fed its history
@@ -39,13 +46,23 @@ class Dataset(NamedTuple):
     groups: np.ndarray
 
 
+def _goal(e: dict) -> bool:
+    """Whether an iteration event planned the goal task (not a human input's push)."""
+    task = e.get("task")
+    return task == "goal" if task is not None else not (float(e["push"]) > 0 or float(e["reach"]) == 0)
+
+
 def _series(events: list[dict], run: int):
-    """{(run, order): {iteration: event}} of the iteration events."""
+    """({(run, order): {iteration: event}} of the goal-task iterations, {(run, order): last iteration of any task})."""
     out: dict[tuple[int, int], dict[int, dict]] = {}
+    last: dict[tuple[int, int], int] = {}
     for e in events:
         if e["type"] == "iteration":
-            out.setdefault((run, e["order"]), {})[int(e["iteration"])] = e
-    return out
+            key, i = (run, e["order"]), int(e["iteration"])
+            last[key] = max(last.get(key, i), i)
+            if _goal(e):
+                out.setdefault(key, {})[i] = e
+    return out, last
 
 
 def _row(s: dict[int, dict], i: int) -> list[float]:
@@ -56,7 +73,7 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
     """The φ_auto (``human=False``) or φ_human dataset of the event logs ``runs`` (one list of events a run)."""
     xs, ys, gs = [], [], []
     for run, events in enumerate(runs):
-        series = _series(events, run)
+        series, seen = _series(events, run)
         refused = {(e["order"], int(e["iteration"])) for e in events if e["type"] == "refused"}
         solved = {(run, e["order"]) for e in events if e["type"] == "outcome" and e.get("success")}
         helped = {}
@@ -66,12 +83,14 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
         for key, s in series.items():
             gid = hash(key) & 0x7FFFFFFF
             marks = helped.get(key, [])
-            last = max(s)
+            last, end = max(s), seen[key]
 
-            def target(i):   # the total ``horizon`` iterations on; an order solved before then: its last total
-                if i + horizon in s:
-                    return float(s[i + horizon]["total"])
-                return float(s[last]["total"]) if key in solved and i + horizon > last else None
+            def target(i):   # the goal total ``horizon`` iterations on; an order solved before then: its last total
+                if key in solved and i + horizon > last:
+                    return float(s[last]["total"])
+                if end < i + horizon:   # the log stops before then (time ran out, or it failed)
+                    return None
+                return float(s[max(j for j in s if j <= i + horizon)]["total"])
 
             ok = lambda i: all(j in s for j in (i - 2, i - 1, i)) and target(i) is not None  # noqa: E731
             if human:

@@ -106,3 +106,30 @@ def test_a_lone_pgf_robot_waits_for_no_window():
     (res,) = run.run()
     assert windows and all(w.waits == {0: 0.0} for w in windows)
     assert res.human_inputs >= 1 and res.queued_time_s == 0.0
+
+
+def test_a_push_in_progress_draws_no_sampled_request_and_its_iterations_are_tagged_push():
+    """φ_human's sampled help (and PGF's bids) are about the goal task: a robot planning a push asks again only
+    after three iterations of the goal task (or at a local minimum, disabled here)."""
+    from rtcjax.optim.subgoal import HighLevelAction
+
+    bm = make_batch_model([WALLED])
+    fleet = S.Fleet.make(bm, load("or-hitl-sampled", {"time_limit": 1e6, "sample_help": 1.0, "ask_min_iterations": 1000}),
+                         "native")
+    fs = S.init(fleet, bm.initial_state(), [5], 0)
+    while True:
+        fs, eff = S.step(fleet, fs, ticking())
+        if any(isinstance(e, S.Ask) for e in eff):
+            break
+    fs, _ = S.answer(fleet, fs, 0, HighLevelAction("l", 0.55, 0.25), 1.0, 1)
+    tasks, goal_since = [], 0
+    for _ in range(10):
+        fs, eff = S.step(fleet, fs, ticking())
+        for e in eff:
+            if isinstance(e, S.Iterated):
+                tasks.append(e.task)
+                goal_since = goal_since + 1 if e.task == "goal" else 0
+            if isinstance(e, S.Ask):
+                assert e.reason == "sampled" and goal_since >= 3, (e, tasks)
+                fs, _ = S.answer(fleet, fs, 0, HighLevelAction("l", 0.55, 0.25), 1.0, 1)
+    assert tasks[0] == "push"

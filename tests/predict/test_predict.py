@@ -54,6 +54,34 @@ def test_an_order_solved_before_the_horizon_has_its_final_cost_as_target_and_a_r
     assert len(build([ev + [bid, refused]], human=True).y) == 0 and len(build([ev + [bid, refused]]).y) == 4
 
 
+def push_it(order, i, push, task="push"):
+    e = it(order, i, 0.0, total=push)
+    e.update(push=push, **({"task": task} if task else {}))
+    return e
+
+
+@pytest.mark.parametrize("tagged", [True, False])
+def test_a_push_tasks_iterations_are_no_goal_cost_and_time_spent_pushing_does_not_lower_it(tagged):
+    """Help at goal iteration 3; iterations 4–8 plan the push (their own, larger costs), the goal resumes at 9."""
+    ev = [it(5, i, 600.0) for i in (1, 2, 3)]
+    ev += [push_it(5, i, 900.0 + i, "push" if tagged else None) for i in range(4, 9)]
+    ev += [it(5, i, 300.0 - 10 * i) for i in range(9, 16)]
+    for e in ev:
+        if tagged and e.get("task") is None:
+            e["task"] = "goal"
+    ev.append({"v": 1, "type": "request", "robot": 0, "order": 5, "reason": "sampled", "iteration": 3, "t_s": 1.0})
+    hum = build([ev], human=True)
+    np.testing.assert_array_equal(hum.x, [[20, 600, 0, 0, 600, 0, 0, 600, 0, 0]])
+    np.testing.assert_array_equal(hum.y, [300.0 - 130])               # the goal total at 13, never a push's 900 +
+    # help whose push is still running 10 iterations on: the goal cost is the one before the push (no gain)
+    late = [e for e in ev if not (e["type"] == "iteration" and 9 <= e["iteration"] <= 13)]
+    late += [push_it(5, i, 950.0, "push" if tagged else None) for i in range(9, 14)]
+    np.testing.assert_array_equal(build([late], human=True).y, [600.0])
+    # a request made while pushing is no goal-task row; a log that stops before i + 10 gives none either
+    assert len(build([ev + [{**ev[-1], "iteration": 6}]], human=True).y) == 1
+    assert len(build([[e for e in ev if e["type"] != "iteration" or e["iteration"] < 12]], human=True).y) == 0
+
+
 def test_lines_out_of_order_give_the_same_rows():
     ev = log()
     shuffled = [ev[i] for i in np.random.default_rng(0).permutation(len(ev))]
