@@ -64,6 +64,8 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
             f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts)")
+        if on_row is not None and baseline:   # a run killed during the baseline keeps the fleet's row
+            on_row(rows)
         if baseline:
             solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
             one_stats: dict = {"rollouts": 0}
