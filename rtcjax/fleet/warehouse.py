@@ -42,9 +42,11 @@ never re-run; unfinished ones start again from scratch.
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import os
+import shutil
 import statistics
 import time
 from dataclasses import asdict, dataclass
@@ -169,12 +171,34 @@ def order_scene(preset: str, seed: int, i: int):
 
 
 class EventLog:
-    """Append-only JSON lines, flushed and fsynced on `sync` (after each fleet step)."""
+    """Append-only JSON lines, flushed and fsynced on `sync` (after each fleet step).
+
+    A finished run's log may be archived as ``events.jsonl.gz`` (`archive`; results kept in git): `read`
+    reads either, and opening an archived log to append (a resumed run) restores the plain file first.
+    """
 
     def __init__(self, path: Path):
         self.path = Path(path)
+        gz = _gz(self.path)
+        if not self.path.exists() and gz.exists():
+            tmp = self.path.with_name(f".{self.path.name}.tmp")
+            with gzip.open(gz, "rb") as src, open(tmp, "wb") as dst:
+                shutil.copyfileobj(src, dst)
+            os.replace(tmp, self.path)
+            gz.unlink()
         self._f = open(self.path, "a", encoding="utf-8")
         self._dirty = False
+
+    @staticmethod
+    def archive(path: Path) -> Path:
+        """Compress the log ``path`` to ``path.gz`` (atomically; the plain file is removed); returns the archive."""
+        path, gz = Path(path), _gz(Path(path))
+        tmp = gz.with_name(f".{gz.name}.tmp")
+        with open(path, "rb") as src, gzip.open(tmp, "wb", compresslevel=9) as dst:
+            shutil.copyfileobj(src, dst)
+        os.replace(tmp, gz)
+        path.unlink()
+        return gz
 
     def write(self, type_: str, **fields) -> None:
         self._f.write(json.dumps({"v": SCHEMA, "type": type_, **fields}, default=_plain) + "\n")
@@ -194,18 +218,27 @@ class EventLog:
     def read(path: Path) -> list[dict]:
         """Every complete event of ``path`` (a line cut short by a kill is dropped)."""
         out = []
-        if not Path(path).exists():
+        path = Path(path)
+        if not path.exists() and not _gz(path).exists():
             return out
-        with open(path, encoding="utf-8") as f:
-            for line in f:
-                try:
-                    ev = json.loads(line)
-                except json.JSONDecodeError:
-                    continue
-                if ev.get("v") != SCHEMA:
-                    raise WarehouseError(f"{path}: event schema {ev.get('v')!r}, this rtcjax reads {SCHEMA}")
-                out.append(ev)
+        src = path if path.exists() else _gz(path)
+        try:
+            with open(src, encoding="utf-8") if src == path else gzip.open(src, "rt", encoding="utf-8") as f:
+                for line in f:
+                    try:
+                        ev = json.loads(line)
+                    except json.JSONDecodeError:
+                        continue
+                    if ev.get("v") != SCHEMA:
+                        raise WarehouseError(f"{src}: event schema {ev.get('v')!r}, this rtcjax reads {SCHEMA}")
+                    out.append(ev)
+        except (EOFError, gzip.BadGzipFile, UnicodeDecodeError) as e:
+            raise WarehouseError(f"{src}: not a readable event log ({e})") from None
         return out
+
+
+def _gz(path: Path) -> Path:
+    return path.with_name(path.name + ".gz")
 
 
 def _plain(o):
@@ -246,7 +279,7 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
             diff = [k for k, v in _run_fields(cfg).items() if _run_fields(old)[k] != v]
             raise WarehouseError(f"--resume: {out} belongs to another run ({', '.join(diff)} differ)")
         return EventLog.read(out / "events.jsonl")
-    if conf.exists() or (out / "events.jsonl").exists():
+    if conf.exists() or (out / "events.jsonl").exists() or (out / "events.jsonl.gz").exists():
         raise WarehouseError(f"{out} already holds a warehouse run; pass --resume to continue it, or another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)

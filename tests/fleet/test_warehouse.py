@@ -97,7 +97,7 @@ def test_summary_report_and_event_log(run):
     types = {e["type"] for e in EventLog.read(out / "events.jsonl")}
     assert {"iteration", "knot", "outcome"} <= types
     it = next(e for e in EventLog.read(out / "events.jsonl") if e["type"] == "iteration")
-    assert {"reach", "push", "outside", "force", "static", "blocker", "total", "order", "robot"} <= set(it)
+    assert {"reach", "push", "outside", "force", "static", "blocker", "total", "order", "robot", "task"} <= set(it)
 
 
 def test_a_run_folder_is_never_overwritten_and_resume_checks_the_configuration(run, tmp_path):
@@ -153,6 +153,29 @@ def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
     outs = [e for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
     assert sorted(e["order"] for e in outs) == list(range(CFG.orders))    # none lost, none repeated
     assert s["orders"] == CFG.orders and s["successes"] == uninterrupted["successes"]
+
+
+def test_an_archived_log_reads_the_same_resumes_and_a_damaged_one_is_a_clear_error(run, tmp_path):
+    """`EventLog.archive` gzips a run's log (results kept in git); a resumed run restores and appends to it."""
+    out, uninterrupted, _ = run
+    part = tmp_path / "archived"
+    run_warehouse(CFG, part, part_s=1e-9)
+    before = EventLog.read(part / "events.jsonl")
+    gz = EventLog.archive(part / "events.jsonl")
+    assert gz.name == "events.jsonl.gz" and not (part / "events.jsonl").exists()
+    assert EventLog.read(part / "events.jsonl") == before
+    (tmp_path / "fresh").mkdir()
+    (tmp_path / "fresh" / "events.jsonl.gz").write_bytes(gz.read_bytes())
+    with pytest.raises(WarehouseError, match="already holds a warehouse run"):   # an archive is a run too
+        run_warehouse(CFG, tmp_path / "fresh")
+    s = run_warehouse(CFG, part, resume=True)
+    assert s["complete"] and s["successes"] == uninterrupted["successes"]
+    assert (part / "events.jsonl").exists() and not gz.exists()
+    assert EventLog.read(part / "events.jsonl")[: len(before)] == before
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "events.jsonl.gz").write_bytes(b"\x1f\x8b not gzip at all")
+    with pytest.raises(WarehouseError, match="not a readable event log"):
+        EventLog.read(tmp_path / "bad" / "events.jsonl")
 
 
 @pytest.mark.parametrize("args, message", [
