@@ -219,9 +219,9 @@ class EventLog:
         """Every complete event of ``path`` (a line cut short by a kill is dropped)."""
         out = []
         path = Path(path)
-        if not path.exists() and not _gz(path).exists():
+        src = _stored(path)
+        if src is None:
             return out
-        src = path if path.exists() else _gz(path)
         try:
             with open(src, encoding="utf-8") if src == path else gzip.open(src, "rt", encoding="utf-8") as f:
                 for line in f:
@@ -239,6 +239,11 @@ class EventLog:
 
 def _gz(path: Path) -> Path:
     return path.with_name(path.name + ".gz")
+
+
+def _stored(path: Path) -> Path | None:
+    """The file holding the log ``path``: the plain file, else its archive (`EventLog.archive`), else None."""
+    return path if path.exists() else _gz(path) if _gz(path).exists() else None
 
 
 def _plain(o):
@@ -279,7 +284,7 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
             diff = [k for k, v in _run_fields(cfg).items() if _run_fields(old)[k] != v]
             raise WarehouseError(f"--resume: {out} belongs to another run ({', '.join(diff)} differ)")
         return EventLog.read(out / "events.jsonl")
-    if conf.exists() or (out / "events.jsonl").exists() or (out / "events.jsonl.gz").exists():
+    if conf.exists() or _stored(out / "events.jsonl") is not None:
         raise WarehouseError(f"{out} already holds a warehouse run; pass --resume to continue it, or another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
