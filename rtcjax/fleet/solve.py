@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import json
+import math
 import os
 import threading
 import time
@@ -241,13 +242,25 @@ class OperatorPool:
 
     def serve(self, t: float, d: float, robot: int) -> float:
         """Book the request; returns its queueing time (s)."""
+        return self.serve_within(t, d, robot)[0]
+
+    def serve_within(self, t: float, d: float, robot: int, left: float = math.inf) -> tuple[float, float]:
+        """Book a request whose robot has ``left`` s of its time limit from ``t``: (queued s, helped s).
+
+        A request still queued when its robot's time runs out expires unbooked (``left``, 0):
+        no operator spends time on a robot whose order is over. Help cut short by the limit
+        is booked up to it. The robot's time is then up exactly when queued + helped == left.
+        """
         h = min(range(len(self.free)), key=lambda i: (max(self.free[i], t), i))
         start = max(self.free[h], t)
+        if start - t >= left:
+            return max(left, 0.0), 0.0
+        d = min(d, left - (start - t))
         self.free[h] = start + d
         self.busy.append((h, start, start + d, robot))
         if self.on_book is not None:
             self.on_book(h, start, start + d, robot)
-        return start - t
+        return start - t, d
 
 
 def fcfs(requests: list[tuple]) -> list[int]:
@@ -423,8 +436,15 @@ class FleetRun:
         for r in order:
             _, action, human_s, inputs, failed = by_robot[r]
             queued = self.window_wait.pop(r, 0.0)   # PGF: the wait for the bidding window to close
-            if self.pool is not None and self.desk.source == "simulated":
-                queued += self.pool.serve(self.asked_at.get(r, 0.0) + queued, human_s, r)
+            if self.desk.source == "simulated":   # simulated time: the order's limit caps the wait and the help
+                left = self.cfg.time_limit - float(self.fs.robots.elapsed()[r]) - queued
+                if self.pool is not None:
+                    q, helped = self.pool.serve_within(self.asked_at.get(r, 0.0) + queued, human_s, r, left)
+                else:
+                    q, helped = 0.0, min(human_s, max(left, 0.0))
+                if q + helped >= left:   # the time ran out queued or being helped: the answer comes too late
+                    action = None
+                queued, human_s = queued + q, helped
             if self.on_answer is not None:
                 self.on_answer(r, action, human_s, queued, inputs, failed)
             self.fs, eff = S.answer(self.fleet, self.fs, r, action, human_s, inputs, failed, queued_s=queued)

@@ -513,8 +513,8 @@ def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, i
     rb.since_help_s[r] = 0.0
     if rb.phase[r] != Phase.WAITING:
         return fs._replace(robots=rb), effects
-    if action is None:
-        _fail(rb, r, "timeout", effects)
+    if action is None:   # no answer in time: out of time waiting (after a push that was executed: "execution")
+        _fail(rb, r, _time_failure(rb, r), effects)
         return fs._replace(robots=rb), effects
     fs = _take(fleet, fs._replace(messages=_set(fs.messages, r, message)), rb, r, action)
     return fs._replace(robots=rb), effects

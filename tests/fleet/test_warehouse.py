@@ -14,10 +14,13 @@ import numpy as np
 import pytest
 
 from rtcjax.dynamics import make_batch_model, rollout
-from rtcjax.fleet.solve import OperatorPool, fcfs
+from rtcjax.fleet.solve import FleetRun, OperatorPool, fcfs
+from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
 from rtcjax.optim import initial
+from rtcjax.optim.planners import load
 from rtcjax.scene.random import random_scene
+from tests.optim.test_planner import WALLED, ticking
 from tests.test_cli import rtc
 
 CFG = WarehouseConfig(robots=3, orders=6, preset="ch4", seed=3, planner="or-hitl-adaptive", backend="native")
@@ -34,6 +37,31 @@ def test_operator_pool_books_a_known_timeline():
     assert fcfs([(4, 2.0, 9.0), (1, 3.5, 0.0), (2, 0.5, 1.0)]) == [2, 4, 1]
     with pytest.raises(ValueError):
         OperatorPool(0)
+
+
+def test_a_request_still_queued_at_its_robots_time_limit_expires_unbooked():
+    pool = OperatorPool(1)
+    assert pool.serve_within(0.0, 5.0, robot=0, left=30.0) == (0.0, 5.0)
+    assert pool.serve_within(1.0, 5.0, robot=1, left=3.0) == (3.0, 0.0)     # the operator is busy to 5 s: expired
+    assert pool.serve_within(2.0, 5.0, robot=2, left=6.0) == (3.0, 3.0)     # helped from 5 s, cut at its limit (8 s)
+    assert pool.busy == [(0, 0.0, 5.0, 0), (0, 5.0, 8.0, 2)]                # robot 1 cost the operator nothing
+
+
+def test_in_a_fleet_no_order_outlasts_its_limit_waiting_for_a_busy_operator():
+    # four walled-in robots get stuck together; one simulated operator (≈ 2.5 s an answer) cannot serve them all
+    # within their 4 s: the late ones fail at their limit, unbooked, instead of being helped after it
+    limit = 4.0
+    cfg = load("or-hitl-adaptive", {"time_limit": limit, "ask_min_iterations": 3})
+    pool, answers = OperatorPool(1), []
+    run = FleetRun([WALLED] * 4, cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
+                   orders=[1, 2, 3, 4], pool=pool)
+    run.on_answer = lambda r, action, human_s, queued_s, *a: answers.append((r, action, human_s, queued_s))
+    results = run.run()
+    assert all(res.total_time_s <= limit + 0.4 for res in results)        # one knot or planning call past it at most
+    assert any(action is None and human_s == 0.0 for _, action, human_s, _ in answers)   # expired in the queue
+    for h, start, end, r in pool.busy:                                  # the operator never helped past a deadline
+        assert end <= run.base_s[r] + limit + 1e-9
+    assert {r for _, _, _, r in pool.busy} < {0, 1, 2, 3}
 
 
 def test_rohe_is_successes_per_human_minute_plus_one():
