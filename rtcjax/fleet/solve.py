@@ -29,7 +29,7 @@ import os
 import threading
 import time
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -425,7 +425,10 @@ class FleetRun:
                 self.fs, eff = S.refuse(self.fleet, self.fs, r, w.waits[r])
                 self._handle(eff)
             self.window_wait[w.winner] = w.waits[w.winner]
-            self._submit(self._asks.pop(w.winner), w.waits[w.winner])
+            ask = self._asks.pop(w.winner)
+            self.fs, eff, message = S.concede_push(self.fleet, self.fs, w.winner)
+            self._handle(eff)
+            self._submit(replace(ask, message=message) if message else ask, w.waits[w.winner])
 
     def _answers(self, block_s: float) -> None:
         got = self.desk.poll(block_s)

@@ -443,15 +443,33 @@ def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> Fle
     """Robot r asks for help (stuck or out of time while pushing: that push failed; a PGF bid, which may
     be refused and plan on, or a sampled request is no verdict on the push)."""
     message = fs.messages[r]
-    action = fs.actions[r]
-    if action is not None and fleet.policy.ask != "gain" and REASONS[rb.reason[r]] in ("local-minimum", "timeout"):
-        effects.append(Report(int(r), action, "failed: the push could not be planned"))
-        rb.failed_inputs[r] += 1
-        message = f"push of {action.object} failed"
+    if fleet.policy.ask != "gain":   # PGF: only once the bid wins its window (`concede_push`)
+        message = _push_failed(fs, rb, r, effects) or message
     rb.phase[r] = int(Phase.WAITING)
     plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
     effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r])))
     return fs._replace(messages=_set(fs.messages, r, None))
+
+
+def _push_failed(fs: FleetState, rb: Robots, r: int, effects: list) -> str | None:
+    """A robot asking at a local minimum or out of time with a push in progress: that push failed (its message)."""
+    action = fs.actions[r]
+    if action is None or REASONS[rb.reason[r]] not in ("local-minimum", "timeout"):
+        return None
+    effects.append(Report(int(r), action, "failed: the push could not be planned"))
+    rb.failed_inputs[r] += 1
+    return f"push of {action.object} failed"
+
+
+def concede_push(fleet: Fleet, fs: FleetState, r: int) -> tuple[FleetState, list, str | None]:
+    """PGF: robot r's bid won its window; if it bid at a local minimum during a push, that push failed.
+
+    Returns the state, the `Report` effect (if any) and the message for the operator (None: no failed push).
+    A bid that lost its window plans on with its push, so the verdict waits until here.
+    """
+    rb, effects = fs.robots.copy(), []
+    message = _push_failed(fs, rb, r, effects)
+    return fs._replace(robots=rb), effects, message
 
 
 def observe(fleet: Fleet, fs: FleetState, reports: dict) -> tuple[FleetState, list]:
@@ -587,4 +605,4 @@ def active(fs: FleetState) -> np.ndarray:
 
 
 __all__ = ["Execute", "Ask", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
-           "answer", "refuse", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdowns", "breakdown_of", "world_checks"]
+           "answer", "refuse", "concede_push", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdowns", "breakdown_of", "world_checks"]

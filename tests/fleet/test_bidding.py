@@ -133,3 +133,19 @@ def test_a_push_in_progress_draws_no_sampled_request_and_its_iterations_are_tagg
                 assert e.reason == "sampled" and goal_since >= 3, (e, tasks)
                 fs, _ = S.answer(fleet, fs, 0, HighLevelAction("l", 0.55, 0.25), 1.0, 1)
     assert tasks[0] == "push"
+
+
+def test_a_pgf_robot_stuck_in_a_push_that_wins_its_window_reports_the_push_failed():
+    # the lone robot bids at a local minimum, is told to push a 1000 kg box, gets stuck again in that push and bids
+    # again: winning that window is the verdict on the push (a refused bid would have planned on with it)
+    from rtcjax.human import HighLevelAction
+    from tests.human.test_hitl import ScriptedOperator
+
+    op = ScriptedOperator([HighLevelAction("f", 0.40, 0.10)])
+    cfg = load("pgf", {"time_limit": 6.0, "ask_min_iterations": 3})
+    run = FleetRun([WALLED], cfg, "native", seed=0, clock=ticking(0.05), operator=op, orders=[1],
+                   gain=lambda x: np.zeros(len(x)))
+    (res,) = run.run()
+    assert len(op.asked) >= 2
+    assert ("failed: the push could not be planned" in [o for _, o in op.reports]) and res.failed_inputs >= 1
+    assert op.asked[1].message == "push of f failed"
