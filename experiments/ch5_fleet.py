@@ -36,11 +36,14 @@ THESIS_ASK = {"pgf": 6, "or-hitl-adaptive": 25}   # mean iteration of asking (th
 THESIS_TREND = "PGF better on planning time and success from 1 to 20 robots, equal at 30 (Fig. 5.5; numbers only in the figure)"
 
 
-VARIANTS: dict = {}   # planner key "pgf<tag>" -> bid threshold (--pgf-variants)
+VARIANTS: dict = {}   # planner key "pgf<tag>" -> (bid threshold, gated minima) (--pgf-variants)
 
 
 def label(p: str) -> str:
-    return LABEL.get(p) or f"PGF (bid threshold {VARIANTS[p]:g})"
+    if p in LABEL:
+        return LABEL[p]
+    thr, gated = VARIANTS[p]
+    return f"PGF (bid threshold {thr:g}" + (", gated minima)" if gated else ")")
 
 
 def wilson(k: int, n: int) -> tuple[float, float]:
@@ -53,14 +56,15 @@ def wilson(k: int, n: int) -> tuple[float, float]:
     return c - h, c + h
 
 
-def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None):
+def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None,
+             gated: bool = False):
     """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
     not finished)."""
     cfg = WarehouseConfig(robots=robots, orders=orders, preset=args.preset, seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
-                          bid_threshold=args.bid_threshold if threshold is None else threshold)
+                          bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated)
     folder = args.out / "warehouse" / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{args.tag}"
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
@@ -209,8 +213,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=500)
     ap.add_argument("--backend", default="native")
     ap.add_argument("--tag", default="", help="suffix of every run folder")
-    ap.add_argument("--pgf-variants", default="", help="TAG:THRESHOLD pairs: PGF runs with another bid threshold, "
-                    "e.g. -t90:-16.2 (folders end in TAG)")
+    ap.add_argument("--pgf-variants", default="", help="TAG:THRESHOLD[:gated] items: PGF runs with another bid threshold, "
+                    "e.g. -t90:-16.2 (folders end in TAG); ':gated': local minima bid only above it too, and restart "
+                    "otherwise (--gate-minima)")
     ap.add_argument("--only-finished", action="store_true", help="run nothing: tabulate the cells already finished")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--preset", default="ch5", help="scene preset of the orders (rtcjax.scene.random.PRESETS); the "
@@ -220,14 +225,15 @@ def main() -> None:
     cells = {}
     plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]
     plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
-    runs = [(p, "", None) for p in args.planners.split(",")]
+    runs = [(p, "", None, False) for p in args.planners.split(",")]
     for spec in filter(None, args.pgf_variants.split(",")):
-        tag, _, thr = spec.rpartition(":")
-        VARIANTS["pgf" + tag] = float(thr)
-        runs.append(("pgf", tag, float(thr)))
+        gated = spec.endswith(":gated")
+        tag, _, thr = spec.removesuffix(":gated").rpartition(":")
+        VARIANTS["pgf" + tag] = (float(thr), gated)
+        runs.append(("pgf", tag, float(thr), gated))
     for r, h, n in plan:
-        for p, tag, thr in runs:
-            s, outs = run_cell(args, p, r, h, n, tag, thr)
+        for p, tag, thr, gated in runs:
+            s, outs = run_cell(args, p, r, h, n, tag, thr, gated)
             if s is None:
                 continue
             p = p + tag

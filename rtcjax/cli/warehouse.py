@@ -33,6 +33,8 @@ def warehouse_cmd(
     bid_threshold: float = typer.Option(1.0, help="pgf: a robot bids when its predicted gain of help exceeds this (cost units)"),
     bid_window: float = typer.Option(2.0, help="pgf: seconds (simulated) a bidding window stays open after its first bid"),
     sample_help: float = typer.Option(0.1, help="or-hitl-sampled: probability of asking at each iteration"),
+    gate_minima: bool = typer.Option(False, "--gate-minima", help="pgf: at a local minimum bid only when the predicted gain "
+                                     "exceeds --bid-threshold too; otherwise restart as autonomous (beyond the thesis)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -57,7 +59,7 @@ def warehouse_cmd(
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices,
                               planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
-                              sample_help=sample_help)
+                              sample_help=sample_help, gate_minima=gate_minima)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

@@ -92,6 +92,7 @@ class WarehouseConfig:
     bid_threshold: float = 1.0        # pgf: bid when the predicted gain exceeds this (cost units)
     bid_window: float = 2.0           # pgf: s a bidding window stays open (simulated time)
     sample_help: float = 0.1          # or-hitl-sampled: probability of asking at each iteration
+    gate_minima: bool = False         # pgf: a local minimum bids only above bid_threshold too, else restarts
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -362,7 +363,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
         planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
                                      "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
-                                     "sample_help": cfg.sample_help, **settings})
+                                     "sample_help": cfg.sample_help, "gate_minima": cfg.gate_minima, **settings})
         allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None

@@ -24,7 +24,11 @@ CLI, experiments, tests, the fleet) builds planners with `load`.
                          when the gain exceeds ``bid_threshold`` or at a local
                          minimum; a bid opens (or joins) a ``bid_window`` s window in
                          simulated time whose highest bid wins the operator; the
-                         others plan on (`rtcjax.fleet.bidding`).
+                         others plan on (`rtcjax.fleet.bidding`). With ``gate_minima``
+                         (beyond the thesis) a robot reaching for the goal bids at a
+                         local minimum only when its gain exceeds the threshold too, and
+                         otherwise restarts as ``autonomous`` does: the predictor also
+                         decides when help is *not* worth the operator's time.
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ class PlannerConfig:
     bid_threshold: float = 1.0         # PGF: a robot bids for help when its predicted gain exceeds this (cost units)
     bid_window: float = 2.0            # PGF: s (simulated) a bidding window stays open after its first bid (thesis: 2 s)
     sample_help: float = 0.1           # or-hitl-sampled: probability of asking at each iteration
+    gate_minima: bool = False          # pgf: at a local minimum (goal task) bid only above bid_threshold, else restart
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -100,7 +105,8 @@ PLANNERS: dict[str, tuple[Callable[[PlannerConfig], Policy], dict]] = {
     # thesis ch. 5's φ_human data: help at sampled iterations (and at local minima, as Adaptive)
     "or-hitl-sampled": (_policy(ask="sampled", answerer="operator", restarts=False), {}),
     # thesis ch. 5: bid when φ_auto − φ_human > threshold, or at a local minimum; needs a predictor (Fleet.gain)
-    "pgf": (_policy(ask="gain", answerer="operator", restarts=False), {}),
+    # (gate_minima: a local minimum bids only above the threshold too, and restarts otherwise)
+    "pgf": (lambda cfg: Policy(ask="gain", answerer="operator", restarts=cfg.gate_minima), {}),
 }
 
 

@@ -398,8 +398,9 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
                 asks[r], rb.reason[r] = True, REASONS.index("timeout")
             elif pol.ask == "gain" and rb.gain[r] > cfg.bid_threshold:
                 asks[r], rb.reason[r] = True, REASONS.index("gain")
-            elif pol.ask == "gain" and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
-                asks[r], rb.reason[r] = True, REASONS.index("local-minimum")   # a robot at a local minimum bids too
+            elif (pol.ask == "gain" and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations
+                  and not (cfg.gate_minima and reaching[r])):   # a robot at a local minimum bids too (unless gated)
+                asks[r], rb.reason[r] = True, REASONS.index("local-minimum")
             elif pol.restarts and rb.minima[r] >= cfg.restart_patience:
                 restarts[r] = True
         if restarts.any():   # the perturbed means are drawn now; the next call rolls them out

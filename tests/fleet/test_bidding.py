@@ -149,3 +149,25 @@ def test_a_pgf_robot_stuck_in_a_push_that_wins_its_window_reports_the_push_faile
     assert len(op.asked) >= 2
     assert ("failed: the push could not be planned" in [o for _, o in op.reports]) and res.failed_inputs >= 1
     assert op.asked[1].message == "push of f failed"
+
+
+def _walled_asks(settings, gain, steps=40):
+    """(reasons of the asks, restarts) of a lone walled-in PGF robot over ``steps`` fleet steps."""
+    bm = make_batch_model([WALLED])
+    fleet = S.Fleet.make(bm, load("pgf", {"time_limit": 1e6, "ask_min_iterations": 3, **settings}), "native",
+                         gain=lambda x: np.full(len(x), gain))
+    fs = S.init(fleet, bm.initial_state(), [5], 0)
+    reasons = []
+    for _ in range(steps):
+        fs, eff = S.step(fleet, fs, ticking())
+        reasons += [e.reason for e in eff if isinstance(e, S.Ask)]
+        if reasons:
+            break
+    return reasons, int(fs.robots.restarts[0])
+
+
+def test_gated_minima_restart_instead_of_bidding_unless_the_gain_clears_the_threshold():
+    assert _walled_asks({}, gain=0.0)[0] == ["local-minimum"]                 # the thesis's PGF: a minimum bids
+    reasons, restarts = _walled_asks({"gate_minima": True}, gain=0.0)
+    assert reasons == [] and restarts >= 1                                      # gated: no bid, restarts instead
+    assert _walled_asks({"gate_minima": True}, gain=5.0)[0] == ["gain"]        # a gain above the threshold still bids
