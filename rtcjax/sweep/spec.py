@@ -98,6 +98,11 @@ class Spec:
                 "cells": [c.to_json() for c in self.cells]}
 
 
+# WarehouseConfig fields added after sweeps were first run, with their defaults: left out of a cell's config
+# (and so of its key) at the default, so a sweep begun before a field existed resumes as the same sweep
+ADDED_DEFAULTS = {"gate_minima": False}
+
+
 def cell_key(kind: str, config: dict) -> str:
     text = json.dumps({"kind": kind, **config}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -255,8 +260,12 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
                                   predictor=predictor if planner == "pgf" else None)
         except WarehouseError as e:
             raise SpecError(str(e).replace("--", "")) from None
-        label = f"{planner_label(asdict(cfg))} {preset} R{r} N{n} H{h} noise {noise:g} seed {seed} limit {limit:g}"
-        cells.append(Cell("warehouse", asdict(cfg), label, {"predictor": digest} if planner == "pgf" else {}))
+        conf = asdict(cfg)
+        for k, v in ADDED_DEFAULTS.items():   # fields added later keep the keys of sweeps begun before them
+            if conf.get(k) == v:
+                del conf[k]
+        label = f"{planner_label(conf)} {preset} R{r} N{n} H{h} noise {noise:g} seed {seed} limit {limit:g}"
+        cells.append(Cell("warehouse", conf, label, {"predictor": digest} if planner == "pgf" else {}))
     return cells
 
 

@@ -146,3 +146,11 @@ def test_a_scene_folder_keys_the_same_wherever_it_lies(tmp_path):
     assert keys[0] == keys[1]
     with pytest.raises(SpecError, match="listed twice"):
         parse(text.replace('["scenes"]', '["scenes", "scenes/s.json"]'), tmp_path / "a")
+
+
+def test_keys_survive_warehouse_fields_added_later():
+    # the keys BASE's cells had before gate_minima existed (b73784a): a sweep begun then resumes as the same sweep
+    assert sorted(c.key for c in parse(BASE).cells) == [
+        "18f40c281f636e4a", "4028a5d8b8e68706", "8d5ca6f66f122ef6", "95f5677c3a6b507f", "98b92ae64dc0bdc1",
+        "99578018be6a13a8", "b50aa245c1558b60", "b57b4a2264bb4da3"]
+    assert all("gate_minima" not in c.config for c in parse(BASE).cells)
