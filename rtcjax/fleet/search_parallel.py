@@ -6,7 +6,9 @@ action it asks the one operator. A robot that asks while the operator is answeri
 robot waits in a first-come-first-served queue; that wait is the robot's **waiting time**
 (``queued_time_s`` of its `SearchSolveResult`; the thesis's "planner idle time"). It counts
 against the robot's ``T_overall`` as planning and guidance time do (the robot's time limit runs
-while it waits) and is reported apart from both.
+while it waits) and is reported apart from both. A request still queued when its robot's
+``T_overall`` runs out expires without costing the operator anything, and an answer that would run
+past it is cut there (the robot then has no time left and drops the action).
 
 How the robots run at once: a **deterministic simulated-time account**, not threads. Every
 robot has its own timeline, t = planning (measured wall time of its searches) + guidance (the
@@ -35,6 +37,7 @@ against 13.0 s alone, Table 3.2).
 from __future__ import annotations
 
 import asyncio
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Generator
 
@@ -101,8 +104,11 @@ def share_operator(steps: list[Generator], answer: Callable[[int, object], tuple
             req = pending.pop(i)
             action, response = answer(i, req)
             took = float(response) + (switch_s if last is not None and last != i else 0.0)
-            waited = pool.serve(t, took, i)
-            last = i
+            # a request still queued when its robot's T_overall runs out expires unbooked; help is cut at it
+            # (the robot then finds no time left and drops the action)
+            waited, took = pool.serve_within(t, took, i, float(getattr(req, "left_s", math.inf)))
+            if took > 0:
+                last = i
             ready[i] = G.Reply(action, took, waited)
             clock[i] = t + waited + took
     return outcomes

@@ -316,13 +316,15 @@ def _report(source, action, outcome: str) -> None:
 @dataclass(frozen=True)
 class Ask:
     """GRTC asks for its next high-level action: the world's snapshot ``scene``, the state ``x`` (nx,),
-    why the previous action failed (``message``; None: it did not, or there was none) and when, on the
-    robot's timeline (``t_s``: planning + guidance + waiting + execution so far, s)."""
+    why the previous action failed (``message``; None: it did not, or there was none), when, on the
+    robot's timeline (``t_s``: planning + guidance + waiting + execution so far, s), and the seconds
+    of ``t_overall`` it has left (``left_s``: a shared operator books no time past them)."""
 
     scene: Scene
     x: np.ndarray
     message: str | None
     t_s: float
+    left_s: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -344,7 +346,7 @@ def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | Non
     message = None
     while run.left() > 0 and o.actions < cfg.max_actions:
         snap = run.snapshot()
-        reply = yield Ask(snap, run.x, message, run.timeline())
+        reply = yield Ask(snap, run.x, message, run.timeline(), run.left())
         act = reply.action
         o.guidance_time_s += reply.took_s
         o.waiting_time_s += reply.waited_s

@@ -109,3 +109,14 @@ def test_a_switch_cost_is_paid_only_when_the_operator_changes_robot():
 def test_a_request_from_the_past_is_refused():
     with pytest.raises(RuntimeError, match="before its clock"):
         share_operator([robot([0.0, 0.0], [])], lambda i, req: (None, 2.0))
+
+
+def test_a_request_queued_past_its_robots_t_overall_expires_and_costs_the_operator_nothing():
+    # three robots ask at t = 0 for a 20 s answer with 30 s each: the first is served, the second's answer is cut at
+    # its limit (30 s), the third's request is still queued at 30 s and expires unbooked
+    three = solve_shared([OPEN] * 3, slow_operator(), time_limit=30.0, seeds=[0, 1, 2])
+    a, b, c = three.results
+    assert a.success and not b.success and not c.success
+    assert three.bookings == [(0.0, SLOW, 0), (SLOW, 30.0, 1)]
+    assert b.guidance_time_s == pytest.approx(10.0) and c.guidance_time_s == 0.0 and c.queued_time_s == pytest.approx(30.0)
+    assert max(r.total_time_s - r.execution_time_s for r in (b, c)) <= 30.0 + 1e-9
