@@ -68,7 +68,8 @@ class Shared:
 
 def share_operator(steps: list[Generator], answer: Callable[[int, object], tuple], pool: OperatorPool | None = None,
                    switch_s: float = 0.0) -> list:
-    """Drive the robots' generators (each yields requests with a ``t_s``, its robot's time, is sent
+    """Drive the robots' generators (each yields requests with a ``t_s``, its robot's time, and
+    optionally ``left_s``, the seconds its limit has left: no booking passes it; each is sent
     a `grtc.Reply` and returns its outcome) on one simulated clock with the operator(s) of ``pool``
     (default one operator).
 

@@ -405,9 +405,13 @@ class FleetRun:
                     self.on_finish(e.robot, res)
         return reports
 
+    def _left(self, r: int, wait_s: float = 0.0) -> float:
+        """Seconds robot r's order has left of its time limit after waiting ``wait_s`` more."""
+        return self.cfg.time_limit - float(self.fs.robots.elapsed()[r]) - wait_s
+
     def _submit(self, e: S.Ask, wait_s: float = 0.0) -> None:
         r, rb = e.robot, self.fs.robots
-        self.desk.submit(e, self.worlds[r].snapshot(), rb.x[r], self.cfg.time_limit - rb.elapsed()[r] - wait_s,
+        self.desk.submit(e, self.worlds[r].snapshot(), rb.x[r], self._left(r, wait_s),
                          self.asked_at.get(r, 0.0) + wait_s)
 
     def _close_windows(self) -> None:
@@ -440,7 +444,7 @@ class FleetRun:
             _, action, human_s, inputs, failed = by_robot[r]
             queued = self.window_wait.pop(r, 0.0)   # PGF: the wait for the bidding window to close
             if self.desk.source == "simulated":   # simulated time: the order's limit caps the wait and the help
-                left = self.cfg.time_limit - float(self.fs.robots.elapsed()[r]) - queued
+                left = self._left(r, queued)
                 if self.pool is not None:
                     q, helped = self.pool.serve_within(self.asked_at.get(r, 0.0) + queued, human_s, r, left)
                 else:

@@ -180,26 +180,16 @@ class EventLog:
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        gz = _gz(self.path)
-        if not self.path.exists() and gz.exists():
-            tmp = self.path.with_name(f".{self.path.name}.tmp")
-            with gzip.open(gz, "rb") as src, open(tmp, "wb") as dst:
-                shutil.copyfileobj(src, dst)
-            os.replace(tmp, self.path)
-            gz.unlink()
+        if not self.path.exists() and _gz(self.path).exists():
+            _move(_gz(self.path), self.path, gzip.open, open)
         self._f = open(self.path, "a", encoding="utf-8")
         self._dirty = False
 
     @staticmethod
     def archive(path: Path) -> Path:
         """Compress the log ``path`` to ``path.gz`` (atomically; the plain file is removed); returns the archive."""
-        path, gz = Path(path), _gz(Path(path))
-        tmp = gz.with_name(f".{gz.name}.tmp")
-        with open(path, "rb") as src, gzip.open(tmp, "wb", compresslevel=9) as dst:
-            shutil.copyfileobj(src, dst)
-        os.replace(tmp, gz)
-        path.unlink()
-        return gz
+        path = Path(path)
+        return _move(path, _gz(path), open, lambda p, mode: gzip.open(p, mode, compresslevel=9))
 
     def write(self, type_: str, **fields) -> None:
         self._f.write(json.dumps({"v": SCHEMA, "type": type_, **fields}, default=_plain) + "\n")
@@ -240,6 +230,17 @@ class EventLog:
 
 def _gz(path: Path) -> Path:
     return path.with_name(path.name + ".gz")
+
+
+def _move(src: Path, dst: Path, read, write) -> Path:
+    """Rewrite ``src`` as ``dst`` through the openers ``read``/``write`` (plain ``open`` or ``gzip.open``),
+    atomically (a temporary file, then a rename), then remove ``src``; returns ``dst``."""
+    tmp = dst.with_name(f".{dst.name}.tmp")
+    with read(src, "rb") as a, write(tmp, "wb") as b:
+        shutil.copyfileobj(a, b)
+    os.replace(tmp, dst)
+    src.unlink()
+    return dst
 
 
 def _stored(path: Path) -> Path | None:

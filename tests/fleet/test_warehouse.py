@@ -15,8 +15,8 @@ import pytest
 
 from rtcjax.dynamics import make_batch_model, rollout
 from rtcjax.fleet.solve import FleetRun, OperatorPool, fcfs
-from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
+from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import initial
 from rtcjax.optim.planners import load
 from rtcjax.scene.random import random_scene
