@@ -18,7 +18,8 @@ Writes ``results/<name>.csv`` (one row per finished run, fsynced; a killed sweep
 ``results/<name>.md`` and ``results/<name>.png``.
 
   python experiments/ch3_grtc.py [--scenes 10] [--runs 10] [--t-overall 300] [--t-pushing 10]
-      [--planners rrt,kpiece,grtc-heuristic,grtc-hitl,namo] [--backend native] [--out results] [--name ch3_grtc]
+      [--planners rrt,kpiece,grtc-heuristic,grtc-hitl,namo] [--backend native] [--low-level rrt|kpiece]
+      [--out results] [--name ch3_grtc]
 
 Exit statuses: 0 when the sweep finished, 2 on bad input (one line ``rtc: error: …``, nothing run).
 """
@@ -35,7 +36,7 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
           "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
-          "t_overall", "t_pushing", "backend"]
+          "t_overall", "t_pushing", "backend", "low_level"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_SUCCESS = {"grtc-hitl": "72 %", "kpiece": "28 %", "grtc-heuristic": "14 %", "rrt": "11 %", "namo": "0 % (every 10-object scene)"}
@@ -63,11 +64,13 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
 
         op = SimulatedOperator(seed=seed, backend=args.backend)
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
-                        world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing))
+                        world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
+                        low_level=args.low_level)
 
 
 def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict:
-    return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend, "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
+    return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend,
+            "low_level": args.low_level, "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
             "actions": r.human_inputs, "successful_actions": r.successful_actions, "failed_actions": r.failed_inputs,
@@ -97,7 +100,9 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         "",
         f"{len(scenes)} random `ch3` scenes (seeds {scenes[0] if scenes else '–'}–{scenes[-1] if scenes else '–'}; 10 "
         f"cylinders of 10 kg) × {args.runs} runs, T_overall = {args.t_overall:g} s (planning wall + guidance), "
-        f"T_pushing = {args.t_pushing:g} s, batched planners on `{args.backend}` (`rtcjax.search`, "
+        f"T_pushing = {args.t_pushing:g} s, GRTC's low-level planner {args.low_level}"
+        f"{' (thesis)' if args.low_level == 'rrt' else ' (thesis: RRT)'}, "
+        f"batched planners on `{args.backend}` (`rtcjax.search`, "
         f"`GRTCConfig` batch sizes), world noise {args.world_noise:g}, plans executed in the World. "
         + ("**Reduced run** (thesis: 10 scenes × 10 runs, T_overall 300 s): " + args.reduced + ". "
            if args.reduced else "")
@@ -206,6 +211,7 @@ def main(argv=None) -> int:
     ap.add_argument("--planners", default=",".join(PLANNERS))
     ap.add_argument("--backend", default="native")
     ap.add_argument("--world-noise", type=float, default=0.0)
+    ap.add_argument("--low-level", default="rrt", help="GRTC's approach, push and reach searches: rrt (thesis) | kpiece")
     ap.add_argument("--reduced", default="", help="say how this run is reduced from the thesis's (printed in the report)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch3_grtc")
@@ -226,6 +232,8 @@ def main(argv=None) -> int:
             return bad(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v}")
     if args.backend not in ("native", "mjx", "mjx-warp"):
         return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
+    if args.low_level not in ("rrt", "kpiece"):
+        return bad(f"--low-level: choose rrt or kpiece, got {args.low_level!r}")
     if not (args.world_noise >= 0 and np.isfinite(args.world_noise)):
         return bad(f"--world-noise must be ≥ 0, got {args.world_noise}")
 
@@ -241,11 +249,22 @@ def main(argv=None) -> int:
         import csv
 
         with open(path, newline="") as f:
-            r0 = next(csv.DictReader(f), None)
+            old = list(csv.DictReader(f))
+        if old and "low_level" not in old[0]:   # a CSV from before --low-level: its GRTC runs used RRT
+            tmp = path.with_suffix(".tmp")
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
+                w.writeheader()
+                w.writerows({**r, "low_level": "rrt"} for r in old)
+            tmp.replace(path)
+            old = [{**r, "low_level": "rrt"} for r in old]
+        r0 = old[0] if old else None
         if r0 is not None and (r0.get("t_overall") is None or float(r0["t_overall"]) != args.t_overall
-                               or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend):
+                               or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend
+                               or r0["low_level"] != args.low_level):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
-                       f"{r0.get('t_pushing')}, backend {r0.get('backend')}); choose another --name or --out")
+                       f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}); "
+                       "choose another --name or --out")
     sweep = Sweep(path, FIELDS)
     with sweep:
         for s in range(args.scenes):

@@ -24,6 +24,7 @@ def _load():
     (["--t-overall", "0"], "--t-overall"),
     (["--runs", "0"], "--scenes and --runs"),
     (["--backend", "gpu"], "--backend"),
+    (["--low-level", "prm"], "--low-level"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
     assert _load().main(argv + ["--out", str(tmp_path)]) == 2
@@ -56,3 +57,29 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     # the same sweep with another T_overall would mix settings: refused, nothing added
     assert mod.main([a if a != "4" else "5" for a in argv]) == 2
     assert "other settings" in capsys.readouterr().err
+
+
+def test_a_csv_from_before_low_level_resumes_as_rrt_and_refuses_kpiece(tmp_path, capsys):
+    """A sweep written before ``--low-level`` existed (its GRTC searches were RRT) keeps every row: resumed with
+    the default it runs nothing more; resumed with ``--low-level kpiece`` it is refused, the rows untouched."""
+    mod = _load()
+    old_fields = [f for f in mod.FIELDS if f != "low_level"]
+    row = {"planner": "rrt", "noise": "0.0", "seed": "0", "scene": "0", "run": "0", "success": "True", "failure": "",
+           "planning_time_s": "1.000", "guidance_time_s": "0.000", "execution_time_s": "3.000", "actions": "0",
+           "successful_actions": "0", "failed_actions": "0", "tree_nodes": "10", "propagations": "40",
+           "searches": "1", "t_overall": "4.0", "t_pushing": "2.0", "backend": "native"}
+    path = tmp_path / "t.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=old_fields)
+        w.writeheader()
+        w.writerow(row)
+    argv = ["--scenes", "1", "--runs", "1", "--t-overall", "4", "--t-pushing", "2", "--planners", "rrt",
+            "--out", str(tmp_path), "--name", "t"]
+    assert mod.main(argv + ["--low-level", "kpiece"]) == 2
+    assert "low level rrt" in capsys.readouterr().err
+    assert mod.main(argv) == 0
+    assert "run 0" not in capsys.readouterr().out        # the old row counts: nothing was run again
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 1 and rows[0]["low_level"] == "rrt" and rows[0]["planning_time_s"] == "1.000"
+    assert "low-level planner rrt (thesis)" in (tmp_path / "t.md").read_text()
