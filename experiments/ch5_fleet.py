@@ -59,7 +59,9 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None,
              gated: bool = False):
     """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
-    not finished)."""
+    not finished). The autonomous planner asks no one: its one-operator run serves every operator count."""
+    if planner == "autonomous":
+        ops = 1
     cfg = WarehouseConfig(robots=robots, orders=orders, preset=args.preset, seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
