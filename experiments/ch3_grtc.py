@@ -59,10 +59,10 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
 
     seed = run_seed(scene_id, run)
     op = None
-    if planner == "grtc-hitl":
-        from rtcjax.human.simulated import SimulatedOperator
+    if planner == "grtc-hitl":   # the operator of `rtc solve --planner grtc-hitl --operator simulated`
+        from rtcjax.search.grtc import simulated_operator
 
-        op = SimulatedOperator(seed=seed, backend=args.backend)
+        op = simulated_operator(seed, backend=args.backend)
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
                         low_level=args.low_level)

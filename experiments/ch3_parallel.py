@@ -62,10 +62,9 @@ def run_seed(scene: int, run: int) -> int:
 
 
 def operator_for(run: int, args):
-    from rtcjax.human.simulated import SimulatedOperator
-    from rtcjax.search.grtc import approachable
+    from rtcjax.search.grtc import simulated_operator
 
-    return SimulatedOperator(seed=run, median_s=args.median_s, backend="native", accept=approachable)
+    return simulated_operator(run, median_s=args.median_s)
 
 
 def row_of(mode: str, scene_id: int, run: int, group: int, r, args) -> dict:

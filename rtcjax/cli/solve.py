@@ -222,10 +222,9 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
     """
     op = None
     if planner == "grtc-hitl" and operator == "simulated":
-        from ..human.simulated import SimulatedOperator
-        from ..search.grtc import approachable
+        from ..search.grtc import simulated_operator
 
-        op = SimulatedOperator(seed=seed, poor=poor, backend="native", accept=approachable)
+        op = simulated_operator(seed, poor=poor)
         typer.echo("operator: simulated (not a person)")
     elif planner == "grtc-hitl":
         op = _serve_console(port)

@@ -96,6 +96,15 @@ def approachable(scene: Scene, action: HighLevelAction) -> bool:
     return bool(clear_of_walls(scene, approach_states((o.x, o.y), o.radius, (action.x, action.y), r.yaw)).any())
 
 
+def simulated_operator(seed: int, poor: float = 0.0, median_s: float = 2.5, backend: str = "native"):
+    """GRTC-HITL's simulated operator (`rtcjax.human.simulated.SimulatedOperator`): OR-HITL's, offering
+    only pushes with an approach state clear of the walls (`approachable`). ``rtc solve --operator
+    simulated`` and the chapter-3 experiments all build it here."""
+    from ..human.simulated import SimulatedOperator
+
+    return SimulatedOperator(seed=seed, poor=poor, median_s=median_s, backend=backend, accept=approachable)
+
+
 # -- action sources -------------------------------------------------------------------------
 class ActionSource(Protocol):
     label: str   # "heuristic" | "simulated" | "person"
@@ -421,6 +430,6 @@ def solve_grtc(scene: Scene, source: ActionSource, cfg: GRTCConfig, key, **kw) -
                  lambda ask: Reply(*source.next(ask.scene, ask.x, ask.message)))
 
 
-__all__ = ["APPROACH_OFFSET", "approach_states", "clear_of_walls", "approachable", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
+__all__ = ["APPROACH_OFFSET", "approach_states", "clear_of_walls", "approachable", "simulated_operator", "ActionSource", "HeuristicSource", "OperatorSource", "GRTCConfig", "scaled",
            "Outcome", "Ask", "Reply",
            "Runner", "solve_unguided", "grtc_steps", "drive", "solve_grtc"]

@@ -83,3 +83,20 @@ def test_a_csv_from_before_low_level_resumes_as_rrt_and_refuses_kpiece(tmp_path,
         rows = list(csv.DictReader(f))
     assert len(rows) == 1 and rows[0]["low_level"] == "rrt" and rows[0]["planning_time_s"] == "1.000"
     assert "low-level planner rrt (thesis)" in (tmp_path / "t.md").read_text()
+
+
+def test_the_experiment_asks_the_operator_of_rtc_solve(monkeypatch):
+    """GRTC-HITL here is `rtc solve --planner grtc-hitl --operator simulated`: an operator that offers only
+    pushes with an approach state clear of the walls (the experiment once built one without that filter)."""
+    import rtcjax.fleet.search_solve as S
+    from rtcjax.scene.random import random_scene
+    from rtcjax.search.grtc import approachable
+
+    seen = {}
+    monkeypatch.setattr(S, "solve_search", lambda scene, planner, **kw: seen.update(kw, planner=planner))
+    mod = _load()
+    args = mod.argparse.Namespace(t_overall=4.0, t_pushing=2.0, backend="native", world_noise=0.0, low_level="kpiece")
+    mod.solve_one("grtc-hitl", random_scene("ch3", 0), 0, 1, args)
+    op = seen["operator"]
+    assert seen["planner"] == "grtc-hitl" and seen["low_level"] == "kpiece"
+    assert op.simulated and op.accept is approachable and op.seed == mod.run_seed(0, 1)
