@@ -41,6 +41,8 @@ PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_SUCCESS = {"grtc-hitl": "72 %", "kpiece": "28 %", "grtc-heuristic": "14 %", "rrt": "11 %", "namo": "0 % (every 10-object scene)"}
 THESIS_TIME = {"grtc-hitl": "≈ 100 s", "kpiece": "150–300 s", "grtc-heuristic": "150–300 s", "rrt": "150–300 s", "namo": "–"}
+THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
+THESIS_TENTH_S = {"grtc-hitl": 10.0, "kpiece": 15.0, "grtc-heuristic": 15.0, "rrt": 15.0, "namo": 15.0}
 THESIS_T31 = {  # (μ, σ): GRTC-HITL, GRTC-Heuristic
     "proposed actions": ((4.9, 3.3), (88.4, 58.2)),
     "successful actions": ((3.1, 1.0), (3.0, 1.4)),
@@ -159,9 +161,25 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         out += ["", "Failed actions: refused by validation or not planned (approach or push); the thesis reports "
                     "proposed and successful ones only."]
     out += ["", "## Goal (issue 13)", "",
-            "Every planner at least its thesis success rate in a tenth of its planning time; GRTC-HITL ≥ 90 %. "
-            + ("Not judged on this reduced run (its T_overall and run count are far below the thesis's)."
-               if args.reduced else "")]
+            "Every planner at least its thesis success rate in a tenth of its planning time; GRTC-HITL ≥ 90 %. A "
+            "tenth of the thesis's time: of the low end of Fig. 3.6's range (150 s → 15 s; GRTC-HITL ≈ 100 s → 10 s)."
+            + (" Judged on this reduced run only, with its run count." if args.reduced else ""), "",
+            "| planner | success (ours vs thesis) | mean planning s (ours vs a tenth of the thesis's) | verdict |",
+            "|---|---|---|---|"]
+    for p in planners:
+        rs = [r for r in rows if r["planner"] == p]
+        if not rs or p not in THESIS_RATE:
+            continue
+        rate = sum(r["success"] in (True, "True") for r in rs) / len(rs)
+        pt = statistics.mean(_f(r, "planning_time_s") + _f(r, "guidance_time_s") for r in rs)
+        ok_rate, ok_time = rate >= THESIS_RATE[p], pt <= THESIS_TENTH_S[p]
+        verdict = ("met" if ok_rate and ok_time else
+                   "not met: " + " and ".join(w for w, bad in (("success below the thesis's", not ok_rate),
+                                                                ("slower than a tenth", not ok_time)) if bad))
+        if p == "grtc-hitl":
+            verdict += f"; ≥ 90 %: {'yes' if rate >= 0.9 else 'no'}"
+        out.append(f"| {p} | {100 * rate:.0f} % vs {100 * THESIS_RATE[p]:.0f} % | {pt:.1f} vs {THESIS_TENTH_S[p]:g} "
+                   f"| {verdict} |")
     return "\n".join(out) + "\n"
 
 
