@@ -48,6 +48,14 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     assert int(hitl["actions"]) >= 1 and float(hitl["guidance_time_s"]) > 0.0
     md = (tmp_path / "t.md").read_text()
     assert "simulated" in md and "72 %" in md and "Reduced run" in md and "test size" in md
+    goal = md.split("## Goal (issue 13)")[1]       # the issue's goal, judged for each planner that ran
+    for p, thesis, rate_needed, tenth_s in (("rrt", "vs 11 %", 0.11, 15.0), ("grtc-hitl", "vs 72 %", 0.72, 10.0)):
+        row = next(line for line in goal.splitlines() if line.startswith(f"| {p} |"))
+        r = next(r for r in rows if r["planner"] == p)         # one run each
+        rate, t = r["success"] == "True", float(r["planning_time_s"]) + float(r["guidance_time_s"])
+        assert f"{100 * rate:.0f} % {thesis}" in row
+        assert ("| met |" in row) == (rate >= rate_needed and t <= tenth_s)
+    assert "≥ 90 %: " in goal
     assert (tmp_path / "t.png").stat().st_size > 0
     capsys.readouterr()
     assert mod.main(argv) == 0          # everything is done: the rerun adds no row and runs nothing
