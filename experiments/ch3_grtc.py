@@ -39,9 +39,9 @@ FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "pla
           "t_overall", "t_pushing", "backend", "low_level"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
-THESIS_SUCCESS = {"grtc-hitl": "72 %", "kpiece": "28 %", "grtc-heuristic": "14 %", "rrt": "11 %", "namo": "0 % (every 10-object scene)"}
-THESIS_TIME = {"grtc-hitl": "≈ 100 s", "kpiece": "150–300 s", "grtc-heuristic": "150–300 s", "rrt": "150–300 s", "namo": "–"}
 THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
+THESIS_SUCCESS = {p: f"{100 * r:.0f} %" + (" (every 10-object scene)" if p == "namo" else "") for p, r in THESIS_RATE.items()}
+THESIS_TIME = {"grtc-hitl": "≈ 100 s", "kpiece": "150–300 s", "grtc-heuristic": "150–300 s", "rrt": "150–300 s", "namo": "–"}
 THESIS_TENTH_S = {"grtc-hitl": 10.0, "kpiece": 15.0, "grtc-heuristic": 15.0, "rrt": 15.0, "namo": 15.0}
 THESIS_T31 = {  # (μ, σ): GRTC-HITL, GRTC-Heuristic
     "proposed actions": ((4.9, 3.3), (88.4, 58.2)),
@@ -256,34 +256,23 @@ def main(argv=None) -> int:
         return bad(f"--world-noise must be ≥ 0, got {args.world_noise}")
 
     from rtcjax.scene.random import random_scene
-    from rtcjax.sweep.results import Sweep, hardware_line, write_summary
+    from rtcjax.sweep.results import Sweep, hardware_line, read_rows, write_summary
 
     from rtcjax.search import SEARCH_PLANNERS
 
     missing = [p for p in planners if p not in SEARCH_PLANNERS]
     todo = [p for p in planners if p not in missing]
     path = args.out / f"{args.name}.csv"
+    added = {"low_level": "rrt"}   # a CSV from before --low-level: its GRTC runs used RRT
     if path.exists():   # a resumed sweep must keep its settings
-        import csv
-
-        with open(path, newline="") as f:
-            old = list(csv.DictReader(f))
-        if old and "low_level" not in old[0]:   # a CSV from before --low-level: its GRTC runs used RRT
-            tmp = path.with_suffix(".tmp")
-            with open(tmp, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
-                w.writeheader()
-                w.writerows({**r, "low_level": "rrt"} for r in old)
-            tmp.replace(path)
-            old = [{**r, "low_level": "rrt"} for r in old]
-        r0 = old[0] if old else None
+        r0 = next(iter(read_rows(path, added)), None)
         if r0 is not None and (r0.get("t_overall") is None or float(r0["t_overall"]) != args.t_overall
                                or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend
                                or r0["low_level"] != args.low_level):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
                        f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}); "
                        "choose another --name or --out")
-    sweep = Sweep(path, FIELDS)
+    sweep = Sweep(path, FIELDS, added)
     with sweep:
         for s in range(args.scenes):
             scene = random_scene("ch3", s)

@@ -33,24 +33,33 @@ def hardware_line() -> str:
     return f"{hw['cpu']}, {hw['cores']} cores; JAX device {hw['jax_device']}; mujoco {hw['mujoco']}, jax {hw['jax']}"
 
 
-class Sweep:
-    """Rows keyed by (planner, noise, seed); rows already in ``path`` are skipped on a rerun."""
+def read_rows(path: Path, defaults: dict | None = None) -> list[dict]:
+    """The rows of the CSV ``path``, with ``defaults`` filling the columns its header lacks (fields added since it
+    was written; a value missing from a row that has the column stays missing)."""
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        added = {k: v for k, v in (defaults or {}).items() if k not in (reader.fieldnames or [])}
+        return [{**r, **added} for r in reader]
 
-    def __init__(self, path: Path, fields: list[str]):
+
+class Sweep:
+    """Rows keyed by (planner, noise, seed); rows already in ``path`` are skipped on a rerun.
+    ``defaults``: the values of fields added since the file was written (a column its header lacks)."""
+
+    def __init__(self, path: Path, fields: list[str], defaults: dict | None = None):
         self.path, self.fields = Path(path), fields
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.done: dict[tuple, dict] = {}
         if self.path.exists():
             good = []
-            with open(self.path, newline="") as f:
-                for r in csv.DictReader(f):
-                    try:  # a row cut short by a kill has missing fields: drop it, it is run again
-                        if any(r.get(k) is None for k in self.fields) or None in r or r["success"] not in ("True", "False"):
-                            raise ValueError
-                        self.done[self.key(r)] = r
-                        good.append(r)
-                    except (ValueError, KeyError):
-                        continue
+            for r in read_rows(self.path, defaults):
+                try:  # a row cut short by a kill has missing fields: drop it, it is run again
+                    if any(r.get(k) is None for k in self.fields) or None in r or r["success"] not in ("True", "False"):
+                        raise ValueError
+                    self.done[self.key(r)] = r
+                    good.append(r)
+                except (ValueError, KeyError):
+                    continue
             tmp = self.path.with_suffix(".tmp")
             with open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
