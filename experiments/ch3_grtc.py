@@ -19,6 +19,7 @@ Writes ``results/<name>.csv`` (one row per finished run, fsynced; a killed sweep
 
   python experiments/ch3_grtc.py [--scenes 10] [--runs 10] [--t-overall 300] [--t-pushing 10]
       [--planners rrt,kpiece,grtc-heuristic,grtc-hitl,namo] [--backend native] [--low-level rrt|kpiece]
+      [--first-scene 0] [--try-reach 0]
       [--out results] [--name ch3_grtc]
 
 Exit statuses: 0 when the sweep finished, 2 on bad input (one line ``rtc: error: …``, nothing run).
@@ -36,8 +37,9 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
           "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
-          "t_overall", "t_pushing", "backend", "low_level"]
+          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
+GUIDED = ("grtc-heuristic", "grtc-hitl", "namo")   # the planners --try-reach changes
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
 THESIS_SUCCESS = {p: f"{100 * r:.0f} %" + (" (every 10-object scene)" if p == "namo" else "") for p, r in THESIS_RATE.items()}
@@ -67,12 +69,13 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
         op = simulated_operator(seed, backend=args.backend)
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
-                        low_level=args.low_level)
+                        low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED else None)
 
 
 def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict:
     return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend,
-            "low_level": args.low_level, "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
+            "low_level": args.low_level, "try_reach_s": args.try_reach if planner in GUIDED else 0.0,
+            "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
             "actions": r.human_inputs, "successful_actions": r.successful_actions, "failed_actions": r.failed_inputs,
@@ -104,7 +107,10 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         f"cylinders of 10 kg) × {args.runs} runs, T_overall = {args.t_overall:g} s (planning wall + guidance), "
         f"T_pushing = {args.t_pushing:g} s, GRTC's low-level planner {args.low_level}"
         f"{' (thesis)' if args.low_level == 'rrt' else ' (thesis: RRT)'}, "
-        f"batched planners on `{args.backend}` (`rtcjax.search`, "
+        + (f"**GRTC and NAMO try the reach alone for {args.try_reach:g} s** whenever the state is new and ask for "
+           "an action only when it fails (`--try-reach`; the thesis's Algorithm 1 asks first), "
+           if getattr(args, "try_reach", 0.0) > 0 else "")
+        + f"batched planners on `{args.backend}` (`rtcjax.search`, "
         f"`GRTCConfig` batch sizes), world noise {args.world_noise:g}, plans executed in the World. "
         + ("**Reduced run** (thesis: 10 scenes × 10 runs, T_overall 300 s): " + args.reduced + ". "
            if args.reduced else "")
@@ -222,7 +228,8 @@ def plot(rows: list[dict], planners: list[str], path: Path) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenes", type=int, default=10, help="ch3 scene seeds 0 … scenes−1")
+    ap.add_argument("--scenes", type=int, default=10, help="ch3 scene seeds first … first + scenes − 1")
+    ap.add_argument("--first-scene", type=int, default=0, help="the first ch3 scene seed (held-out scenes: ≥ 10)")
     ap.add_argument("--runs", type=int, default=10, help="runs per scene and planner")
     ap.add_argument("--t-overall", type=float, default=300.0, help="s: planning + guidance limit of a run")
     ap.add_argument("--t-pushing", type=float, default=10.0, help="s: each approach / push plan")
@@ -230,6 +237,8 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="native")
     ap.add_argument("--world-noise", type=float, default=0.0)
     ap.add_argument("--low-level", default="rrt", help="GRTC's approach, push and reach searches: rrt (thesis) | kpiece")
+    ap.add_argument("--try-reach", type=float, default=0.0,
+                    help="s: GRTC and NAMO first plan the reach alone this long whenever the state is new (0: thesis)")
     ap.add_argument("--reduced", default="", help="say how this run is reduced from the thesis's (printed in the report)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch3_grtc")
@@ -244,6 +253,10 @@ def main(argv=None) -> int:
         return bad(f"--planners: choose from {', '.join(PLANNERS)}, got {args.planners!r}")
     if args.scenes < 1 or args.runs < 1:
         return bad("--scenes and --runs must be at least 1")
+    if args.first_scene < 0:
+        return bad(f"--first-scene must be ≥ 0, got {args.first_scene}")
+    if not (args.try_reach >= 0 and np.isfinite(args.try_reach)):
+        return bad(f"--try-reach must be a non-negative number of seconds, got {args.try_reach}")
     for name in ("t_overall", "t_pushing"):
         v = getattr(args, name)
         if not (v > 0 and np.isfinite(v)):
@@ -263,18 +276,21 @@ def main(argv=None) -> int:
     missing = [p for p in planners if p not in SEARCH_PLANNERS]
     todo = [p for p in planners if p not in missing]
     path = args.out / f"{args.name}.csv"
-    added = {"low_level": "rrt"}   # a CSV from before --low-level: its GRTC runs used RRT
+    added = {"low_level": "rrt", "try_reach_s": "0.0"}   # a CSV from before --low-level / --try-reach: RRT, ask first
     if path.exists():   # a resumed sweep must keep its settings
         r0 = next(iter(read_rows(path, added)), None)
         if r0 is not None and (r0.get("t_overall") is None or float(r0["t_overall"]) != args.t_overall
                                or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend
-                               or r0["low_level"] != args.low_level):
+                               or r0["low_level"] != args.low_level
+                               or any(float(r["try_reach_s"]) != args.try_reach
+                                      for r in read_rows(path, added) if r["planner"] in GUIDED)):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
-                       f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}); "
+                       f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}, "
+                       f"try-reach of its guided runs not {args.try_reach:g} s); "
                        "choose another --name or --out")
     sweep = Sweep(path, FIELDS, added)
     with sweep:
-        for s in range(args.scenes):
+        for s in range(args.first_scene, args.first_scene + args.scenes):
             scene = random_scene("ch3", s)
             for run in range(args.runs):
                 for p in todo:
@@ -287,8 +303,8 @@ def main(argv=None) -> int:
                     print(f"S{s + 1} run {run} {p:15s} {'ok  ' if o.success else 'FAIL'} {o.failure or '':10s} "
                           f"plan {o.planning_time_s:6.1f} s guide {o.guidance_time_s:5.1f} s actions {o.human_inputs} "
                           f"({o.failed_inputs} failed) ({time.perf_counter() - t:.0f} s wall)", flush=True)
-    rows = [r for r in sweep.rows() if r["planner"] in planners and int(r["scene"]) < args.scenes
-            and int(r["run"]) < args.runs]
+    rows = [r for r in sweep.rows() if r["planner"] in planners
+            and args.first_scene <= int(r["scene"]) < args.first_scene + args.scenes and int(r["run"]) < args.runs]
     write_summary(summarise(rows, planners, args, hardware_line(), missing), args.out / f"{args.name}.md")
     plot(rows, planners, args.out / f"{args.name}.png")
     return 0

@@ -73,6 +73,9 @@ def solve_cmd(
                                         "(a CPU), thousands on a GPU"),
     force_limit: Optional[float] = typer.Option(None, help="tree search: contact force (N) above which a state is invalid "
                                                 "(thesis ch. 4's 60 N; off in ch. 3)"),
+    try_reach: float = typer.Option(0.0, help="grtc-heuristic, grtc-hitl, namo: first plan the reach alone for this many "
+                                    "seconds whenever the state is new, and ask for an action only when it fails "
+                                    "(0: the thesis's Algorithm 1)"),
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
@@ -136,6 +139,10 @@ def solve_cmd(
         _fail(f"--force-limit must be a positive number of newtons, got {force_limit}")
     if batch is not None and (batch < 1 or planner not in SEARCH_PLANNERS):
         _fail(f"--batch must be a positive number of nodes for a tree-search planner, got {batch} for {planner}")
+    if not (try_reach >= 0 and try_reach < float("inf")):
+        _fail(f"--try-reach must be a non-negative number of seconds, got {try_reach}")
+    if try_reach > 0 and planner not in ("grtc-heuristic", "grtc-hitl", "namo"):
+        _fail(f"--try-reach is for the guided planners (grtc-heuristic, grtc-hitl, namo), not {planner}")
     if force_limit is not None and planner not in SEARCH_PLANNERS:
         _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
     mm = parse_mismatch(mismatch)
@@ -150,7 +157,7 @@ def solve_cmd(
     scenes = [_load_scene(p) for p in paths]
     if planner in SEARCH_PLANNERS:
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                             json_out, out, render, force_limit, batch, operator, port)
+                             json_out, out, render, force_limit, batch, operator, port, try_reach)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -214,7 +221,8 @@ def solve_cmd(
 
 
 def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                  json_out, out, render, force_limit=None, batch=None, operator="simulated", port=8000) -> None:
+                  json_out, out, render, force_limit=None, batch=None, operator="simulated", port=8000,
+                  try_reach=0.0) -> None:
     """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs.
 
     ``grtc-hitl`` asks the simulated operator, or with ``operator="console"`` a person in the browser
@@ -231,7 +239,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
         typer.echo(f"operator: a person at the console, {op.url}")
     try:
         results = _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level,
-                               quiet, force_limit, batch)
+                               quiet, force_limit, batch, try_reach)
     finally:
         if op is not None and not op.simulated:
             op.stop()
@@ -239,7 +247,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
 
 
 def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level, quiet,
-                 force_limit, batch) -> tuple[list, float]:
+                 force_limit, batch, try_reach=0.0) -> tuple[list, float]:
     """Solve the scenes one after the other; (results, wall s)."""
     import time
 
@@ -254,7 +262,7 @@ def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_no
             op.label(0, p.stem)
             op.update(0, "planning", sc)
         res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
-                           world_real=world, mismatch=mm, force_limit=force_limit, batch=batch)
+                           world_real=world, mismatch=mm, force_limit=force_limit, batch=batch, try_reach_s=try_reach)
         if op is not None and not op.simulated:
             op.update(0, "done" if res.success else "failed", sc)
         results.append(res)

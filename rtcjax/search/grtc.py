@@ -6,7 +6,9 @@ object (`approach_states`, Fig. 3.3) → plan to either (``t_pushing`` s) → pl
 state reached, the push of the object into its target region (tolerance 0.1 m, ``t_pushing`` s)
 → execute both → the next action, until the action names the goal → plan the reach until
 ``t_overall``, execute it. A failed plan (or an action the scene refuses, `validate_action`)
-goes back for the next action.
+goes back for the next action. Beyond the thesis, ``GRTCConfig.try_reach_s`` > 0 first plans the
+reach alone for that long whenever the state is new (at the start, after each executed push) and
+asks for an action only when that fails: guidance is spent only where the planner needs it.
 
 Action sources: the straight-line heuristic (`HeuristicSource`, GRTC-Heuristic) and an
 `Operator` (`OperatorSource`, GRTC-HITL: a `SimulatedOperator` or a person), asked with the
@@ -172,6 +174,9 @@ class GRTCConfig:
     kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=64, capacity=16384)
     max_actions: int = 1000            # proposed actions before giving up
     force_limit: float | None = None   # N: also invalid, any object contact force above this (ch. 4's limit; None: off)
+    try_reach_s: float = 0.0           # s: before each action (at the start and after each executed push) first
+                                       # plan the reach for this long and ask only if it fails (0: the thesis's
+                                       # Algorithm 1, which asks first)
 
 
 def scaled(cfg: GRTCConfig, batch: int) -> GRTCConfig:
@@ -354,6 +359,17 @@ def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | Non
     tell = report or (lambda a, outcome: None)
     message = None
     while run.left() > 0 and o.actions < cfg.max_actions:
+        if cfg.try_reach_s > 0 and message is None:   # the state is new: first try the reach on its own
+            r = run.plan(P.reach_problem(run.prop, run.x), min(cfg.try_reach_s, run.left()), "try-reach")
+            if r.solved:
+                if not run.execute(r.controls):
+                    return o
+                if run.reached():
+                    o.success, o.failure = True, None
+                    return o
+                run.note("try-reach: executed, but the world missed the goal")
+            if run.left() <= 0:
+                break
         snap = run.snapshot()
         reply = yield Ask(snap, run.x, message, run.timeline(), run.left())
         act = reply.action

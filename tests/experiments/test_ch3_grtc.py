@@ -25,6 +25,8 @@ def _load():
     (["--runs", "0"], "--scenes and --runs"),
     (["--backend", "gpu"], "--backend"),
     (["--low-level", "prm"], "--low-level"),
+    (["--try-reach", "-2"], "--try-reach"),
+    (["--first-scene", "-1"], "--first-scene"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
     assert _load().main(argv + ["--out", str(tmp_path)]) == 2
@@ -62,9 +64,13 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     assert "run 0" not in capsys.readouterr().out
     with open(tmp_path / "t.csv", newline="") as f:
         assert len(list(csv.DictReader(f))) == 2
-    # the same sweep with another T_overall would mix settings: refused, nothing added
+    # the same sweep with another T_overall, or GRTC trying the reach first, would mix settings: refused
     assert mod.main([a if a != "4" else "5" for a in argv]) == 2
     assert "other settings" in capsys.readouterr().err
+    assert mod.main(argv + ["--try-reach", "1"]) == 2
+    assert "try-reach" in capsys.readouterr().err
+    with open(tmp_path / "t.csv", newline="") as f:
+        assert [r["try_reach_s"] for r in csv.DictReader(f)] == ["0.0", "0.0"]
 
 
 def test_a_csv_from_before_low_level_resumes_as_rrt_and_refuses_kpiece(tmp_path, capsys):
@@ -103,8 +109,11 @@ def test_the_experiment_asks_the_operator_of_rtc_solve(monkeypatch):
     seen = {}
     monkeypatch.setattr(S, "solve_search", lambda scene, planner, **kw: seen.update(kw, planner=planner))
     mod = _load()
-    args = mod.argparse.Namespace(t_overall=4.0, t_pushing=2.0, backend="native", world_noise=0.0, low_level="kpiece")
+    args = mod.argparse.Namespace(t_overall=4.0, t_pushing=2.0, backend="native", world_noise=0.0, low_level="kpiece",
+                                  try_reach=3.0)
     mod.solve_one("grtc-hitl", random_scene("ch3", 0), 0, 1, args)
     op = seen["operator"]
-    assert seen["planner"] == "grtc-hitl" and seen["low_level"] == "kpiece"
+    assert seen["planner"] == "grtc-hitl" and seen["low_level"] == "kpiece" and seen["try_reach_s"] == 3.0
+    mod.solve_one("rrt", random_scene("ch3", 0), 0, 1, args)
+    assert seen["planner"] == "rrt" and seen["try_reach_s"] is None          # the unguided planners ignore it
     assert op.simulated and op.accept is approachable and op.seed == mod.run_seed(0, 1)

@@ -17,7 +17,7 @@ from rtcjax.search import grtc, rrt
 from rtcjax.search import problem as P
 from rtcjax.search.space import Propagator, full_state, search_model
 
-from .test_search import OPEN, box, cyl, scene
+from .test_search import OPEN, WALLED, box, cyl, scene
 
 SMALL = grtc.GRTCConfig(t_overall=60.0, t_pushing=30.0, reach=rrt.RRTConfig(batch=16, m=4, capacity=512, goal_bias=0.1),
                         push=rrt.RRTConfig(batch=16, m=4, capacity=512, goal_bias=0.5))
@@ -69,6 +69,21 @@ def test_invalid_actions_are_refused_and_the_reach_follows():
     assert out.guidance_time_s == pytest.approx(1.5)
     assert out.success and out.failure is None, out.log
     assert len(out.robot_poses) == len(out.controls) + 1 and out.execution_time_s == len(out.controls) * 1.0
+
+
+def test_try_reach_asks_only_when_the_reach_alone_fails():
+    # open shelf: the reach alone succeeds, nobody is asked (an empty script would raise if asked)
+    cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "try_reach_s": 30.0})
+    src = Scripted([])
+    out = grtc.solve_grtc(OPEN, src, cfg, jax.random.key(0))
+    assert out.success and out.actions == 0 and out.searches == 1 and out.guidance_time_s == 0.0, out.log
+    assert out.log[0].startswith("try-reach: solved")
+    # goal walled off: the try fails within its budget, then GRTC asks once and plans the reach it names
+    cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "t_overall": 3.0, "try_reach_s": 1.0})
+    src = Scripted([HighLevelAction("goal")])
+    out = grtc.solve_grtc(WALLED, src, cfg, jax.random.key(0))
+    assert not out.success and src.seen == [None] and out.actions == 1 and out.searches == 2, out.log
+    assert out.log[0].startswith("try-reach: failed") and out.log[2].startswith("reach: failed")
 
 
 def test_a_push_plan_moves_the_named_object_into_its_region():
