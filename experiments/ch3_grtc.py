@@ -122,9 +122,9 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         "",
         "## Overall",
         "",
-        "| planner | runs | success | planning s (mean ± 95 % CI) | guidance s (mean) | execution s (mean, simulated) "
-        "| propagations (mean) | thesis success | thesis planning time |",
-        "|---|---:|---:|---:|---:|---:|---:|---|---|",
+        "| planner | runs | success | planning s (mean ± 95 % CI) | planning s, solved runs (median) | guidance s (mean) "
+        "| execution s (mean, simulated) | propagations (mean) | thesis success | thesis planning time |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|---|",
     ]
     for p in planners:
         rs = [r for r in rows if r["planner"] == p]
@@ -133,13 +133,16 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         n, ok = len(rs), sum(r["success"] in (True, "True") for r in rs)
         pt = [_f(r, "planning_time_s") + _f(r, "guidance_time_s") for r in rs]
         ci = ci95(pt)
+        solved = [t for t, r in zip(pt, rs) if r["success"] in (True, "True")]
         out.append(f"| {p} | {n} | {ok}/{n} = {100 * ok / n:.0f} % | {statistics.mean(pt):.1f}"
                    f"{'' if np.isnan(ci) else f' ± {ci:.1f}'} "
+                   f"| {f'{statistics.median(solved):.1f}' if solved else '–'} "
                    f"| {statistics.mean(_f(r, 'guidance_time_s') for r in rs):.1f} "
                    f"| {statistics.mean(_f(r, 'execution_time_s') for r in rs):.1f} "
                    f"| {statistics.mean(_f(r, 'propagations') for r in rs):.0f} "
                    f"| {THESIS_SUCCESS.get(p, '–')} | {THESIS_TIME.get(p, '–')} |")
-    out += ["", "Planning s = planning wall time + guidance time (what T_overall counts).", "",
+    out += ["", "Planning s = planning wall time + guidance time (what T_overall counts); the mean is over all runs "
+            "(a failed run counts the time it took to fail), the median over the solved ones.", "",
             "## Per scene (Fig. 3.6): success / mean planning s (of which guidance)", "",
             "| scene | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
     for s in scenes:

@@ -50,6 +50,11 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     assert int(hitl["actions"]) >= 1 and float(hitl["guidance_time_s"]) > 0.0
     md = (tmp_path / "t.md").read_text()
     assert "simulated" in md and "72 %" in md and "Reduced run" in md and "test size" in md
+    overall = md.split("## Overall")[1].split("## Per scene")[0]
+    for r in rows:                                  # one run each: its time is the mean; the median counts it if solved
+        t = float(r["planning_time_s"]) + float(r["guidance_time_s"])
+        cells = [c.strip() for c in next(l for l in overall.splitlines() if l.startswith(f"| {r['planner']} |")).split("|")]
+        assert cells[4] == f"{t:.1f}" and cells[5] == (f"{t:.1f}" if r["success"] == "True" else "–")
     goal = md.split("## Goal (issue 13)")[1]       # the issue's goal, judged for each planner that ran
     for p, thesis, rate_needed, tenth_s in (("rrt", "vs 11 %", 0.11, 15.0), ("grtc-hitl", "vs 72 %", 0.72, 10.0)):
         row = next(line for line in goal.splitlines() if line.startswith(f"| {p} |"))
