@@ -8,7 +8,9 @@ state reached, the push of the object into its target region (tolerance 0.1 m, `
 ``t_overall``, execute it. A failed plan (or an action the scene refuses, `validate_action`)
 goes back for the next action. Beyond the thesis, ``GRTCConfig.try_reach_s`` > 0 first plans the
 reach alone for that long whenever the state is new (at the start, after each executed push) and
-asks for an action only when that fails: guidance is spent only where the planner needs it.
+asks for an action only when that fails: guidance is spent only where the planner needs it; in that
+mode a reach the source names that ends unsolved before ``t_overall`` (a full tree) is a failed
+action too, and GRTC asks again.
 
 Action sources: the straight-line heuristic (`HeuristicSource`, GRTC-Heuristic) and an
 `Operator` (`OperatorSource`, GRTC-HITL: a `SimulatedOperator` or a person), asked with the
@@ -175,8 +177,10 @@ class GRTCConfig:
     max_actions: int = 1000            # proposed actions before giving up
     force_limit: float | None = None   # N: also invalid, any object contact force above this (ch. 4's limit; None: off)
     try_reach_s: float = 0.0           # s: before each action (at the start and after each executed push) first
-                                       # plan the reach for this long and ask only if it fails (0: the thesis's
-                                       # Algorithm 1, which asks first)
+                                       # plan the reach for this long and ask only if it fails; then a reach the
+                                       # source names that ends unsolved early (a full tree) also goes back for
+                                       # the next action (0: the thesis's Algorithm 1: ask first, that reach ends
+                                       # the run)
 
 
 def scaled(cfg: GRTCConfig, batch: int) -> GRTCConfig:
@@ -300,14 +304,18 @@ class Runner:
         g = P.ReachGoal(int(bm.goal_slot[0]))
         return bool(g.satisfied(bm.robot_pose(self.x)[None], bm.object_poses(self.x)[None])[0])
 
-    def reach(self) -> Outcome:
-        """Plan the reach until the overall limit, execute it, judge it in the World."""
+    def reach(self, retry: bool = False) -> Outcome | None:
+        """Plan the reach until the overall limit, execute it, judge it in the World. ``retry``: a search
+        that ended unsolved before the limit (a full tree) returns None (the caller asks again) instead of
+        failing the run."""
         o = self.out
         if self.left() <= 0:
             o.failure = "timeout"
             return o
         res = self.plan(P.reach_problem(self.prop, self.x), self.left(), "reach")
         if not res.solved:
+            if retry and res.failure != "time" and self.left() > 0:
+                return None
             o.failure = "timeout" if res.failure == "time" else "optimisation"
             return o
         if not self.execute(res.controls):
@@ -393,7 +401,13 @@ def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | Non
             continue
         if act.is_reach(snap):
             run.note(f"action {o.actions}: reach the goal")
-            return run.reach()
+            done = run.reach(retry=cfg.try_reach_s > 0)
+            if done is not None:
+                return done
+            o.failed_actions += 1
+            message = "could not plan the reach to the goal (the search tree filled)"
+            tell(act, f"failed: {message}")
+            continue
         i = snap.names.index(act.object)
         obj = snap.objects[i]
         slot = int(bm.slots[0][i])

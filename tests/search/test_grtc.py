@@ -86,6 +86,21 @@ def test_try_reach_asks_only_when_the_reach_alone_fails():
     assert out.log[0].startswith("try-reach: failed") and out.log[2].startswith("reach: failed")
 
 
+def test_with_try_reach_a_full_reach_tree_asks_again_and_without_it_ends_the_run():
+    # the goal is walled off and the reach trees are tiny, so every reach ends early with a full tree
+    tiny = grtc.GRTCConfig(**{**SMALL.__dict__, "t_overall": 30.0, "max_actions": 3,
+                              "reach": rrt.RRTConfig(batch=16, m=4, capacity=64, goal_bias=0.1)})
+    out = grtc.solve_grtc(WALLED, Scripted([HighLevelAction("goal")]), tiny, jax.random.key(0))
+    assert out.failure == "optimisation" and out.actions == 1 and out.searches == 1, out.log   # thesis: the run ends
+    src = Scripted([HighLevelAction("goal")] * 3)
+    cfg = grtc.GRTCConfig(**{**tiny.__dict__, "try_reach_s": 5.0})
+    out = grtc.solve_grtc(WALLED, src, cfg, jax.random.key(0))
+    assert not out.success and out.actions == 3 and out.failed_actions == 3 and out.searches == 4, out.log
+    assert src.seen[0] is None and all("could not plan the reach" in m for m in src.seen[1:])
+    assert src.outcomes == ["failed: could not plan the reach to the goal (the search tree filled)"] * 3
+    assert out.planning_time_s < 30.0                    # it stopped at max_actions, not at T_overall
+
+
 def test_a_push_plan_moves_the_named_object_into_its_region():
     sc = scene([cyl("goal", 1.72, 0.20), cyl("o1", 1.40, -0.05), box("b", 1.70, -0.20, (0.04, 0.07, 0.05), 10.0)])
     bm = search_model(sc)
