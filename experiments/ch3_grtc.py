@@ -39,7 +39,6 @@ FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "pla
           "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
           "t_overall", "t_pushing", "backend", "low_level", "try_reach_s"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
-GUIDED = ("grtc-heuristic", "grtc-hitl", "namo")   # the planners --try-reach changes
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
 THESIS_SUCCESS = {p: f"{100 * r:.0f} %" + (" (every 10-object scene)" if p == "namo" else "") for p, r in THESIS_RATE.items()}
@@ -59,6 +58,7 @@ def run_seed(scene: int, run: int) -> int:
 def solve_one(planner: str, scene, scene_id: int, run: int, args):
     """One run through the `rtc solve` driver (`rtcjax.fleet.search_solve.solve_search`): a `SearchSolveResult`."""
     from rtcjax.fleet.search_solve import solve_search
+    from rtcjax.search import GUIDED_PLANNERS
     from rtcjax.search.grtc import GRTCConfig
 
     seed = run_seed(scene_id, run)
@@ -69,12 +69,14 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
         op = simulated_operator(seed, backend=args.backend)
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
-                        low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED else None)
+                        low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED_PLANNERS else None)
 
 
 def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict:
+    from rtcjax.search import GUIDED_PLANNERS
+
     return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend,
-            "low_level": args.low_level, "try_reach_s": args.try_reach if planner in GUIDED else 0.0,
+            "low_level": args.low_level, "try_reach_s": args.try_reach if planner in GUIDED_PLANNERS else 0.0,
             "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
@@ -274,19 +276,20 @@ def main(argv=None) -> int:
     from rtcjax.scene.random import random_scene
     from rtcjax.sweep.results import Sweep, hardware_line, read_rows, write_summary
 
-    from rtcjax.search import SEARCH_PLANNERS
+    from rtcjax.search import GUIDED_PLANNERS, SEARCH_PLANNERS
 
     missing = [p for p in planners if p not in SEARCH_PLANNERS]
     todo = [p for p in planners if p not in missing]
     path = args.out / f"{args.name}.csv"
     added = {"low_level": "rrt", "try_reach_s": "0.0"}   # a CSV from before --low-level / --try-reach: RRT, ask first
     if path.exists():   # a resumed sweep must keep its settings
-        r0 = next(iter(read_rows(path, added)), None)
+        old = read_rows(path, added)
+        r0 = old[0] if old else None
         if r0 is not None and (r0.get("t_overall") is None or float(r0["t_overall"]) != args.t_overall
                                or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend
                                or r0["low_level"] != args.low_level
                                or any(float(r["try_reach_s"]) != args.try_reach
-                                      for r in read_rows(path, added) if r["planner"] in GUIDED)):
+                                      for r in old if r["planner"] in GUIDED_PLANNERS)):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
                        f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}, "
                        f"try-reach of its guided runs not {args.try_reach:g} s); "

@@ -93,7 +93,7 @@ def solve_cmd(
     from ..optim.costs import CostConfig
     from ..optim.planners import load
     from ..optim.trajopt import OptConfig
-    from ..search import SEARCH_PLANNERS
+    from ..search import GUIDED_PLANNERS, SEARCH_PLANNERS
 
     if planner not in PLANNERS and planner not in SEARCH_PLANNERS:
         _fail(f"unknown planner {planner!r}; choose one of {', '.join((*PLANNERS, *SEARCH_PLANNERS))}")
@@ -141,8 +141,8 @@ def solve_cmd(
         _fail(f"--batch must be a positive number of nodes for a tree-search planner, got {batch} for {planner}")
     if not (try_reach >= 0 and try_reach < float("inf")):
         _fail(f"--try-reach must be a non-negative number of seconds, got {try_reach}")
-    if try_reach > 0 and planner not in ("grtc-heuristic", "grtc-hitl", "namo"):
-        _fail(f"--try-reach is for the guided planners (grtc-heuristic, grtc-hitl, namo), not {planner}")
+    if try_reach > 0 and planner not in GUIDED_PLANNERS:
+        _fail(f"--try-reach is for the guided planners ({', '.join(GUIDED_PLANNERS)}), not {planner}")
     if force_limit is not None and planner not in SEARCH_PLANNERS:
         _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
     mm = parse_mismatch(mismatch)

@@ -16,7 +16,7 @@ import jax
 import numpy as np
 
 from ..scene.spec import Scene
-from ..search import SEARCH_PLANNERS
+from ..search import GUIDED_PLANNERS, SEARCH_PLANNERS
 from ..search import grtc as G
 from .solve import SolveResult, order_id
 
@@ -80,7 +80,7 @@ def search_result(out: G.Outcome, planner: str, cfg: G.GRTCConfig, backend: str,
         tree_nodes=out.tree_nodes, propagations=out.propagations, searches=out.searches,
         successful_actions=out.successful_actions, guidance_time_s=out.guidance_time_s, low_level=cfg.planner,
         control_duration_s=float(out.control_duration_s), force_limit=force_limit,
-        try_reach_s=cfg.try_reach_s if planner in ("grtc-heuristic", "grtc-hitl", "namo") else 0.0,
+        try_reach_s=cfg.try_reach_s if planner in GUIDED_PLANNERS else 0.0,
     )
 
 
