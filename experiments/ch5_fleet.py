@@ -14,6 +14,9 @@ after every run (a killed sweep continues where it stopped).
   python experiments/ch5_fleet.py --predictor results/ch5_predictor/ckpt [--sizes 1,5,10,20] [--orders 40]
       [--big 100:1,100:10] [--big-orders 100] [--time-limit 30] [--planning-clock 0.2] [--seed 500]
 
+``--plan-while-queued`` (beyond the thesis): a robot whose request waits for the busy operator plans on and
+withdraws the request if it solves first (run folders end in ``-pq``; the autonomous cell is shared).
+
 Thesis scale: --sizes 1,5,10,20,30 --orders 1500 --big 100:1,100:10,1000:1,1000:100 --big-orders 1500 --time-limit 180.
 """
 
@@ -62,12 +65,15 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
     not finished). The autonomous planner asks no one: its one-operator run serves every operator count."""
     if planner == "autonomous":
         ops = 1
+    pq = args.plan_while_queued and planner != "autonomous"
     cfg = WarehouseConfig(robots=robots, orders=orders, preset=args.preset, seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
-                          bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated)
-    folder = args.out / "warehouse" / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{args.tag}"
+                          bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated,
+                          plan_while_queued=pq)
+    folder = (args.out / "warehouse"
+              / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{'-pq' if pq else ''}{args.tag}")
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     if not done and args.only_finished:
@@ -108,7 +114,10 @@ def write(args, cells: dict) -> None:
            if args.planning_clock else "measured wall time")
         + ". **The operator is simulated** (privileged look-ahead, lognormal response time, median 2.5 s, booked in "
         f"simulated time). PGF: predictors `{args.predictor}`, bid threshold {args.bid_threshold:g}, 2 s bidding window in "
-        "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served.",
+        "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served."
+        + (" **Robots plan on while their requests queue** (`--plan-while-queued`, beyond the thesis): a request "
+           "costs its order no queue; the queued column gives, in brackets, the seconds requests queued while their "
+           "robots planned on." if args.plan_while_queued else ""),
         "",
         f"Hardware: {hardware_line()}.",
         "",
@@ -126,10 +135,12 @@ def write(args, cells: dict) -> None:
             lo, hi = wilson(s["successes"], s["orders"])
             o = s["optimisation_time_s"]
             q = statistics.fmean(e["queued_time_s"] for e in outs.values()) if outs else float("nan")
+            qp = statistics.fmean(e.get("queued_planning_s", 0.0) for e in outs.values()) if outs else float("nan")
+            qs = f"{q:.1f} ({qp:.1f})" if args.plan_while_queued else f"{q:.1f}"
             lines.append(
                 f"| {r} | {h} | {label(p)} | {s['successes']}/{s['orders']} ({100 * lo:.0f}–{100 * hi:.0f} %) "
                 f"| {o['mean']:.1f} ± {o['ci95']:.1f} | {s['mean_total_time_s']:.1f} | {s['human_time_per_order_s']['mean']:.1f} "
-                f"| {q:.1f} | {s['requests']} | {s.get('bids', s['requests'])} | {s['request_iteration_mean']:.1f} "
+                f"| {qs} | {s['requests']} | {s.get('bids', s['requests'])} | {s['request_iteration_mean']:.1f} "
                 f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK.get(p[:3] if p.startswith('pgf') else p, '—')} "
                 f"| {s['wall_s_last_part']:.0f} |")
     lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL)", "",
@@ -223,6 +234,8 @@ def main() -> None:
     ap.add_argument("--preset", default="ch5", help="scene preset of the orders (rtcjax.scene.random.PRESETS); the "
                     "predictor must have been trained on it")
     ap.add_argument("--name", default="ch5_fleet")
+    ap.add_argument("--plan-while-queued", action="store_true", help="robots plan on while their requests queue "
+                    "(beyond the thesis; run folders end in -pq)")
     args = ap.parse_args()
     cells = {}
     plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]

@@ -35,6 +35,9 @@ def warehouse_cmd(
     sample_help: float = typer.Option(0.1, help="or-hitl-sampled: probability of asking at each iteration"),
     gate_minima: bool = typer.Option(False, "--gate-minima", help="pgf: at a local minimum bid only when the predicted gain "
                                      "exceeds --bid-threshold too; otherwise restart as autonomous (beyond the thesis)"),
+    plan_while_queued: bool = typer.Option(False, "--plan-while-queued", help="a robot whose request waits for a busy "
+                                           "operator plans on (as autonomous) and withdraws it if it finds a plan first "
+                                           "(simulated operators; beyond the thesis)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -59,7 +62,7 @@ def warehouse_cmd(
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices,
                               planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
-                              sample_help=sample_help, gate_minima=gate_minima)
+                              sample_help=sample_help, gate_minima=gate_minima, plan_while_queued=plan_while_queued)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

@@ -56,6 +56,12 @@ class Bidding:
         self.windows.append(w)
         return w
 
+    def withdraw(self, robot: int) -> None:
+        """Drop ``robot``'s bid (it no longer needs help); a window left without bids is dropped too."""
+        for w in list(self.windows):
+            if w.bids.pop(robot, None) is not None and not w.bids:
+                self.windows.remove(w)
+
     def due(self, horizon_s: float, alone: bool = False) -> list[Outcome]:
         """Close every window whose close is at or before ``horizon_s`` (the earliest time a robot outside the
         windows could still bid; +inf when none can), earliest close first.

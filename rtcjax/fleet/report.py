@@ -141,7 +141,8 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
          f"**The operator{'s are' if cfg.operators > 1 else ' is'} simulated** ({cfg.operators}, allocator `{cfg.allocator}`); "
          f"no person took part. Seed")
         + f" {cfg.seed}, time limit {cfg.time_limit:g} s per order, world noise {cfg.world_noise:g} m/s, "
-        f"world `{cfg.world}`, backend `{cfg.backend}`.",
+        f"world `{cfg.world}`, backend `{cfg.backend}`"
+        + (", robots plan on while their requests queue (`--plan-while-queued`)." if cfg.plan_while_queued else "."),
         "",
         "Time: planning is measured wall time (each batched iteration charged to every robot in it); human response, "
         "queueing and execution are simulated.",
@@ -156,6 +157,8 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         f"| human time per order, s (mean ± 95 % CI) | {_f(s['human_time_per_order_s']['mean'])} ± {_f(s['human_time_per_order_s']['ci95'])} |",
         f"| total time per order, s (mean ± 95 % CI) | {_f(s['total_time_s']['mean'])} ± {_f(s['total_time_s']['ci95'])} |",
         f"| robots' time queued for an operator, s (sum) | {_f(s['queued_time_s'])} |",
+        *([f"| requests queued while their robots planned on, s (sum; withdrawn requests) | "
+           f"{_f(s.get('queued_planning_s', 0.0))} ({s.get('withdrawn', 0)}) |"] if cfg.plan_while_queued else []),
         f"| requests for help (mean iteration) | {s['requests']} ({_f(s['request_iteration_mean'], 1)}) |",
         f"| operator utilisation | {_f(100 * s['operator_utilisation'], 1)} % |",
         f"| orders per simulated hour | {_f(s['orders_per_sim_hour'], 1)} |",

@@ -67,6 +67,7 @@ class SolveResult:
     world_noise: float
     human_time_s: float = 0.0          # simulated for a simulated operator, measured for a person
     queued_time_s: float = 0.0         # waiting for a free operator (simulated; warehouse runs with several robots)
+    queued_planning_s: float = 0.0     # plan_while_queued: requests queued while the robot planned on (in planning_time_s)
     human_inputs: int = 0
     failed_inputs: int = 0             # rejected or failed actions
     first_help_iteration: int | None = None
@@ -244,6 +245,23 @@ class OperatorPool:
         """Book the request; returns its queueing time (s)."""
         return self.serve_within(t, d, robot)[0]
 
+    def claim(self, t: float) -> int | None:
+        """The operator free soonest at or before simulated time ``t`` (None: all busy then), held busy until
+        `release` books the help it gave (plan_while_queued: the robot's request is taken at ``t``)."""
+        free = [h for h in range(len(self.free)) if self.free[h] <= t]
+        if not free:
+            return None
+        h = min(free, key=lambda i: (self.free[i], i))
+        self.free[h] = math.inf
+        return h
+
+    def release(self, h: int, start: float, d: float, robot: int) -> None:
+        """Operator ``h`` (`claim`) helped ``robot`` from ``start`` for ``d`` s (simulated)."""
+        self.free[h] = start + d
+        self.busy.append((h, start, start + d, robot))
+        if self.on_book is not None:
+            self.on_book(h, start, start + d, robot)
+
     def serve_within(self, t: float, d: float, robot: int, left: float = math.inf) -> tuple[float, float]:
         """Book a request whose robot has ``left`` s of its time limit from ``t``: (queued s, helped s).
 
@@ -287,6 +305,11 @@ class FleetRun:
     ``base_s[r]``: where robot r's current order starts on its simulated timeline;
     ``on_progress(robot id, iteration, best total cost, order s so far, order id)`` hears every planner iteration
     (a console's rows).
+
+    With ``cfg.plan_while_queued`` a request (a PGF bid: once it wins its window) joins ``queue`` while its
+    robot plans on; each fleet step the allocator's first request whose robot's simulated time has reached
+    a free operator of ``pool`` is served (`rtcjax.optim.step.serve`); without a pool of simulated operators
+    (the heuristic, one robot alone) requests are served at once.
     """
 
     def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
@@ -298,6 +321,9 @@ class FleetRun:
         scenes = list(scenes)
         if cfg.policy.answerer == "operator" and operator is None:
             raise ValueError(f"planner {cfg.planner} needs an operator")
+        if cfg.plan_while_queued and cfg.policy.answerer == "operator" and not operator.simulated:
+            raise ValueError("plan_while_queued: requests are queued in simulated time, for simulated operators only "
+                             "(a person's requests wait at the console)")
         self.cfg, self.seed, self.log, self.clock = cfg, seed, log, clock
         self.world_noise, self.world_real, self.mismatch = world_noise, world_real, mismatch
         self.backend = default_backend() if backend == "auto" else backend
@@ -310,6 +336,8 @@ class FleetRun:
         # PGF: bids go to windows in simulated time (rtcjax.fleet.bidding); the winner's wait for its window
         self.bids = Bidding(cfg.bid_window) if cfg.policy.ask == "gain" else None
         self.window_wait: dict[int, float] = {}
+        self.queue: dict[int, S.Ask] = {}               # plan_while_queued: requests whose robots plan on
+        self._served: dict[int, tuple[int, float]] = {}  # ... taken by operator h at simulated time t: (h, t)
         self._asks: dict[int, S.Ask] = {}
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain, devices)
         self.worlds = [self._world(r) for r in range(R)]
@@ -324,6 +352,7 @@ class FleetRun:
         self.base_s = np.zeros(R)
         self.asked_at: dict[int, float] = {}
         self.asked_gain: dict[int, float] = {}
+        self.asked_iteration: dict[int, int] = {}
         # more hooks: on_answer(robot, action, human_s, queued_s, inputs, failed), on_phase(robot, phase, t_s),
         # after_step() (the event log syncs there), on_window(outcome) (PGF: a bidding window closed)
         self.on_answer = self.on_phase = self.after_step = self.on_window = None
@@ -388,11 +417,18 @@ class FleetRun:
                 r = e.robot
                 self.asked_at[r] = self.now_s(r)
                 self.asked_gain[r] = e.gain
+                self.asked_iteration[r] = e.iteration
                 if self.bids is not None:
                     self.bids.bid(r, self.asked_at[r], e.gain)
                     self._asks[r] = e
+                elif self.cfg.plan_while_queued:
+                    self.queue[r] = e
                 else:
                     self._submit(e)
+            elif isinstance(e, S.Withdraw):
+                self.queue.pop(e.robot, None)
+                if self._asks.pop(e.robot, None) is not None:
+                    self.bids.withdraw(e.robot)
             elif isinstance(e, S.Report):
                 self.desk.report(e.robot, e.action, e.outcome)
             elif isinstance(e, S.Iterated) and self.log:
@@ -418,21 +454,48 @@ class FleetRun:
         """PGF: close the bidding windows no robot can still join; the winner asks, the others plan on."""
         if self.bids is None or not self.bids.windows:
             return
-        rb, inside = self.fs.robots, self.bids.bidding()
-        could = [r for r in np.nonzero(S.active(self.fs) & (rb.phase != Phase.WAITING))[0] if r not in inside]
+        rb, inside, queued = self.fs.robots, self.bids.bidding(), self.cfg.plan_while_queued
+        could = [r for r in np.nonzero(S.active(self.fs) & (rb.phase != Phase.WAITING) & ~rb.asking)[0] if r not in inside]
         alone = not (S.active(self.fs) & ~np.isin(np.arange(len(rb.phase)), list(inside))).any()
         for w in self.bids.due(min((self.now_s(r) for r in could), default=float("inf")), alone):
             if self.on_window is not None:
                 self.on_window(w)
-            for r in w.losers:
+            for r in w.losers:   # plan_while_queued: they planned on all along, the wait costs nothing
                 self._asks.pop(r)
-                self.fs, eff = S.refuse(self.fleet, self.fs, r, w.waits[r])
+                self.fs, eff = S.refuse(self.fleet, self.fs, r, 0.0 if queued else w.waits[r])
                 self._handle(eff)
-            self.window_wait[w.winner] = w.waits[w.winner]
             ask = self._asks.pop(w.winner)
             self.fs, eff, message = S.concede_push(self.fleet, self.fs, w.winner)
             self._handle(eff)
-            self._submit(replace(ask, message=message) if message else ask, w.waits[w.winner])
+            ask = replace(ask, message=message) if message else ask
+            if queued:
+                self.queue[w.winner] = ask
+            else:
+                self.window_wait[w.winner] = w.waits[w.winner]
+                self._submit(ask, w.waits[w.winner])
+
+    def _serve_queue(self) -> None:
+        """plan_while_queued: hand queued requests to operators free by their robots' simulated time, in the
+        allocator's order (see the class docstring)."""
+        simulated = self.pool is not None and self.desk.source == "simulated"
+        while self.queue:
+            free = min(self.pool.free) if simulated else -math.inf
+            if free == math.inf:   # every operator is with a robot whose answer has not come yet
+                return
+            # the next free operator takes the allocator's first request made before it is free (else the first
+            # of all), once that robot's timeline has reached it; the others queue on behind
+            before = [q for q in self.queue if self.asked_at.get(q, 0.0) <= free] or list(self.queue)
+            r = self.allocator([(q, self.asked_at.get(q, 0.0), self.asked_gain.get(q, 0.0)) for q in before])[0]
+            if self.now_s(r) < free or self._left(r) <= 0:   # not there yet; or out of time (it fails next step)
+                return
+            self.queue.pop(r)
+            t = self.now_s(r)
+            if simulated:
+                self._served[r] = (self.pool.claim(t), t)
+            self.fs, eff, ask = S.serve(self.fleet, self.fs, r, t - self.asked_at.get(r, t))
+            self._handle(eff)
+            self.asked_at[r] = t   # the operator's answer is booked from here
+            self._submit(ask)
 
     def _answers(self, block_s: float) -> None:
         got = self.desk.poll(block_s)
@@ -443,7 +506,15 @@ class FleetRun:
         for r in order:
             _, action, human_s, inputs, failed = by_robot[r]
             queued = self.window_wait.pop(r, 0.0)   # PGF: the wait for the bidding window to close
-            if self.desk.source == "simulated":   # simulated time: the order's limit caps the wait and the help
+            if r in self._served:   # plan_while_queued: its operator took it at t and is booked for the help given
+                h, t = self._served.pop(r)
+                left = self._left(r)
+                helped = min(human_s, max(left, 0.0))
+                self.pool.release(h, t, helped, r)
+                if helped >= left:
+                    action = None
+                human_s = helped
+            elif self.desk.source == "simulated":   # simulated time: the order's limit caps the wait and the help
                 left = self._left(r, queued)
                 if self.pool is not None:
                     q, helped = self.pool.serve_within(self.asked_at.get(r, 0.0) + queued, human_s, r, left)
@@ -503,6 +574,7 @@ class FleetRun:
                 self.fs, eff = S.observe(self.fleet, self.fs, reports)
                 self._handle(eff)
                 self._close_windows()
+                self._serve_queue()
                 busy = np.isin(self.fs.robots.phase, (Phase.PLANNING, Phase.EXECUTING, Phase.BACKING_OFF)).any()
                 self._answers(0.0 if busy else 0.05)
                 self._notify()
@@ -582,6 +654,7 @@ def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed
         world_noise=world_noise,
         human_time_s=float(rb.human_s[r]),
         queued_time_s=float(rb.queued_s[r]),
+        queued_planning_s=float(rb.queued_planning_s[r]),
         human_inputs=int(rb.inputs[r]),
         failed_inputs=int(rb.failed_inputs[r]),
         first_help_iteration=None if rb.first_help[r] < 0 else int(rb.first_help[r]),

@@ -29,6 +29,8 @@ object a line, appended and fsynced after every step; fields ``v`` (schema),
 * ``request`` robot, order, reason, iteration, t_s (the robot's simulated time);
 * ``answer`` robot, order, human_s, queued_s, t_s (when it arrived), action (or
   null), inputs, failed;
+* ``withdrawn`` robot, order, iteration (of the request), reason ("solved": a feasible plan came first,
+  "finished": the order ended), t_s: with ``plan_while_queued``, a request that no operator took;
 * ``granted`` / ``refused`` (PGF) robot, order, iteration, waited_s, close_s: a
   bidding window closed; the highest bid (``granted``, with ``bidders``) asks the
   operator, the others plan on (a refused bid is a ``request`` never answered);
@@ -93,6 +95,7 @@ class WarehouseConfig:
     bid_window: float = 2.0           # pgf: s a bidding window stays open (simulated time)
     sample_help: float = 0.1          # or-hitl-sampled: probability of asking at each iteration
     gate_minima: bool = False         # pgf: a local minimum bids only above bid_threshold too, else restarts
+    plan_while_queued: bool = False   # a robot whose request queues plans on until an operator takes it
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -105,6 +108,8 @@ class WarehouseConfig:
             raise WarehouseError(f"unknown allocator {self.allocator!r}; choose one of {', '.join(ALLOCATORS)}")
         if self.operator not in ("simulated", "console"):
             raise WarehouseError(f"unknown operator {self.operator!r}; choose simulated or console (a person)")
+        if self.operator == "console" and self.plan_while_queued:
+            raise WarehouseError("--plan-while-queued: requests are queued in simulated time, for simulated operators only")
         if self.operator == "console" and self.operators != 1:
             raise WarehouseError("--operator console: one person at the console (--operators 1)")
         if self.robots < 1:
@@ -364,7 +369,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
         planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
                                      "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
-                                     "sample_help": cfg.sample_help, "gate_minima": cfg.gate_minima, **settings})
+                                     "sample_help": cfg.sample_help, "gate_minima": cfg.gate_minima,
+                                     "plan_while_queued": cfg.plan_while_queued, **settings})
         allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None
@@ -403,6 +409,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                            planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), task=e.task, **e.breakdown)
             elif isinstance(e, S.Ask):
                 elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
+            elif isinstance(e, S.Withdraw):
+                elog.write("withdrawn", robot=r, order=o, iteration=run_.asked_iteration.get(r), reason=e.reason,
+                           t_s=run_.now_s(r))
             elif isinstance(e, S.Execute):
                 elog.write("knot", robot=r, order=o, t_s=run_.now_s(r), control=np.asarray(e.control, float).round(6).tolist())
 
@@ -487,7 +496,8 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
     human = sum(e["human_time_s"] for e in outs)
     bids = [e for e in events if e["type"] == "request"]
     refused = {(e["order"], e["iteration"]) for e in events if e["type"] == "refused"}
-    reqs = [e for e in bids if (e["order"], e["iteration"]) not in refused]   # requests that reached an operator
+    withdrawn = {(e["order"], e["iteration"]) for e in events if e["type"] == "withdrawn"}
+    reqs = [e for e in bids if (e["order"], e["iteration"]) not in refused | withdrawn]   # requests that reached an operator
     booked = [e for e in events if e["type"] == "operator"]
     makespan = max((e["end_s"] for e in outs), default=0.0)
     busy = sum(e["end_s"] - e["start_s"] for e in booked)
@@ -508,6 +518,8 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
         "human_time_s": human,
         "human_time_per_order_s": stats("human_time_s"),
         "queued_time_s": sum(e.get("queued_time_s", 0.0) for e in outs),
+        "queued_planning_s": sum(e.get("queued_planning_s", 0.0) for e in outs),
+        "withdrawn": len(withdrawn),
         "mean_total_time_s": stats("total_time_s")["mean"],
         "total_time_s": stats("total_time_s"),
         "makespan_s": makespan,

@@ -29,6 +29,13 @@ CLI, experiments, tests, the fleet) builds planners with `load`.
                          local minimum only when its gain exceeds the threshold too, and
                          otherwise restarts as ``autonomous`` does: the predictor also
                          decides when help is *not* worth the operator's time.
+
+Beyond the thesis's protocol, ``plan_while_queued`` (any planner that asks):
+a robot whose request waits for a busy operator (or in a PGF bidding window)
+keeps optimising as ``autonomous`` does, restarts included, and withdraws its
+request when it finds a feasible plan first; the operator's answer, once
+taken, is the only time it stands still. The queue then costs an order
+nothing but the help it may come too late to give.
 """
 
 from __future__ import annotations
@@ -71,6 +78,8 @@ class PlannerConfig:
     bid_window: float = 2.0            # PGF: s (simulated) a bidding window stays open after its first bid (thesis: 2 s)
     sample_help: float = 0.1           # or-hitl-sampled: probability of asking at each iteration
     gate_minima: bool = False          # pgf: at a local minimum (goal task) bid only above bid_threshold, else restart
+    plan_while_queued: bool = False    # a robot that asked plans on (as autonomous, restarts too) until an operator
+                                       # takes its request; a feasible plan found meanwhile withdraws the request
 
     def __post_init__(self):
         if self.planner not in PLANNERS:

@@ -16,6 +16,10 @@ them:
 * `observe` — feed the outcome of executed knots (`World.step` reports).
 * `answer` — feed an operator's (or the heuristic's) high-level action;
   `refuse` — a PGF bid lost its window: the robot plans on.
+* With ``PlannerConfig.plan_while_queued`` a robot that asks stays in
+  `Phase.PLANNING` (``Robots.asking``) and plans on, restarts included, until
+  the edge hands its request to an operator (`serve`: then it waits for the
+  answer); a feasible plan found first withdraws the request (`Withdraw`).
 
 Robots executing, waiting, backing off, done or failed never block the
 others. Time: each batched call's measured wall time is charged to every
@@ -79,6 +83,15 @@ class Ask:
 
 
 @dataclass(frozen=True)
+class Withdraw:
+    """Robot ``robot`` no longer needs the help it asked for (plan_while_queued: it found a feasible plan, or its
+    order ended, before an operator took the request): drop its queued request or bid."""
+
+    robot: int
+    reason: str    # "solved" | "finished"
+
+
+@dataclass(frozen=True)
 class Report:
     """Tell whoever gave ``action`` what became of it ("done", "failed: …")."""
 
@@ -121,7 +134,10 @@ class Robots(NamedTuple):
     spent: iterations of this episode; phase_iters: iterations since the task
     last changed; minima: local minima in a row; knots: knots executed;
     planning_s (wall), exec_s (simulated), human_s (the answers' response times),
-    queued_s (waiting for a free operator, simulated); since_help_s: planning
+    queued_s (waiting for a free operator, simulated); queued_planning_s: time a
+    request queued while its robot planned on (plan_while_queued; inside planning_s,
+    not counted twice); asking: a request of a planning robot is queued
+    (plan_while_queued); since_help_s: planning
     since the last help or success; feasible_executed: part of a plan ran;
     failure / reason: indices into `FAILURES` / `REASONS`; inputs,
     failed_inputs: human inputs given and rejected or failed;
@@ -156,6 +172,8 @@ class Robots(NamedTuple):
     first_help: np.ndarray
     history: np.ndarray     # (R, 3, 3) (reach, force, blocker) of the best trajectory at iterations i−2, i−1, i
     gain: np.ndarray        # (R,) the last predicted gain of help (PGF), 0 otherwise
+    asking: np.ndarray      # (R,) bool: plan_while_queued, a request is queued while the robot plans on
+    queued_planning_s: np.ndarray   # (R,) s its requests queued while it planned on (plan_while_queued)
 
     def copy(self) -> "Robots":
         return Robots(*(a.copy() for a in self))
@@ -229,7 +247,7 @@ def init(fleet: Fleet, x0, order_ids, seed: int) -> FleetState:
         planning_s=zf.copy(), exec_s=zf.copy(), human_s=zf.copy(), queued_s=zf.copy(), since_help_s=zf.copy(),
         feasible_executed=np.zeros(R, bool), failure=np.zeros(R, np.int8), reason=np.zeros(R, np.int8),
         inputs=zi.copy(), failed_inputs=zi.copy(), first_help=np.full(R, -1, np.int64),
-        history=np.zeros((R, 3, 3)), gain=zf.copy(),
+        history=np.zeros((R, 3, 3)), gain=zf.copy(), asking=np.zeros(R, bool), queued_planning_s=zf.copy(),
     )
     task = C.reach_task(bm, fleet.cfg.cost)
     f32 = lambda v: jnp.full(R, v, jnp.float32)  # noqa: E731  (typed: a weak type would compile anew)
@@ -264,12 +282,20 @@ def breakdown_of(opt: OptState, r: int, terms: dict[str, np.ndarray] | None = No
     return {name: float(v[r]) for name, v in terms.items()}
 
 
+def _withdraw(rb: Robots, r: int, why: str, effects: list) -> None:
+    if rb.asking[r]:
+        rb.asking[r] = False
+        effects.append(Withdraw(int(r), why))
+
+
 def _fail(rb: Robots, r: int, why: str, effects: list) -> None:
+    _withdraw(rb, r, "finished", effects)
     rb.phase[r], rb.failure[r] = int(Phase.FAILED), FAILURES.index(why)
     effects.append(Finished(r, False, why))
 
 
 def _done(rb: Robots, r: int, effects: list) -> None:
+    _withdraw(rb, r, "finished", effects)
     rb.phase[r] = int(Phase.DONE)
     effects.append(Finished(r, True, None))
 
@@ -390,6 +416,9 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
         asks, restarts = np.zeros(R, bool), np.zeros(R, bool)
         draws = np.asarray(_draws(keys)) if pol.ask == "sampled" else None
         for r in np.nonzero(going & ~succ)[0]:
+            if rb.asking[r]:   # plan_while_queued: it asked already and plans on as autonomous does, restarts included
+                restarts[r] = rb.minima[r] >= cfg.restart_patience
+                continue
             if pol.ask == "sampled" and reaching[r] and draws[r] < cfg.sample_help and rb.phase_iters[r] >= 3:   # a row
                 asks[r], rb.reason[r] = True, REASONS.index("sampled")
             elif pol.ask in ("local-minimum", "sampled") and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
@@ -423,6 +452,7 @@ def _execute(fleet: Fleet, fs: FleetState, rb: Robots, opt, stall, keys, effects
     best = None
     for r in np.nonzero((rb.phase == Phase.PLANNING) & succ)[0]:
         best = np.asarray(opt.best) if best is None else best
+        _withdraw(rb, r, "solved", effects)
         rb.since_help_s[r] = 0.0
         if rb.spent[r] and rb.knots[r]:
             rb.replans[r] += 1
@@ -444,12 +474,16 @@ def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> Fle
     """Robot r asks for help (stuck or out of time while pushing: that push failed; a PGF bid, which may
     be refused and plan on, or a sampled request is no verdict on the push)."""
     message = fs.messages[r]
-    if fleet.policy.ask != "gain":   # PGF: only once the bid wins its window (`concede_push`)
-        message = _push_failed(fs, rb, r, effects) or message
-    rb.phase[r] = int(Phase.WAITING)
+    if fleet.policy.ask != "gain" and not fleet.cfg.plan_while_queued:   # PGF: once the bid wins its window
+        message = _push_failed(fs, rb, r, effects) or message                 # (`concede_push`); queued: at `serve`
+    if fleet.cfg.plan_while_queued:   # it plans on until `serve` (or withdraws)
+        rb.asking[r] = True
+    else:
+        rb.phase[r] = int(Phase.WAITING)
     plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
     effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r])))
-    return fs._replace(messages=_set(fs.messages, r, None))
+    # plan_while_queued: the message goes with the request when it is served (`serve`)
+    return fs._replace(messages=_set(fs.messages, r, message if fleet.cfg.plan_while_queued else None))
 
 
 def _push_failed(fs: FleetState, rb: Robots, r: int, effects: list) -> str | None:
@@ -471,6 +505,28 @@ def concede_push(fleet: Fleet, fs: FleetState, r: int) -> tuple[FleetState, list
     rb, effects = fs.robots.copy(), []
     message = _push_failed(fs, rb, r, effects)
     return fs._replace(robots=rb), effects, message
+
+
+def serve(fleet: Fleet, fs: FleetState, r: int, queued_s: float = 0.0) -> tuple[FleetState, list, Ask]:
+    """plan_while_queued: robot r's queued request reaches an operator after ``queued_s`` (simulated, planned on
+    meanwhile); it stops planning and waits for the answer.
+
+    Returns the state, the effects (a `Report` when the push it asked about failed: the verdict waits until
+    here, since the robot planned that push on; PGF's comes at its window, `concede_push`) and the request
+    as the operator sees it now (the robot's current best plan and iteration).
+    """
+    rb, effects = fs.robots.copy(), []
+    if not (rb.asking[r] and rb.phase[r] == Phase.PLANNING):
+        raise ValueError(f"robot {r} has no queued request")
+    message = fs.messages[r]
+    if fleet.policy.ask != "gain":
+        message = _push_failed(fs, rb, r, effects) or message
+    rb.asking[r] = False
+    rb.phase[r] = int(Phase.WAITING)
+    rb.queued_planning_s[r] += queued_s
+    plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
+    ask = Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r]))
+    return fs._replace(robots=rb, messages=_set(fs.messages, r, None)), effects, ask
 
 
 def observe(fleet: Fleet, fs: FleetState, reports: dict) -> tuple[FleetState, list]:
@@ -540,9 +596,11 @@ def answer(fleet: Fleet, fs: FleetState, r: int, action, human_s: float = 0.0, i
 
 
 def refuse(fleet: Fleet, fs: FleetState, r: int, waited_s: float = 0.0) -> tuple[FleetState, list]:
-    """Robot r's bid lost its window (PGF): it waited ``waited_s`` (simulated) and plans on where it was."""
+    """Robot r's bid lost its window (PGF): it waited ``waited_s`` (simulated) and plans on where it was
+    (plan_while_queued: it planned on all along, and ``waited_s`` is 0)."""
     rb = fs.robots.copy()
     rb.queued_s[r] += waited_s
+    rb.asking[r] = False
     if rb.phase[r] == Phase.WAITING:
         rb.phase[r] = int(Phase.PLANNING)
     return fs._replace(robots=rb), []
@@ -605,5 +663,5 @@ def active(fs: FleetState) -> np.ndarray:
     return fs.robots.phase < Phase.DONE
 
 
-__all__ = ["Execute", "Ask", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
-           "answer", "refuse", "concede_push", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdowns", "breakdown_of", "world_checks"]
+__all__ = ["Execute", "Ask", "Withdraw", "Report", "Iterated", "Finished", "Robots", "FleetState", "Fleet", "init", "step", "observe",
+           "answer", "refuse", "serve", "concede_push", "initial_checks", "warm_up", "reset_robots", "active", "ee_path", "breakdowns", "breakdown_of", "world_checks"]
