@@ -27,7 +27,7 @@ Writes ``results/<name>.csv`` (one row per robot run, fsynced; a killed run resu
 and ``results/<name>.md``.
 
   python experiments/ch3_parallel.py [--scenes 4] [--group 4] [--runs 1] [--t-overall 60] [--t-pushing 10]
-      [--median-s 2.5] [--switch-s 0] [--backend native] [--thesis] [--out results] [--name ch3_parallel_cpu_reduced]
+      [--median-s 2.5] [--switch-s 0] [--try-reach 0] [--backend native] [--thesis] [--out results] [--name ch3_parallel_cpu_reduced]
 
 The defaults are a reduced run (one group of four, T_overall 60 s: a few minutes on a 2-core CPU);
 ``--thesis`` sets the thesis's 20 scenes and T_overall 300 s. Exit statuses: 0 when the run finished,
@@ -46,7 +46,7 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "group", "success", "failure", "planning_time_s", "guidance_time_s",
           "waiting_time_s", "execution_time_s", "overall_s", "total_time_s", "actions", "successful_actions",
-          "failed_actions", "propagations", "t_overall", "t_pushing", "median_s", "switch_s", "backend"]
+          "failed_actions", "propagations", "t_overall", "t_pushing", "median_s", "switch_s", "backend", "try_reach_s"]
 MODES = ("parallel", "individual")
 # Thesis Table 3.2 (μ, σ) and the success rates of §3.5.4's text.
 THESIS = {
@@ -75,7 +75,8 @@ def row_of(mode: str, scene_id: int, run: int, group: int, r, args) -> dict:
             "execution_time_s": f"{r.execution_time_s:.3f}", "overall_s": f"{overall:.3f}",
             "total_time_s": f"{r.total_time_s:.3f}", "actions": r.human_inputs, "successful_actions": r.successful_actions,
             "failed_actions": r.failed_inputs, "propagations": r.propagations, "t_overall": args.t_overall,
-            "t_pushing": args.t_pushing, "median_s": args.median_s, "switch_s": args.switch_s, "backend": args.backend}
+            "t_pushing": args.t_pushing, "median_s": args.median_s, "switch_s": args.switch_s, "backend": args.backend,
+            "try_reach_s": args.try_reach}
 
 
 def _f(r, k) -> float:
@@ -116,6 +117,8 @@ def summarise(rows: list[dict], args, hw: str, groups: list[dict]) -> str:
         "and the wall-time noise of time-limited searches. "
         + (f"**Reduced run** (thesis: 20 scenes, 20 robots in groups of four vs 20 individually, T_overall 300 s): "
            f"{len(scenes)} scenes × {args.runs} run(s), T_overall {args.t_overall:g} s. " if args.reduced else "")
+        + (f"**Beyond the thesis, every robot tries the reach alone for {args.try_reach:g} s** whenever its state is "
+           "new and asks only when that fails (`--try-reach`, `GRTCConfig.try_reach_s`). " if args.try_reach > 0 else "")
         + f"Hardware: {hw}.",
         "",
         "## Table 3.2: μ ± σ per robot",
@@ -178,6 +181,8 @@ def main(argv=None) -> int:
     ap.add_argument("--median-s", type=float, default=2.5, help="s: the simulated operator's median response time")
     ap.add_argument("--switch-s", type=float, default=0.0, help="s: added to an answer that follows one to another robot")
     ap.add_argument("--backend", default="native")
+    ap.add_argument("--try-reach", type=float, default=0.0, help="s: plan the reach alone first whenever the state is new, "
+                    "ask only when it fails (beyond the thesis; 0: Algorithm 1)")
     ap.add_argument("--thesis", action="store_true", help="the thesis's scale: 20 scenes, T_overall 300 s")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default=None, help="file stem (default ch3_parallel_cpu_reduced; --thesis ch3_parallel)")
@@ -203,6 +208,8 @@ def main(argv=None) -> int:
             return bad(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v}")
     if not (args.switch_s >= 0 and np.isfinite(args.switch_s)):
         return bad(f"--switch-s must be ≥ 0 seconds, got {args.switch_s}")
+    if not (args.try_reach >= 0 and np.isfinite(args.try_reach)):
+        return bad(f"--try-reach must be a non-negative number of seconds, got {args.try_reach}")
     if args.backend not in ("native", "mjx", "mjx-warp"):
         return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
 
@@ -212,8 +219,11 @@ def main(argv=None) -> int:
 
         with open(path, newline="") as f:
             r0 = next(csv.DictReader(f), None)
-        keys = ("t_overall", "t_pushing", "median_s", "switch_s")
-        if r0 is not None and (any(r0.get(k) is None or float(r0[k]) != getattr(args, k) for k in keys)
+        if r0 is not None:
+            r0.setdefault("try_reach_s", "0.0")   # a CSV from before --try-reach: Algorithm 1
+        keys = ("t_overall", "t_pushing", "median_s", "switch_s", "try_reach_s")
+        if r0 is not None and (any(r0.get(k) is None or float(r0[k]) != getattr(args, k.replace("try_reach_s", "try_reach"))
+                                   for k in keys)
                                or r0.get("backend") != args.backend):
             return bad(f"{path} holds runs of other settings ({', '.join(f'{k} {r0.get(k)}' for k in keys + ('backend',))}); "
                        "choose another --name or --out")
@@ -224,9 +234,9 @@ def main(argv=None) -> int:
     from rtcjax.search.grtc import GRTCConfig
     from rtcjax.sweep.results import Sweep, hardware_line, write_summary
 
-    cfg = GRTCConfig(t_pushing=args.t_pushing)
+    cfg = GRTCConfig(t_pushing=args.t_pushing, try_reach_s=args.try_reach)
     groups = []
-    sweep = Sweep(path, FIELDS)
+    sweep = Sweep(path, FIELDS, {"try_reach_s": "0.0"})
     with sweep:
         for run in range(args.runs):
             for g0 in range(0, args.scenes, args.group):

@@ -26,6 +26,7 @@ def _load():
     (["--switch-s", "-1"], "--switch-s"),
     (["--runs", "0"], "--scenes and --runs"),
     (["--backend", "gpu"], "--backend"),
+    (["--try-reach", "-1"], "--try-reach"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
     assert _load().main(argv + ["--out", str(tmp_path)]) == 2
@@ -51,3 +52,15 @@ def test_tiny_run_writes_both_modes_and_the_table(tmp_path):
     md = (tmp_path / "t.md").read_text()
     assert "**The operator is simulated**" in md and "60 %" in md and "70 %" in md and "14.8 ± 9.4" in md
     assert "Reduced run" in md
+
+
+def test_a_run_of_other_try_reach_settings_is_refused_and_an_old_csv_counts_as_algorithm_1(tmp_path, capsys):
+    head = ["planner", "t_overall", "t_pushing", "median_s", "switch_s", "backend"]
+    with open(tmp_path / "t.csv", "w", newline="") as f:   # a CSV from before --try-reach (no such column)
+        w = csv.writer(f)
+        w.writerow(head)
+        w.writerow(["individual", "6.0", "2.0", "3.0", "0.0", "native"])
+    base = ["--scenes", "2", "--group", "2", "--t-overall", "6", "--t-pushing", "2", "--median-s", "3", "--out",
+            str(tmp_path), "--name", "t"]
+    assert _load().main(base + ["--try-reach", "1"]) == 2
+    assert "try_reach_s 0.0" in capsys.readouterr().err
