@@ -192,9 +192,16 @@ class EventLog:
 
     @staticmethod
     def archive(path: Path) -> Path:
-        """Compress the log ``path`` to ``path.gz`` (atomically; the plain file is removed); returns the archive."""
+        """Compress the log ``path`` to ``path.gz`` (atomically; the plain file is removed); returns the archive.
+
+        Refused (`WarehouseError`) while a run holds its folder's lock: it is still appending to the log.
+        """
         path = Path(path)
-        return _move(path, _gz(path), open, lambda p, mode: gzip.open(p, mode, compresslevel=9))
+        lock = _lock(path.parent)
+        try:
+            return _move(path, _gz(path), open, lambda p, mode: gzip.open(p, mode, compresslevel=9))
+        finally:
+            lock.close()
 
     def write(self, type_: str, **fields) -> None:
         self._f.write(json.dumps({"v": SCHEMA, "type": type_, **fields}, default=_plain) + "\n")

@@ -275,6 +275,10 @@ def test_two_processes_cannot_run_one_warehouse_folder(tmp_path):
         assert held.stdout.readline().strip() == "locked"
         with pytest.raises(WarehouseError, match="another process is running this warehouse"):
             _lock(out)
+        (out / "events.jsonl").write_text("{}\n")   # nor can its log be archived while it runs (it still appends)
+        with pytest.raises(WarehouseError, match="another process is running this warehouse"):
+            EventLog.archive(out / "events.jsonl")
+        assert (out / "events.jsonl").exists() and not (out / "events.jsonl.gz").exists()
     finally:
         held.kill()
         held.wait(10)
