@@ -146,7 +146,7 @@ def summarise(rows: list[dict], args, hw: str, groups: list[dict]) -> str:
             "overall planning time, with the human's time inside its limit). Waiting: time a robot's request queued "
             "while the operator answered other robots. "
             + (f"{len(waited)} of {len(p)} parallel robots waited at all (mean of those {statistics.mean(waited):.1f} s)."
-               if p else ""),
+               if waited else f"None of the {len(p)} parallel robots waited." if p else ""),
             ""]
     if groups:
         out += ["## The operator in each parallel group", "",

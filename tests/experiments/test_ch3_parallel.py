@@ -64,3 +64,16 @@ def test_a_run_of_other_try_reach_settings_is_refused_and_an_old_csv_counts_as_a
             str(tmp_path), "--name", "t"]
     assert _load().main(base + ["--try-reach", "1"]) == 2
     assert "try_reach_s 0.0" in capsys.readouterr().err
+
+
+def test_the_report_of_a_run_where_no_robot_waited_says_so():
+    import argparse
+
+    mod = _load()
+    row = {"planner": "parallel", "scene": "0", "run": "0", "success": "True", "guidance_time_s": "0", "overall_s": "1.0",
+           "waiting_time_s": "0.000", "planning_time_s": "1.0", "execution_time_s": "3.0", "actions": "0",
+           "successful_actions": "0", "failed_actions": "0"}
+    args = argparse.Namespace(median_s=2.5, switch_s=0.0, group=2, runs=1, t_overall=60.0, t_pushing=10.0,
+                              backend="native", reduced=True, try_reach=5.0)
+    md = mod.summarise([row, {**row, "planner": "individual"}], args, "a CPU", [])
+    assert "None of the 1 parallel robots waited." in md and "tries the reach alone for 5 s" in md
