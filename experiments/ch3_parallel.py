@@ -48,6 +48,7 @@ FIELDS = ["planner", "noise", "seed", "scene", "run", "group", "success", "failu
           "waiting_time_s", "execution_time_s", "overall_s", "total_time_s", "actions", "successful_actions",
           "failed_actions", "propagations", "t_overall", "t_pushing", "median_s", "switch_s", "backend", "try_reach_s"]
 MODES = ("parallel", "individual")
+ADDED = {"try_reach_s": "0.0"}   # columns added since the first CSVs, as such a CSV ran (before --try-reach: Algorithm 1)
 # Thesis Table 3.2 (μ, σ) and the success rates of §3.5.4's text.
 THESIS = {
     "success": ("60 %", "70 %"),
@@ -215,17 +216,15 @@ def main(argv=None) -> int:
 
     path = args.out / f"{args.name}.csv"
     if path.exists():   # a resumed run must keep its settings
-        import csv
+        from rtcjax.sweep.results import read_rows
 
-        with open(path, newline="") as f:
-            r0 = next(csv.DictReader(f), None)
-        if r0 is not None:
-            r0.setdefault("try_reach_s", "0.0")   # a CSV from before --try-reach: Algorithm 1
-        keys = ("t_overall", "t_pushing", "median_s", "switch_s", "try_reach_s")
-        if r0 is not None and (any(r0.get(k) is None or float(r0[k]) != getattr(args, k.replace("try_reach_s", "try_reach"))
-                                   for k in keys)
+        rows = read_rows(path, ADDED)
+        r0 = rows[0] if rows else None
+        want = {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "median_s": args.median_s,
+                "switch_s": args.switch_s, "try_reach_s": args.try_reach}
+        if r0 is not None and (any(r0.get(k) is None or float(r0[k]) != v for k, v in want.items())
                                or r0.get("backend") != args.backend):
-            return bad(f"{path} holds runs of other settings ({', '.join(f'{k} {r0.get(k)}' for k in keys + ('backend',))}); "
+            return bad(f"{path} holds runs of other settings ({', '.join(f'{k} {r0.get(k)}' for k in (*want, 'backend'))}); "
                        "choose another --name or --out")
 
     from rtcjax.fleet.search_parallel import solve_shared
@@ -236,7 +235,7 @@ def main(argv=None) -> int:
 
     cfg = GRTCConfig(t_pushing=args.t_pushing, try_reach_s=args.try_reach)
     groups = []
-    sweep = Sweep(path, FIELDS, {"try_reach_s": "0.0"})
+    sweep = Sweep(path, FIELDS, ADDED)
     with sweep:
         for run in range(args.runs):
             for g0 in range(0, args.scenes, args.group):

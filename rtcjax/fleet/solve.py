@@ -506,20 +506,15 @@ class FleetRun:
         for r in order:
             _, action, human_s, inputs, failed = by_robot[r]
             queued = self.window_wait.pop(r, 0.0)   # PGF: the wait for the bidding window to close
-            if r in self._served:   # plan_while_queued: its operator took it at t and is booked for the help given
-                h, t = self._served.pop(r)
-                left = self._left(r)
-                helped = min(human_s, max(left, 0.0))
-                self.pool.release(h, t, helped, r)
-                if helped >= left:
-                    action = None
-                human_s = helped
-            elif self.desk.source == "simulated":   # simulated time: the order's limit caps the wait and the help
+            if self.desk.source == "simulated":   # simulated time: the order's limit caps the wait and the help
                 left = self._left(r, queued)
-                if self.pool is not None:
+                served = self._served.pop(r, None)   # plan_while_queued: (operator, t) that took the request
+                if self.pool is not None and served is None:
                     q, helped = self.pool.serve_within(self.asked_at.get(r, 0.0) + queued, human_s, r, left)
                 else:
                     q, helped = 0.0, min(human_s, max(left, 0.0))
+                    if served is not None:   # book the help its operator gave
+                        self.pool.release(*served, helped, r)
                 if q + helped >= left:   # the time ran out queued or being helped: the answer comes too late
                     action = None
                 queued, human_s = queued + q, helped

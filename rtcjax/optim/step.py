@@ -471,19 +471,32 @@ def _execute(fleet: Fleet, fs: FleetState, rb: Robots, opt, stall, keys, effects
 
 
 def _ask(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> FleetState:
-    """Robot r asks for help (stuck or out of time while pushing: that push failed; a PGF bid, which may
-    be refused and plan on, or a sampled request is no verdict on the push)."""
-    message = fs.messages[r]
-    if fleet.policy.ask != "gain" and not fleet.cfg.plan_while_queued:   # PGF: once the bid wins its window
-        message = _push_failed(fs, rb, r, effects) or message                 # (`concede_push`); queued: at `serve`
-    if fleet.cfg.plan_while_queued:   # it plans on until `serve` (or withdraws)
+    """Robot r asks for help and waits (`_wait`); with plan_while_queued it plans on (``asking``) until `serve`,
+    which then gives the verdict on a push in progress and sends the message."""
+    if fleet.cfg.plan_while_queued:
         rb.asking[r] = True
-    else:
-        rb.phase[r] = int(Phase.WAITING)
+        effects.append(_request(fleet, fs, rb, r, fs.messages[r]))
+        return fs
+    fs, ask = _wait(fleet, fs, rb, r, effects)
+    effects.append(ask)
+    return fs
+
+
+def _request(fleet: Fleet, fs: FleetState, rb: Robots, r: int, message: str | None) -> Ask:
+    """Robot r's help request as an operator sees it now: its best plan's ee points (m) and its iteration."""
     plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
-    effects.append(Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r])))
-    # plan_while_queued: the message goes with the request when it is served (`serve`)
-    return fs._replace(messages=_set(fs.messages, r, message if fleet.cfg.plan_while_queued else None))
+    return Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r]))
+
+
+def _wait(fleet: Fleet, fs: FleetState, rb: Robots, r: int, effects: list) -> tuple[FleetState, Ask]:
+    """Robot r stops planning for an answer; returns the state and its request. Stuck or out of time while
+    pushing: that push failed (a `Report` into ``effects``); a PGF bid, which may be refused and plan on, or a
+    sampled request is no verdict on the push (PGF's comes when the bid wins its window, `concede_push`)."""
+    message = fs.messages[r]
+    if fleet.policy.ask != "gain":
+        message = _push_failed(fs, rb, r, effects) or message
+    rb.phase[r] = int(Phase.WAITING)
+    return fs._replace(messages=_set(fs.messages, r, None)), _request(fleet, fs, rb, r, message)
 
 
 def _push_failed(fs: FleetState, rb: Robots, r: int, effects: list) -> str | None:
@@ -509,24 +522,19 @@ def concede_push(fleet: Fleet, fs: FleetState, r: int) -> tuple[FleetState, list
 
 def serve(fleet: Fleet, fs: FleetState, r: int, queued_s: float = 0.0) -> tuple[FleetState, list, Ask]:
     """plan_while_queued: robot r's queued request reaches an operator after ``queued_s`` (simulated, planned on
-    meanwhile); it stops planning and waits for the answer.
+    meanwhile); it stops planning and waits for the answer (`_wait`: the verdict on a push it planned on
+    comes here).
 
-    Returns the state, the effects (a `Report` when the push it asked about failed: the verdict waits until
-    here, since the robot planned that push on; PGF's comes at its window, `concede_push`) and the request
-    as the operator sees it now (the robot's current best plan and iteration).
+    Returns the state, the effects (a `Report` when the push it asked about failed) and the request as the
+    operator sees it now (the robot's current best plan and iteration).
     """
     rb, effects = fs.robots.copy(), []
     if not (rb.asking[r] and rb.phase[r] == Phase.PLANNING):
         raise ValueError(f"robot {r} has no queued request")
-    message = fs.messages[r]
-    if fleet.policy.ask != "gain":
-        message = _push_failed(fs, rb, r, effects) or message
     rb.asking[r] = False
-    rb.phase[r] = int(Phase.WAITING)
     rb.queued_planning_s[r] += queued_s
-    plan = ee_path(fleet.bm, rb.x[r], np.asarray(fs.opt.best[r]), fleet.dt)
-    ask = Ask(int(r), REASONS[rb.reason[r]], message, plan, int(rb.iterations[r]), float(rb.gain[r]))
-    return fs._replace(robots=rb, messages=_set(fs.messages, r, None)), effects, ask
+    fs, ask = _wait(fleet, fs, rb, r, effects)
+    return fs._replace(robots=rb), effects, ask
 
 
 def observe(fleet: Fleet, fs: FleetState, reports: dict) -> tuple[FleetState, list]:
