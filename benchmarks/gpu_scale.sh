@@ -10,8 +10,8 @@
 #                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
 #                     bounded by --max-iterations PAR_ITERS (default 150) instead of wall time, so that the two
 #                     backends differ only in their physics; parity.md compares success and execution failures
-# warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: a first call
-# stashes .wp1 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
+# warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
+# stash .wp1 and .wp2 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
 set -u
 # a later call on the warm machine finds the packages installed already (/tmp/site)
 [ -d /tmp/site/mujoco ] && export SKIP_INSTALL=1
