@@ -106,7 +106,7 @@ def main() -> None:
     lines = [
         f"# Chapter 5 predictors (thesis Fig. 5.3): φ_auto and φ_human on held-out {args.preset} scenes",
         "",
-        f"**Reduced scale**: {args.auto} autonomous + {args.human} human-guided `{args.preset}` orders (thesis: 4 000 + 1 500), "
+        f"**{'Thesis' if args.auto >= 4000 and args.human >= 1500 else 'Reduced'} scale**: {args.auto} autonomous + {args.human} human-guided `{args.preset}` orders (thesis: 4 000 + 1 500), "
         f"{args.robots} robots per generating fleet, {args.time_limit:g} s per order, planning clock "
         + (f"{clock:g} s (simulated) per batched planning call" if clock else "measured wall time")
         + f". **The operator is simulated** (`or-hitl-sampled`: it answers at sampled iterations, p = {args.sample_help:g} "
