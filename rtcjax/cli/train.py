@@ -20,7 +20,10 @@ def train_cmd(
     seed: int = typer.Option(0, help="seed of the orders, the split, the parameters and the batches (≥ 0)"),
     robots: int = typer.Option(16, help="robots of the generating fleets"),
     time_limit: float = typer.Option(60.0, help="seconds per generated order"),
-    planning_clock: float = typer.Option(None, help="simulated seconds per batched planning call (default: measured wall time)"),
+    planning_clock: float = typer.Option(0.2, help="simulated seconds charged per batched planning call, so that the data "
+                                         "depend on the seed alone, not on this machine's load"),
+    wall_clock: bool = typer.Option(False, "--wall-clock", help="charge measured wall time instead of --planning-clock "
+                                    "(the data then depend on the machine and its load)"),
     sample_help: float = typer.Option(0.1, help="φ_human runs: probability that the operator is asked at each iteration"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     preset: str = typer.Option("ch5", help="scene preset of the generated orders (ch5 as the thesis; heavy, … where help matters more)"),
@@ -44,7 +47,7 @@ def train_cmd(
         _fail(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     if seed < 0:
         _fail(f"--seed must be a non-negative integer, got {seed}")
-    if planning_clock is not None and not (0 < planning_clock < float("inf")):
+    if not (0 < planning_clock < float("inf")):
         _fail(f"--planning-clock must be a positive number of seconds, got {planning_clock}")
     if not 0.0 <= sample_help <= 1.0:
         _fail(f"--sample-help must be a probability in [0, 1], got {sample_help}")
@@ -65,7 +68,7 @@ def train_cmd(
 
     try:
         r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
-                planning_clock_s=planning_clock, sample_help=sample_help, preset=preset)
+                planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset)
     except (PredictorError, WarehouseError) as e:
         _fail(str(e))
     finally:

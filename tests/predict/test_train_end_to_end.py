@@ -1,0 +1,54 @@
+"""`rtc train` end to end in one process (the issue's contract): the batched fleet generates the data, both
+predictors train and checkpoint, `report.json` comes out, and `rtc warehouse --planner pgf --predictor DIR` runs
+on them. The data depend on the seed alone under the default simulated planning clock.
+
+Small on purpose: 2 robots, `heavy-corner` (the shape `tests/fleet/test_pgf.py` compiles), 5 s orders."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from typer.testing import CliRunner
+
+from rtcjax.cli import app
+from rtcjax.fleet.training import generate
+from rtcjax.fleet.warehouse import EventLog
+from rtcjax.predict.train import Gain, Predictor
+
+ARGS = ["--generate-auto", "3", "--generate-human", "3", "--epochs", "4", "--robots", "2", "--time-limit", "5",
+        "--preset", "heavy-corner", "--sample-help", "1.0", "--backend", "native", "--seed", "3"]
+
+
+def _costs(events):
+    return sorted((e["order"], e["iteration"], round(float(e["total"]), 6)) for e in events if e["type"] == "iteration")
+
+
+def test_rtc_train_generates_trains_reports_and_pgf_runs_on_it(tmp_path):
+    out = tmp_path / "ckpt"
+    r = CliRunner().invoke(app, ["train", *ARGS, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((out / "report.json").read_text())
+    assert math.isfinite(rep["rmse_auto"]) and math.isfinite(rep["rmse_human"])
+    assert all(rep["rows"][k]["train"] > 0 and rep["rows"][k]["validation"] > 0 for k in ("auto", "human"))
+    assert rep["planning_clock_s"] == 0.2 and rep["operator"].startswith("simulated")
+    for f in ("scatter.png", "learning.png", "auto/meta.json", "human/meta.json"):
+        assert (out / f).stat().st_size > 0, f
+    x = np.asarray([[10] + [50.0, 0.0, 10.0] * 3])
+    assert np.isfinite(Predictor(out / "auto")(x)).all() and np.isfinite(Gain(out)(x)).all()
+
+    # the seed alone decides the data: a second generation of the φ_auto orders, on a machine as loaded as it
+    # happens to be, plans the same iterations with the same costs
+    again = generate(tmp_path / "again", "auto", 3, 3, robots=2, time_limit=5.0, backend="native",
+                     preset="heavy-corner", planning_clock_s=0.2)
+    first = EventLog.read(out / "data" / "auto" / "events.jsonl")
+    assert _costs(again) == _costs(first) and len(_costs(first)) > 0
+
+    w = tmp_path / "pgf"
+    r = CliRunner().invoke(app, ["warehouse", "--robots", "2", "--orders", "2", "--preset", "heavy-corner", "--seed", "0",
+                                 "--planner", "pgf", "--predictor", str(out), "--operator", "simulated",
+                                 "--time-limit", "5", "--planning-clock", "0.25", "--backend", "native", "--out", str(w)])
+    assert r.exit_code == 0, r.output
+    s = json.loads((w / "summary.json").read_text())
+    assert s["orders"] == 2 and "rohe" in s
