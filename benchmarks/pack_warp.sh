@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Pack warp-lang for the device machine, whose carry limit (64 MiB a call, the tracked tree of ~19 MB
+# Pack warp-lang for the device machine, whose carry limit (64 MiB a call, the tracked tree of ~22 MB
 # included) is below its wheel's 149 MB: download the cp312 wheel, drop its examples, tests and CPU
 # compiler (warp-clang.so; the GPU needs NVRTC only), xz the rest (~79 MB) and split it into
 # .wp1/part00 (40 MB) and .wp2/part01 (~39 MB), both git-ignored. About 4 minutes on 2 cores.
-# Each part leaves ~8 MB of a call's limit beside the tree, so two calls stash the parts in /root/wst
+# Each part leaves ~5 MB of a call's limit beside the tree, so two calls stash the parts in /root/wst
 # and the run carries only the MuJoCo wheels (.whl: mujoco, mujoco-core, mujoco-mjx, ompl, glfw,
 # pyopengl, ~25 MB; .whl2: trimesh); benchmarks/gpu_env.sh installs from the stash. The wheels, for the
 # device's Python 3.12 (--no-deps; mujoco 4 needs mujoco-core):

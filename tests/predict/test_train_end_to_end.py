@@ -17,8 +17,9 @@ from rtcjax.fleet.training import generate
 from rtcjax.fleet.warehouse import EventLog
 from rtcjax.predict.train import Gain, Predictor
 
-ARGS = ["--generate-auto", "3", "--generate-human", "3", "--epochs", "4", "--robots", "2", "--time-limit", "5",
-        "--preset", "heavy-corner", "--sample-help", "1.0", "--backend", "native", "--seed", "3"]
+ORDERS, SEED, ROBOTS, LIMIT_S, PRESET = 3, 3, 2, 5.0, "heavy-corner"
+ARGS = ["--generate-auto", str(ORDERS), "--generate-human", str(ORDERS), "--epochs", "4", "--robots", str(ROBOTS),
+        "--time-limit", str(LIMIT_S), "--preset", PRESET, "--sample-help", "1.0", "--backend", "native", "--seed", str(SEED)]
 
 
 def _costs(events):
@@ -40,13 +41,13 @@ def test_rtc_train_generates_trains_reports_and_pgf_runs_on_it(tmp_path):
 
     # the seed alone decides the data: a second generation of the φ_auto orders, on a machine as loaded as it
     # happens to be, plans the same iterations with the same costs
-    again = generate(tmp_path / "again", "auto", 3, 3, robots=2, time_limit=5.0, backend="native",
-                     preset="heavy-corner", planning_clock_s=0.2)
+    again = generate(tmp_path / "again", "auto", ORDERS, SEED, robots=ROBOTS, time_limit=LIMIT_S, backend="native",
+                     preset=PRESET, planning_clock_s=rep["planning_clock_s"])
     first = EventLog.read(out / "data" / "auto" / "events.jsonl")
     assert _costs(again) == _costs(first) and len(_costs(first)) > 0
 
     w = tmp_path / "pgf"
-    r = CliRunner().invoke(app, ["warehouse", "--robots", "2", "--orders", "2", "--preset", "heavy-corner", "--seed", "0",
+    r = CliRunner().invoke(app, ["warehouse", "--robots", "2", "--orders", "2", "--preset", PRESET, "--seed", "0",
                                  "--planner", "pgf", "--predictor", str(out), "--operator", "simulated",
                                  "--time-limit", "5", "--planning-clock", "0.25", "--backend", "native", "--out", str(w)])
     assert r.exit_code == 0, r.output
