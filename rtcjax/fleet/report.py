@@ -111,8 +111,12 @@ def times(events: list[dict], path: Path, who: str = "simulated") -> None:
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     for ax, key, title in zip(axes, ("total_time_s", "planning_time_s", "human_time_s"),
                               ("total per order", "planning (wall, charged)", f"human ({'measured' if who == 'a person' else 'simulated'})")):
-        xs = [e[key] for e in outs]
-        ax.hist(xs, bins=min(20, max(3, len(xs) // 2)), color="#1f77b4")
+        xs = np.asarray([e[key] for e in outs], float)
+        lo, hi = (float(xs.min()), float(xs.max())) if len(xs) else (0.0, 0.0)
+        # times equal but for rounding (a planning clock charges every order the same sums) give numpy no
+        # finite bins: widen such a range to ±0.5 s around them, as numpy does for exactly equal values
+        span = (lo - 0.5, hi + 0.5) if hi - lo < 1e-9 * max(1.0, abs(hi)) else None
+        ax.hist(xs, bins=min(20, max(3, len(xs) // 2)), range=span, color="#1f77b4")
         ax.set_title(title)
         ax.set_xlabel("s")
     axes[0].set_ylabel("orders")
