@@ -148,7 +148,9 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         f"world `{cfg.world}`, backend `{cfg.backend}`"
         + (", robots plan on while their requests queue (`--plan-while-queued`)." if cfg.plan_while_queued else "."),
         "",
-        "Time: planning is measured wall time (each batched iteration charged to every robot in it); human response, "
+        "Time: planning is "
+        + (f"{cfg.planning_clock_s:g} s (simulated) per batched iteration" if getattr(cfg, "planning_clock_s", None)
+           else "measured wall time") + " (each batched iteration charged to every robot in it); human response, "
         "queueing and execution are simulated.",
         "",
         "| metric | value |",
@@ -163,7 +165,7 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         f"| robots' time queued for an operator, s (sum) | {_f(s['queued_time_s'])} |",
         *([f"| requests queued while their robots planned on, s (sum; withdrawn requests) | "
            f"{_f(s.get('queued_planning_s', 0.0))} ({s.get('withdrawn', 0)}) |"] if cfg.plan_while_queued else []),
-        f"| requests for help (mean iteration) | {s['requests']} ({_f(s['request_iteration_mean'], 1)}) |",
+        f"| answered requests for help (mean iteration) | {s['requests']} ({_f(s['request_iteration_mean'], 1)}) |",
         f"| operator utilisation | {_f(100 * s['operator_utilisation'], 1)} % |",
         f"| orders per simulated hour | {_f(s['orders_per_sim_hour'], 1)} |",
         f"| ROHE ({s['rohe_definition']}) | {_f(s['rohe'])} |",

@@ -455,7 +455,10 @@ class FleetRun:
         if self.bids is None or not self.bids.windows:
             return
         rb, inside, queued = self.fs.robots, self.bids.bidding(), self.cfg.plan_while_queued
-        could = [r for r in np.nonzero(S.active(self.fs) & (rb.phase != Phase.WAITING) & ~rb.asking)[0] if r not in inside]
+        live = S.active(self.fs) & (rb.phase != Phase.WAITING)
+        could = [r for r in np.nonzero(live & ~rb.asking)[0] if r not in inside]
+        if queued:   # a bidder plans on through its window: it learns the outcome once its own time reaches the close
+            could += [r for r in inside if live[r]]
         alone = not (S.active(self.fs) & ~np.isin(np.arange(len(rb.phase)), list(inside))).any()
         for w in self.bids.due(min((self.now_s(r) for r in could), default=float("inf")), alone):
             if self.on_window is not None:

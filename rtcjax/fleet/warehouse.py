@@ -60,6 +60,7 @@ import numpy as np
 from ..dynamics.sharding import DeviceError, device_count, parse_devices
 from ..optim import step as S
 from ..optim.planners import PLANNERS, load
+from ..optim.requests import request_endings
 from ..scene.random import PRESETS, random_scene
 from .solve import FleetRun, OperatorPool, fcfs, highest_gain
 
@@ -448,10 +449,11 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
 
         def on_window(w):   # PGF: a bidding window closed
             its = run.fs.robots.iterations
-            for r in w.losers:
-                elog.write("refused", robot=int(r), order=int(run.orders[r]), iteration=int(its[r]), waited_s=w.waits[r],
-                           close_s=w.close_s)
-            elog.write("granted", robot=int(w.winner), order=int(run.orders[w.winner]), iteration=int(its[w.winner]),
+            for r in w.losers:   # iteration: the bid's; close_iteration: the robot's when the window closed
+                elog.write("refused", robot=int(r), order=int(run.orders[r]), iteration=int(run.asked_iteration[r]),
+                           close_iteration=int(its[r]), waited_s=w.waits[r], close_s=w.close_s)
+            elog.write("granted", robot=int(w.winner), order=int(run.orders[w.winner]),
+                       iteration=int(run.asked_iteration[w.winner]), close_iteration=int(its[w.winner]),
                        waited_s=w.waits[w.winner], close_s=w.close_s, bidders=len(w.waits))
 
         run.on_answer, run.after_step, run.on_window = on_answer, elog.sync, on_window
@@ -479,6 +481,36 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     return summary
 
 
+def resummarise(out: Path) -> tuple[dict, dict]:
+    """Re-derive the finished run ``out``'s summary.json and report from its event log, after a change to how
+    metrics are read from events (what the run measured as it ran — its wall time, rollouts, fleet steps, devices
+    and planner settings — is kept). Returns (old summary, new summary); refused while a run holds the folder."""
+    out = Path(out)
+    try:
+        cfg = WarehouseConfig(**json.loads((out / "config.json").read_text()))
+        old = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError, TypeError) as e:
+        raise WarehouseError(f"{out}: no finished warehouse run to summarise ({e})") from None
+    stale = not (out / ".lock").exists()   # an archived run folder kept in git has none: leave none behind
+    lock = _lock(out)
+    try:
+        events = EventLog.read(out / "events.jsonl")
+        new = summarise(cfg, events, old["wall_s_last_part"], old.get("resumed", False))
+        new.update({k: v for k, v in old.items() if k not in new})
+        if new != old:
+            from .report import write_report
+
+            tmp = out / ".summary.json.tmp"
+            tmp.write_text(json.dumps(new, indent=1))
+            os.replace(tmp, out / "summary.json")
+            write_report(cfg, new, events, out)
+    finally:
+        lock.close()
+        if stale:
+            (out / ".lock").unlink(missing_ok=True)
+    return old, new
+
+
 def ci95(xs) -> float:
     """Half-width of the normal 95 % confidence interval of the mean."""
     xs = list(xs)
@@ -501,10 +533,9 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
     n = len(outs)
     succ = sum(bool(e["success"]) for e in outs)
     human = sum(e["human_time_s"] for e in outs)
-    bids = [e for e in events if e["type"] == "request"]
-    refused = {(e["order"], e["iteration"]) for e in events if e["type"] == "refused"}
-    withdrawn = {(e["order"], e["iteration"]) for e in events if e["type"] == "withdrawn"}
-    reqs = [e for e in bids if (e["order"], e["iteration"]) not in refused | withdrawn]   # requests that reached an operator
+    ends = request_endings(events)
+    bids = [e for e, _ in ends]
+    reqs = [e for e, end in ends if end == "answered"]   # requests an operator answered
     booked = [e for e in events if e["type"] == "operator"]
     makespan = max((e["end_s"] for e in outs), default=0.0)
     busy = sum(e["end_s"] - e["start_s"] for e in booked)
@@ -526,7 +557,7 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
         "human_time_per_order_s": stats("human_time_s"),
         "queued_time_s": sum(e.get("queued_time_s", 0.0) for e in outs),
         "queued_planning_s": sum(e.get("queued_planning_s", 0.0) for e in outs),
-        "withdrawn": len(withdrawn),
+        "withdrawn": sum(end == "withdrawn" for _, end in ends),
         "mean_total_time_s": stats("total_time_s")["mean"],
         "total_time_s": stats("total_time_s"),
         "makespan_s": makespan,
@@ -545,5 +576,6 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
     }
 
 
-__all__ = ["SCHEMA", "WarehouseConfig", "WarehouseError", "EventLog", "order_scene", "run_warehouse", "summarise", "rohe",
+__all__ = ["SCHEMA", "WarehouseConfig", "WarehouseError", "EventLog", "order_scene", "run_warehouse", "summarise",
+           "resummarise", "rohe",
            "ALLOCATORS"]

@@ -5,8 +5,9 @@ iterations i−2, i−1, i] (reach, contact-force and blocker cost of the best t
 10 numbers; the target is the total cost ``horizon`` (10) iterations later:
 
 * φ_auto — from iterations no human input touched (autonomous runs);
-* φ_human — at iteration i where a human input was given (the request's iteration;
-  a PGF bid that lost its window is none), the total cost ``horizon`` iterations after it.
+* φ_human — at iteration i where a human input was given (the iteration of a request an operator
+  answered, `rtcjax.optim.requests`; a PGF bid that lost its window or a withdrawn request is none), the total
+  cost ``horizon`` iterations after it.
 
 Costs are those of the **goal task** (reaching the goal object; the thesis's c_d, c_f, c_b
 of the RTC problem): the iterations a robot spends planning a human input's push (event
@@ -31,6 +32,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
+from ..optim.requests import request_endings
 
 SCHEMA_VERSION = 1
 HORIZON = 10
@@ -74,15 +77,16 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
     xs, ys, gs = [], [], []
     for run, events in enumerate(runs):
         series, seen = _series(events, run)
-        refused = {(e["order"], int(e["iteration"])) for e in events if e["type"] == "refused"}
         solved = {(run, e["order"]) for e in events if e["type"] == "outcome" and e.get("success")}
-        helped = {}
-        for e in events:
-            if e["type"] == "request" and (e["order"], int(e["iteration"])) not in refused:
+        helped, asked = {}, {}   # helps given (requests an operator answered); requests not refused
+        for e, end in request_endings(events):
+            if end != "refused":
+                asked.setdefault((run, e["order"]), []).append(int(e["iteration"]))
+            if end == "answered":
                 helped.setdefault((run, e["order"]), []).append(int(e["iteration"]))
         for key, s in series.items():
             gid = hash(key) & 0x7FFFFFFF
-            marks = helped.get(key, [])
+            marks, near = helped.get(key, []), asked.get(key, [])
             last, end = max(s), seen[key]
 
             def target(i):   # the goal total ``horizon`` iterations on; an order solved before then: its last total
@@ -95,8 +99,8 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
             ok = lambda i: all(j in s for j in (i - 2, i - 1, i)) and target(i) is not None  # noqa: E731
             if human:
                 points = [i for i in marks if ok(i)]
-            else:   # autonomous stretches only: no request between i − 2 and i + horizon
-                points = [i for i in sorted(s) if ok(i) and not any(i - 2 <= m <= i + horizon for m in marks)]
+            else:   # autonomous stretches only: no request (unless refused) between i − 2 and i + horizon
+                points = [i for i in sorted(s) if ok(i) and not any(i - 2 <= m <= i + horizon for m in near)]
             for i in points:
                 xs.append(_row(s, i))
                 ys.append(target(i))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from rtcjax.dynamics import make_batch_model
 from rtcjax.fleet.solve import highest_gain
-from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, run_warehouse
+from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, resummarise, run_warehouse
 from rtcjax.optim import step as S
 from rtcjax.optim.planners import load
 from rtcjax.predict.features import Dataset
@@ -56,18 +58,36 @@ def test_pgf_needs_a_predictor():
         WarehouseConfig(planner="pgf")
 
 
-def test_a_pgf_warehouse_runs_on_a_trained_predictor(tmp_path):
+@pytest.mark.parametrize("queued", [False, True], ids=["waits", "plans-while-queued"])
+def test_a_pgf_warehouse_runs_on_a_trained_predictor(tmp_path, queued):
     rng = np.random.default_rng(0)
     x = rng.uniform(0, 500, (400, 10))
     x[:, 0] = 10
     for kind, y in (("auto", x[:, 7] + 100.0), ("human", x[:, 7] - 100.0)):    # gain ≈ 200: every robot bids
         train(Dataset(x, y, np.arange(400) // 4), tmp_path / "pred", kind, ModelConfig(), TrainConfig(epochs=5, seed=0))
     cfg = WarehouseConfig(robots=2, orders=2, preset="heavy-corner", seed=0, planner="pgf", predictor=str(tmp_path / "pred"),
-                          time_limit=6.0, backend="native", planning_clock_s=0.25)
+                          time_limit=6.0, backend="native", planning_clock_s=0.25, plan_while_queued=queued)
     s = run_warehouse(cfg, tmp_path / "w")
     assert s["orders"] == 2 and s["requests"] >= 1 and s["human_time_s"] > 0 and s["bids"] >= s["requests"]
     ev = EventLog.read(tmp_path / "w" / "events.jsonl")
-    assert len([e for e in ev if e["type"] == "granted"]) == s["requests"]
+    kinds = [e["type"] for e in ev]
+    # every answered request was granted (a granted one may yet be withdrawn) and is one the summary counts
+    assert kinds.count("answer") == s["requests"] and kinds.count("granted") >= s["requests"]
+    # a window's verdict names its bid's iteration, and the robot's own at the close (later when it planned on)
+    asked = {(e["order"], e["iteration"]) for e in ev if e["type"] == "request"}
+    verdicts = [e for e in ev if e["type"] in ("granted", "refused")]
+    assert verdicts and all((e["order"], e["iteration"]) in asked and e["close_iteration"] >= e["iteration"]
+                            for e in verdicts)
+    if queued:
+        assert any(e["close_iteration"] > e["iteration"] for e in verdicts)
+        # a summary written by an older reading of the log is re-derived from the events; measured keys are kept
+        sfile = tmp_path / "w" / "summary.json"
+        bad = {**s, "requests": s["bids"], "request_iteration_mean": -1.0}
+        sfile.write_text(json.dumps(bad))
+        old, new = resummarise(tmp_path / "w")
+        assert old["requests"] == s["bids"] and json.loads(sfile.read_text())["requests"] == new["requests"]
+        assert (new["requests"], new["request_iteration_mean"], new["wall_s_last_part"]) == (
+            s["requests"], s["request_iteration_mean"], s["wall_s_last_part"])
     # the simulated planning clock: each batched call costs 0.25 s, whatever the machine's load
     for e in ev:
         if e["type"] == "outcome":

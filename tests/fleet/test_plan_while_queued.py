@@ -12,6 +12,7 @@ from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import step as S
 from rtcjax.optim.phases import Phase
 from rtcjax.optim.planners import load
+from rtcjax.optim.requests import request_endings
 from tests.optim.test_planner import WALLED, box, cyl, scene, ticking
 
 # a 2 kg box in front of the goal: autonomous needs about 20 iterations to push past it
@@ -87,9 +88,11 @@ def test_pgf_bidders_plan_on_through_their_window_and_losers_are_charged_nothing
     run = FleetRun([WALLED] * 4, cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
                    orders=[1, 2, 3, 4], pool=OperatorPool(1),
                    gain=lambda x: np.asarray([30.0, 50.0, 10.0, 0.5]) if len(x) == 4 else np.zeros(len(x)))
-    run.on_window = windows.append
+    seen = []   # each bidder's own simulated time when it hears its window's outcome
+    run.on_window = lambda w: (windows.append(w), seen.append({r: run.now_s(r) for r in w.waits}))
     results = run.run()
     assert (windows[0].winner, windows[0].losers) == (1, (0, 2))
+    assert all(t >= w.close_s - 1e-9 for w, times in zip(windows, seen) for t in times.values())
     assert all(r.queued_time_s == 0.0 for r in results)
     assert results[1].queued_planning_s >= 2.0 - 1e-9     # the winner planned on until its window closed
 
@@ -112,3 +115,21 @@ def test_withdrawn_requests_are_not_counted_as_requests_an_operator_took():
           {"v": 1, "type": "withdrawn", "robot": 0, "order": 0, "iteration": 4, "reason": "solved", "t_s": 2.5}, out]
     s = summarise(cfg, ev, 1.0)
     assert (s["requests"], s["bids"], s["withdrawn"], s["queued_planning_s"]) == (0, 1, 1, 1.5)
+
+
+def test_each_request_ends_once_whatever_iteration_its_ending_names():
+    """A PGF robot plans on while it bids: its refusal comes iterations later (logs before the fix named that
+    iteration); a granted bid is answered or withdrawn; a request open at the log's end is not answered."""
+    cfg = WarehouseConfig(robots=1, orders=1, plan_while_queued=True)
+    out = {"v": 1, "type": "outcome", "order": 0, "robot": 0, "success": False, "failure": "timeout",
+           "planning_time_s": 3.0, "human_time_s": 2.0, "total_time_s": 9.0, "end_s": 9.0, "queued_planning_s": 4.0,
+           "first_help_iteration": 14}
+    req = lambda i: {"v": 1, "type": "request", "robot": 0, "order": 0, "iteration": i, "t_s": i / 5}  # noqa: E731
+    ev = [req(10), {"v": 1, "type": "refused", "robot": 0, "order": 0, "iteration": 11, "waited_s": 2.0},
+          req(14), {"v": 1, "type": "granted", "robot": 0, "order": 0, "iteration": 16},
+          {"v": 1, "type": "answer", "robot": 0, "order": 0, "human_s": 2.0, "queued_s": 0.0, "t_s": 5.0},
+          req(20), {"v": 1, "type": "withdrawn", "robot": 0, "order": 0, "iteration": 20, "reason": "solved"},
+          req(30), out]
+    assert [end for _, end in request_endings(ev)] == ["refused", "answered", "withdrawn", "open"]
+    s = summarise(cfg, ev, 1.0)
+    assert (s["bids"], s["requests"], s["withdrawn"], s["request_iteration_mean"]) == (4, 1, 1, 14.0)

@@ -25,6 +25,7 @@ def log():
     ev = [it(7, i, 1000 - 10 * i, force=i) for i in range(1, 15)]
     ev += [it(8, i, 500.0, blocker=450.0) for i in range(1, 16)]
     ev.append({"v": 1, "type": "request", "robot": 1, "order": 8, "reason": "local-minimum", "iteration": 3, "t_s": 1.0})
+    ev.append({"v": 1, "type": "answer", "robot": 1, "order": 8, "human_s": 2.0, "queued_s": 0.0, "t_s": 3.0})
     return ev
 
 
@@ -49,8 +50,12 @@ def test_an_order_solved_before_the_horizon_has_its_final_cost_as_target_and_a_r
     failed = [e if e["type"] != "outcome" else {**e, "success": False} for e in ev]
     assert len(build([failed]).y) == 0
     bid = {"v": 1, "type": "request", "robot": 0, "order": 9, "reason": "gain", "iteration": 4, "t_s": 1.0}
-    refused = {"v": 1, "type": "refused", "robot": 0, "order": 9, "iteration": 4, "waited_s": 2.0}
-    assert len(build([ev + [bid]], human=True).y) == 1 and len(build([ev + [bid]]).y) == 0
+    answer = {"v": 1, "type": "answer", "robot": 0, "order": 9, "human_s": 2.0, "queued_s": 0.0, "t_s": 3.0}
+    # a bid still open when the log ends: no help given, but no autonomous stretch either
+    assert len(build([ev + [bid]], human=True).y) == 0 and len(build([ev + [bid]]).y) == 0
+    assert len(build([ev + [bid, answer]], human=True).y) == 1 and len(build([ev + [bid, answer]]).y) == 0
+    # refused as it is logged by a robot that planned on while it bid: at the iteration its window closed, not 4
+    refused = {"v": 1, "type": "refused", "robot": 0, "order": 9, "iteration": 5, "waited_s": 2.0}
     assert len(build([ev + [bid, refused]], human=True).y) == 0 and len(build([ev + [bid, refused]]).y) == 4
 
 
@@ -70,6 +75,7 @@ def test_a_push_tasks_iterations_are_no_goal_cost_and_time_spent_pushing_does_no
         if tagged and e.get("task") is None:
             e["task"] = "goal"
     ev.append({"v": 1, "type": "request", "robot": 0, "order": 5, "reason": "sampled", "iteration": 3, "t_s": 1.0})
+    ev.append({"v": 1, "type": "answer", "robot": 0, "order": 5, "human_s": 2.0, "queued_s": 0.0, "t_s": 3.0})
     hum = build([ev], human=True)
     np.testing.assert_array_equal(hum.x, [[20, 600, 0, 0, 600, 0, 0, 600, 0, 0]])
     np.testing.assert_array_equal(hum.y, [300.0 - 130])               # the goal total at 13, never a push's 900 +
