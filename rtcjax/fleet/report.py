@@ -149,7 +149,7 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         + (", robots plan on while their requests queue (`--plan-while-queued`)." if cfg.plan_while_queued else "."),
         "",
         "Time: planning is "
-        + (f"{cfg.planning_clock_s:g} s (simulated) per batched iteration" if getattr(cfg, "planning_clock_s", None)
+        + (f"{cfg.planning_clock_s:g} s (simulated) per batched iteration" if cfg.planning_clock_s
            else "measured wall time") + " (each batched iteration charged to every robot in it); human response, "
         "queueing and execution are simulated.",
         "",

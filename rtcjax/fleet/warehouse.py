@@ -472,13 +472,18 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                    orders_last_part=summary["orders"] - len(finished), complete=summary["orders"] == cfg.orders)
     if settings:
         summary["planner_settings"] = {k: v if isinstance(v, (int, float, str, bool)) else repr(v) for k, v in settings.items()}
+    _publish(cfg, summary, events, out)
+    return summary
+
+
+def _publish(cfg: WarehouseConfig, summary: dict, events: list[dict], out: Path) -> None:
+    """Write ``summary`` to out/summary.json atomically, then the report and its pictures."""
     from .report import write_report
 
     tmp = out / ".summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
     os.replace(tmp, out / "summary.json")
     write_report(cfg, summary, events, out)
-    return summary
 
 
 def resummarise(out: Path) -> tuple[dict, dict]:
@@ -497,13 +502,8 @@ def resummarise(out: Path) -> tuple[dict, dict]:
         events = EventLog.read(out / "events.jsonl")
         new = summarise(cfg, events, old["wall_s_last_part"], old.get("resumed", False))
         new.update({k: v for k, v in old.items() if k not in new})
-        if new != old:
-            from .report import write_report
-
-            tmp = out / ".summary.json.tmp"
-            tmp.write_text(json.dumps(new, indent=1))
-            os.replace(tmp, out / "summary.json")
-            write_report(cfg, new, events, out)
+        if json.dumps(new, sort_keys=True) != json.dumps(old, sort_keys=True):   # as stored: NaN equals NaN
+            _publish(cfg, new, events, out)
     finally:
         lock.close()
         if stale:
