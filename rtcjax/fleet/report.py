@@ -171,6 +171,11 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         f"| ROHE ({s['rohe_definition']}) | {_f(s['rohe'])} |",
         f"| thesis Table 4.4 (one person, 6 robots, 50 orders) | {thesis} |",
         "",
+        "Failures (`rtcjax.optim.phases.FAILURES`): *optimisation*, the iteration cap was reached without a feasible "
+        "plan; *execution*, the order's time ran out while the robot executed a plan or after it had executed one (a "
+        "plan that did not reach the goal in the world, or a human input's push); *timeout*, it ran out before any "
+        "plan was executed; *unstable*, the world's simulation diverged.",
+        "",
         "![timeline](timeline.png)",
         "",
         "![successes](successes.png)",

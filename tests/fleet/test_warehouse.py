@@ -18,6 +18,7 @@ from rtcjax.fleet.solve import FleetRun, OperatorPool, fcfs
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
 from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import initial
+from rtcjax.optim.phases import FAILURES
 from rtcjax.optim.planners import load
 from rtcjax.scene.random import random_scene
 from tests.optim.test_planner import WALLED, ticking
@@ -119,7 +120,9 @@ def test_summary_report_and_event_log(run):
         assert k in d
     assert d["orders"] == CFG.orders and d["operator_kind"] == "simulated"
     assert d["rohe"] == pytest.approx(rohe(d["successes"], d["human_time_s"]))
-    assert "simulated" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "simulated" in report
+    assert all(f"*{f}*" in report for f in FAILURES[1:]), "the report explains every failure kind"
     for png in ("timeline.png", "successes.png", "times.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     types = {e["type"] for e in EventLog.read(out / "events.jsonl")}
