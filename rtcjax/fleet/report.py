@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..optim.phases import FAILURE_MEANINGS, FAILURES
 from ..scene.controls import KNOT_DT
 
 COLOURS = {"planning": "#1f77b4", "waiting": "#ff7f0e", "executing": "#2ca02c"}
@@ -157,8 +158,7 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         "|---|---:|",
         f"| orders finished | {s['orders']} |",
         f"| fulfilled | {s['successes']} ({_f(100 * s['success_rate'], 1)} %) |",
-        f"| failures (optimisation / execution / timeout / unstable) | "
-        + " / ".join(str(s["failures"][k]) for k in ("optimisation", "execution", "timeout", "unstable")) + " |",
+        f"| failures ({' / '.join(FAILURES[1:])}) | " + " / ".join(str(s["failures"][k]) for k in FAILURES[1:]) + " |",
         f"| optimisation time per order, s (mean ± 95 % CI) | {_f(s['optimisation_time_s']['mean'])} ± {_f(s['optimisation_time_s']['ci95'])} |",
         f"| human time per order, s (mean ± 95 % CI) | {_f(s['human_time_per_order_s']['mean'])} ± {_f(s['human_time_per_order_s']['ci95'])} |",
         f"| total time per order, s (mean ± 95 % CI) | {_f(s['total_time_s']['mean'])} ± {_f(s['total_time_s']['ci95'])} |",
@@ -171,10 +171,7 @@ def write_report(cfg, summary: dict, events: list[dict], out: Path) -> None:
         f"| ROHE ({s['rohe_definition']}) | {_f(s['rohe'])} |",
         f"| thesis Table 4.4 (one person, 6 robots, 50 orders) | {thesis} |",
         "",
-        "Failures (`rtcjax.optim.phases.FAILURES`): *optimisation*, the iteration cap was reached without a feasible "
-        "plan; *execution*, the order's time ran out while the robot executed a plan or after it had executed one (a "
-        "plan that did not reach the goal in the world, or a human input's push); *timeout*, it ran out before any "
-        "plan was executed; *unstable*, the world's simulation diverged.",
+        "Failures (`rtcjax.optim.phases.FAILURES`): " + "; ".join(f"*{k}*, {v}" for k, v in FAILURE_MEANINGS.items()) + ".",
         "",
         "![timeline](timeline.png)",
         "",

@@ -59,6 +59,7 @@ import numpy as np
 
 from ..dynamics.sharding import DeviceError, device_count, parse_devices
 from ..optim import step as S
+from ..optim.phases import FAILURES
 from ..optim.planners import PLANNERS, load
 from ..optim.requests import request_endings
 from ..scene.random import PRESETS, random_scene
@@ -551,7 +552,7 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
         "orders": n,
         "successes": succ,
         "success_rate": succ / n if n else float("nan"),
-        "failures": {f: sum(e["failure"] == f for e in outs) for f in ("optimisation", "execution", "timeout", "unstable")},
+        "failures": {f: sum(e["failure"] == f for e in outs) for f in FAILURES[1:]},
         "optimisation_time_s": stats("planning_time_s"),
         "human_time_s": human,
         "human_time_per_order_s": stats("human_time_s"),

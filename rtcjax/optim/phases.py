@@ -27,14 +27,18 @@ class Phase(IntEnum):
 
 PHASES = tuple(p.label for p in Phase)
 
-# Why an order failed (index 0: it did not). "optimisation": the iteration cap
-# was reached without a feasible plan; "execution": the time ran out after part
-# of a plan was executed; "timeout": before any; "unstable": the world's
-# simulation diverged.
-FAILURES = (None, "optimisation", "execution", "timeout", "unstable")
+# Why an order failed, and what each reason means (the warehouse report prints these).
+FAILURE_MEANINGS = {
+    "optimisation": "the iteration cap was reached without a feasible plan",
+    "execution": "the order's time ran out while the robot executed a plan or after it had executed one (a plan "
+                 "that did not reach the goal in the world, or a human input's push)",
+    "timeout": "it ran out before any plan was executed",
+    "unstable": "the world's simulation diverged",
+}
+FAILURES = (None, *FAILURE_MEANINGS)   # index 0: it did not fail
 
 # Why a robot asks for help (index 0: it does not); "gain": PGF, the predicted gain of help beat the threshold;
 # "sampled": or-hitl-sampled (φ_human data), help at a randomly drawn iteration.
 REASONS = (None, "local-minimum", "timeout", "gain", "sampled")
 
-__all__ = ["Phase", "PHASES", "FAILURES", "REASONS"]
+__all__ = ["Phase", "PHASES", "FAILURES", "FAILURE_MEANINGS", "REASONS"]
