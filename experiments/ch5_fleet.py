@@ -14,6 +14,10 @@ after every run (a killed sweep continues where it stopped).
   python experiments/ch5_fleet.py --predictor results/ch5_predictor/ckpt [--sizes 1,5,10,20] [--orders 40]
       [--big 100:1,100:10] [--big-orders 100] [--time-limit 30] [--planning-clock 0.2] [--seed 500]
 
+``--help-at 3,6`` (beyond the thesis) adds ``or-hitl-early`` cells: each robot asks once at that goal-task iteration
+(and at local minima, as OR-HITL), whatever a predictor would say: what an early help is worth at best
+(folders end in ``-k<iteration>``).
+
 ``--plan-while-queued`` (beyond the thesis): a robot whose request waits for the busy operator plans on and
 withdraws the request if it solves first (run folders end in ``-pq``; the autonomous cell is shared).
 
@@ -35,6 +39,7 @@ from rtcjax.sweep.results import hardware_line
 
 PLANNERS = ("pgf", "or-hitl-adaptive")
 LABEL = {"pgf": "PGF", "or-hitl-adaptive": "OR-HITL (Adaptive)", "autonomous": "Autonomous (no help; context)"}
+EARLY = "or-hitl-early"
 THESIS_ASK = {"pgf": 6, "or-hitl-adaptive": 25}   # mean iteration of asking (thesis §5.6.4)
 THESIS_TREND = "PGF better on planning time and success from 1 to 20 robots, equal at 30 (Fig. 5.5; numbers only in the figure)"
 
@@ -45,6 +50,8 @@ VARIANTS: dict = {}   # planner key "pgf<tag>" -> (bid threshold, gated minima) 
 def label(p: str) -> str:
     if p in LABEL:
         return LABEL[p]
+    if p.startswith(EARLY):
+        return f"OR-HITL + one early ask at iteration {p.removeprefix(EARLY + '-k')}"
     thr, gated = VARIANTS[p]
     return f"PGF (bid threshold {thr:g}" + (", gated minima)" if gated else ")")
 
@@ -60,7 +67,7 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 
 def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None,
-             gated: bool = False):
+             gated: bool = False, help_at: int = 6):
     """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
     not finished). The autonomous planner asks no one: its one-operator run serves every operator count."""
     if planner == "autonomous":
@@ -71,7 +78,7 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated,
-                          plan_while_queued=pq)
+                          plan_while_queued=pq, help_at=help_at)
     folder = (args.out / "warehouse"
               / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{'-pq' if pq else ''}{args.tag}")
     sfile = folder / "summary.json"
@@ -143,11 +150,11 @@ def write(args, cells: dict) -> None:
                 f"| {qs} | {s['requests']} | {s.get('bids', s['requests'])} | {s['request_iteration_mean']:.1f} "
                 f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK.get(p[:3] if p.startswith('pgf') else p, '—')} "
                 f"| {s['wall_s_last_part']:.0f} |")
-    lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL)", "",
-              "| robots | operators | PGF | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict "
+    lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL; other planners likewise)", "",
+              "| robots | operators | planner | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict "
               "(paired: planning Δ CI; successes: exact McNemar on the orders only one solved) |",
               "|---:|---:|---|---|---|---|---|"]
-    for (r, h), pk in ((k, p) for k in keys for p in kinds if p.startswith("pgf")):
+    for (r, h), pk in ((k, p) for k in keys for p in kinds if p != "or-hitl-adaptive"):
         if (pk, r, h) not in cells or ("or-hitl-adaptive", r, h) not in cells:
             continue
         (sp, op), (so, oo) = cells[(pk, r, h)], cells[("or-hitl-adaptive", r, h)]
@@ -155,10 +162,11 @@ def write(args, cells: dict) -> None:
         dt, ct = paired(op, oo, "total_time_s")
         plan = "lower" if dp + cp < 0 else "higher" if dp - cp > 0 else "n.s."
         b, c, pval = mcnemar(op, oo)
-        succ = (f"{'more' if b > c else 'fewer' if c > b else 'equal'} (PGF-only {b}, OR-only {c}, exact p = {pval:.2f})")
+        succ = (f"{'more' if b > c else 'fewer' if c > b else 'equal'} (only it {b}, OR-only {c}, exact p = {pval:.2f})")
         sig_fewer, sig_more = c > b and pval < 0.05, b > c and pval < 0.05
-        verdict = ("PGF better" if plan == "lower" and not sig_fewer and b >= c
-                   else "PGF worse" if plan == "higher" or sig_fewer
+        who = "PGF" if pk.startswith("pgf") else label(pk)
+        verdict = (f"{who} better" if plan == "lower" and not sig_fewer and b >= c
+                   else f"{who} worse" if plan == "higher" or sig_fewer
                    else "no significant difference" if plan == "n.s." and not sig_more
                    else "mixed")
         verdict += f": planning {plan}; successes {succ}"
@@ -229,6 +237,8 @@ def main() -> None:
     ap.add_argument("--pgf-variants", default="", help="TAG:THRESHOLD[:gated] items: PGF runs with another bid threshold, "
                     "e.g. -t90:-16.2 (folders end in TAG); ':gated': local minima bid only above it too, and restart "
                     "otherwise (--gate-minima)")
+    ap.add_argument("--help-at", default="", help="K[,K…]: or-hitl-early cells, one ask at goal-task iteration K "
+                    "(beyond the thesis; folders end in -kK)")
     ap.add_argument("--only-finished", action="store_true", help="run nothing: tabulate the cells already finished")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--preset", default="ch5", help="scene preset of the orders (rtcjax.scene.random.PRESETS); the "
@@ -240,15 +250,16 @@ def main() -> None:
     cells = {}
     plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]
     plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
-    runs = [(p, "", None, False) for p in args.planners.split(",")]
+    runs = [(p, "", None, False, 6) for p in args.planners.split(",")]
+    runs += [(EARLY, f"-k{int(k)}", None, False, int(k)) for k in filter(None, args.help_at.split(","))]
     for spec in filter(None, args.pgf_variants.split(",")):
         gated = spec.endswith(":gated")
         tag, _, thr = spec.removesuffix(":gated").rpartition(":")
         VARIANTS["pgf" + tag] = (float(thr), gated)
-        runs.append(("pgf", tag, float(thr), gated))
+        runs.append(("pgf", tag, float(thr), gated, 6))
     for r, h, n in plan:
-        for p, tag, thr, gated in runs:
-            s, outs = run_cell(args, p, r, h, n, tag, thr, gated)
+        for p, tag, thr, gated, k in runs:
+            s, outs = run_cell(args, p, r, h, n, tag, thr, gated, k)
             if s is None:
                 continue
             p = p + tag

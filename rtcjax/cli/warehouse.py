@@ -21,7 +21,7 @@ def warehouse_cmd(
     orders: int = typer.Option(50, help="orders N (at least R); a robot that finishes one takes the next"),
     preset: str = typer.Option("ch4", help="scene preset of the orders: order i is preset's scene for seed (seed, i)"),
     seed: int = typer.Option(0, help="seed of the orders, optimisers, world noise and simulated operators (≥ 0)"),
-    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, or-hitl-sampled, pgf"),
+    planner: str = typer.Option("or-hitl-adaptive", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, or-hitl-sampled, or-hitl-early, pgf"),
     operator: str = typer.Option("simulated", help="who helps: simulated, or console (a person at a browser page)"),
     port: int = typer.Option(8000, help="--operator console: port on 127.0.0.1 (0 picks a free one)"),
     operators: int = typer.Option(1, help="operators H (each helps one robot at a time)"),
@@ -33,6 +33,7 @@ def warehouse_cmd(
     bid_threshold: float = typer.Option(1.0, help="pgf: a robot bids when its predicted gain of help exceeds this (cost units)"),
     bid_window: float = typer.Option(2.0, help="pgf: seconds (simulated) a bidding window stays open after its first bid"),
     sample_help: float = typer.Option(0.1, help="or-hitl-sampled: probability of asking at each iteration"),
+    help_at: int = typer.Option(6, help="or-hitl-early: the goal-task iteration at which a robot asks once (beyond the thesis)"),
     gate_minima: bool = typer.Option(False, "--gate-minima", help="pgf: at a local minimum bid only when the predicted gain "
                                      "exceeds --bid-threshold too; otherwise restart as autonomous (beyond the thesis)"),
     plan_while_queued: bool = typer.Option(False, "--plan-while-queued", help="a robot whose request waits for a busy "
@@ -62,7 +63,7 @@ def warehouse_cmd(
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices,
                               planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
-                              sample_help=sample_help, gate_minima=gate_minima, plan_while_queued=plan_while_queued)
+                              sample_help=sample_help, help_at=help_at, gate_minima=gate_minima, plan_while_queued=plan_while_queued)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

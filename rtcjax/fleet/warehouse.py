@@ -96,6 +96,7 @@ class WarehouseConfig:
     bid_threshold: float = 1.0        # pgf: bid when the predicted gain exceeds this (cost units)
     bid_window: float = 2.0           # pgf: s a bidding window stays open (simulated time)
     sample_help: float = 0.1          # or-hitl-sampled: probability of asking at each iteration
+    help_at: int = 6                  # or-hitl-early: the goal-task iteration of the one early request
     gate_minima: bool = False         # pgf: a local minimum bids only above bid_threshold too, else restarts
     plan_while_queued: bool = False   # a robot whose request queues plans on until an operator takes it
 
@@ -135,6 +136,8 @@ class WarehouseConfig:
                                  f"{self.bid_window}")
         if not 0.0 <= self.sample_help <= 1.0:
             raise WarehouseError(f"--sample-help must be a probability in [0, 1], got {self.sample_help}")
+        if self.help_at < 1:
+            raise WarehouseError(f"--help-at must be an iteration ≥ 1, got {self.help_at}")
         if self.world not in ("planar", "3d"):
             raise WarehouseError(f"--world must be planar or 3d, got {self.world!r}")
         try:
@@ -378,7 +381,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
         planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
                                      "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
-                                     "sample_help": cfg.sample_help, "gate_minima": cfg.gate_minima,
+                                     "sample_help": cfg.sample_help, "help_at": cfg.help_at, "gate_minima": cfg.gate_minima,
                                      "plan_while_queued": cfg.plan_while_queued, **settings})
         allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None

@@ -38,7 +38,8 @@ FAILURE_MEANINGS = {
 FAILURES = (None, *FAILURE_MEANINGS)   # index 0: it did not fail
 
 # Why a robot asks for help (index 0: it does not); "gain": PGF, the predicted gain of help beat the threshold;
-# "sampled": or-hitl-sampled (φ_human data), help at a randomly drawn iteration.
-REASONS = (None, "local-minimum", "timeout", "gain", "sampled")
+# "sampled": or-hitl-sampled (φ_human data), help at a randomly drawn iteration; "early": or-hitl-early, once at
+# a fixed iteration of the goal task.
+REASONS = (None, "local-minimum", "timeout", "gain", "sampled", "early")
 
 __all__ = ["Phase", "PHASES", "FAILURES", "FAILURE_MEANINGS", "REASONS"]

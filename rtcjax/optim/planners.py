@@ -18,6 +18,10 @@ CLI, experiments, tests, the fleet) builds planners with `load`.
   ``or-hitl-sampled``    as Adaptive, and besides at every iteration with probability
                          ``sample_help`` (the φ_human training data of ch. 5: help at
                          sampled iterations, not only at local minima).
+  ``or-hitl-early``      as Adaptive, and besides once, at iteration ``help_at`` of the
+                         goal task of an order with no help yet (beyond the thesis: how
+                         much an early help is worth, whatever decides to ask; PGF's
+                         mean first request came at iteration 6 in the thesis).
   ``pgf``                the Predictive Guided Framework (thesis ch. 5): every
                          iteration each planning robot's predicted gain of help
                          (φ_auto − φ_human, one batched call) is its bid; it asks
@@ -56,7 +60,7 @@ class Policy:
     """What distinguishes the planners: replanning, asking, answering, restarting."""
 
     online: bool = True            # replan after every executed knot (False: execute whole plans)
-    ask: str | None = None         # None | "local-minimum" | "timeout" | "gain" | "sampled": when to ask for help
+    ask: str | None = None         # None | "local-minimum" | "timeout" | "gain" | "sampled" | "early": when to ask
     answerer: str | None = None    # None | "operator" | "heuristic": who answers
     restarts: bool = True          # restart from a perturbed best after repeated local minima
 
@@ -77,6 +81,7 @@ class PlannerConfig:
     bid_threshold: float = 1.0         # PGF: a robot bids for help when its predicted gain exceeds this (cost units)
     bid_window: float = 2.0            # PGF: s (simulated) a bidding window stays open after its first bid (thesis: 2 s)
     sample_help: float = 0.1           # or-hitl-sampled: probability of asking at each iteration
+    help_at: int = 6                   # or-hitl-early: the goal-task iteration of the one early request (≥ 1)
     gate_minima: bool = False          # pgf: at a local minimum (goal task) bid only above bid_threshold, else restart
     plan_while_queued: bool = False    # a robot that asked plans on (as autonomous, restarts too) until an operator
                                        # takes its request; a feasible plan found meanwhile withdraws the request
@@ -92,6 +97,8 @@ class PlannerConfig:
             raise ValueError(f"bid_window must be a non-negative number of seconds, got {self.bid_window}")
         if not 0.0 <= self.sample_help <= 1.0:
             raise ValueError(f"sample_help must be a probability in [0, 1], got {self.sample_help}")
+        if self.help_at < 1:
+            raise ValueError(f"help_at must be an iteration ≥ 1, got {self.help_at}")
         if self.n_knots < 1:
             raise ValueError(f"n_knots must be at least 1, got {self.n_knots}")
 
@@ -113,6 +120,8 @@ PLANNERS: dict[str, tuple[Callable[[PlannerConfig], Policy], dict]] = {
     "adaptive-heuristic": (_policy(ask="local-minimum", answerer="heuristic", restarts=False), {}),
     # thesis ch. 5's φ_human data: help at sampled iterations (and at local minima, as Adaptive)
     "or-hitl-sampled": (_policy(ask="sampled", answerer="operator", restarts=False), {}),
+    # beyond the thesis: one early request at iteration help_at (and at local minima, as Adaptive)
+    "or-hitl-early": (_policy(ask="early", answerer="operator", restarts=False), {}),
     # thesis ch. 5: bid when φ_auto − φ_human > threshold, or at a local minimum; needs a predictor (Fleet.gain)
     # (gate_minima: a local minimum bids only above the threshold too, and restarts otherwise)
     "pgf": (lambda cfg: Policy(ask="gain", answerer="operator", restarts=cfg.gate_minima), {}),

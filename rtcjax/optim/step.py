@@ -421,7 +421,10 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
                 continue
             if pol.ask == "sampled" and reaching[r] and draws[r] < cfg.sample_help and rb.phase_iters[r] >= 3:   # a row
                 asks[r], rb.reason[r] = True, REASONS.index("sampled")
-            elif pol.ask in ("local-minimum", "sampled") and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
+            elif (pol.ask == "early" and reaching[r] and rb.first_help[r] < 0 and rb.inputs[r] == 0
+                  and rb.phase_iters[r] == cfg.help_at):
+                asks[r], rb.reason[r] = True, REASONS.index("early")
+            elif pol.ask in ("local-minimum", "sampled", "early") and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
                 asks[r], rb.reason[r] = True, REASONS.index("local-minimum")
             elif pol.ask == "timeout" and rb.since_help_s[r] >= cfg.help_after:
                 asks[r], rb.reason[r] = True, REASONS.index("timeout")

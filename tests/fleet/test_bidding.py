@@ -171,3 +171,24 @@ def test_gated_minima_restart_instead_of_bidding_unless_the_gain_clears_the_thre
     reasons, restarts = _walled_asks({"gate_minima": True}, gain=0.0)
     assert reasons == [] and restarts >= 1                                      # gated: no bid, restarts instead
     assert _walled_asks({"gate_minima": True}, gain=5.0)[0] == ["gain"]        # a gain above the threshold still bids
+
+
+def test_the_early_planner_asks_once_at_its_iteration_and_not_again_after_the_help():
+    """or-hitl-early (beyond the thesis): one request at goal-task iteration ``help_at`` of an order, then only at
+    local minima (disabled here), however long the goal task goes on after the answer (its iteration count restarts)."""
+    asks, goal = [], []
+
+    def hear(run_, e):
+        if isinstance(e, S.Ask):
+            asks.append((e.reason, e.iteration))
+        elif isinstance(e, S.Iterated) and e.task == "goal":
+            goal.append(e.iteration)
+
+    cfg = load("or-hitl-early", {"time_limit": 60.0, "help_at": 3, "max_iterations": 30, "ask_min_iterations": 1000})
+    run = FleetRun([WALLED], cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
+                   orders=[1], on_effect=hear)
+    (res,) = run.run()
+    assert not res.success and len(goal) >= 20                   # walled in: the goal task went on long after the help
+    assert asks == [("early", 3)]
+    with pytest.raises(ValueError, match="help_at"):
+        load("or-hitl-early", {"help_at": 0})

@@ -114,10 +114,11 @@ def test_a_waiting_robot_does_not_stop_the_others_in_the_driver():
 
 
 def test_registry_builds_every_planner_and_refuses_unknown_settings():
-    assert set(PLANNERS) == {"autonomous", "ol-autonomous", "or-hitl-adaptive", "or-hitl-fixed", "adaptive-heuristic", "or-hitl-sampled",
+    assert set(PLANNERS) == {"autonomous", "ol-autonomous", "or-hitl-adaptive", "or-hitl-fixed", "adaptive-heuristic", "or-hitl-sampled", "or-hitl-early",
                              "pgf"}
     assert default_config("pgf").policy.ask == "gain"
     assert default_config("or-hitl-sampled").policy.ask == "sampled"
+    assert default_config("or-hitl-early").policy.ask == "early"
     assert not default_config("ol-autonomous").policy.online
     assert default_config("or-hitl-fixed").policy.ask == "timeout"
     assert default_config("adaptive-heuristic").policy.answerer == "heuristic"
