@@ -221,6 +221,7 @@ def test_an_archived_log_reads_the_same_resumes_and_a_damaged_one_is_a_clear_err
     (["--operator", "console", "--operators", "2"], "one person at the console"),
     (["--planning-clock", "0"], "--planning-clock must be a positive number"),
     (["--sample-help", "2"], "--sample-help must be a probability"),
+    (["--help-at", "0"], "--help-at must be an iteration"),
     (["--operator", "console", "--plan-while-queued"], "for simulated operators only"),
 ])
 def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
