@@ -26,7 +26,7 @@ object a line, appended and fsynced after every step; fields ``v`` (schema),
 * ``iteration`` robot, order, iteration, n_objects, task ("goal" or "push"), reach, push, outside, force,
   static, blocker, total (the best trajectory's cost terms of that task), mean_cost, stuck,
   planning_s;
-* ``request`` robot, order, reason, iteration, t_s (the robot's simulated time);
+* ``request`` robot, order, reason (one of `rtcjax.optim.phases.REASONS`), iteration, t_s (the robot's simulated time), gain;
 * ``answer`` robot, order, human_s, queued_s, t_s (when it arrived), action (or
   null), inputs, failed;
 * ``withdrawn`` robot, order, iteration (of the request), reason ("solved": a feasible plan came first,
