@@ -40,6 +40,7 @@ from rtcjax.sweep.results import hardware_line
 PLANNERS = ("pgf", "or-hitl-adaptive")
 LABEL = {"pgf": "PGF", "or-hitl-adaptive": "OR-HITL (Adaptive)", "autonomous": "Autonomous (no help; context)"}
 EARLY = "or-hitl-early"
+HELP_AT = WarehouseConfig.help_at   # the planners that do not ask early run at the configuration's default
 THESIS_ASK = {"pgf": 6, "or-hitl-adaptive": 25}   # mean iteration of asking (thesis §5.6.4)
 THESIS_TREND = "PGF better on planning time and success from 1 to 20 robots, equal at 30 (Fig. 5.5; numbers only in the figure)"
 
@@ -67,7 +68,7 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 
 def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None,
-             gated: bool = False, help_at: int = 6):
+             gated: bool = False, help_at: int = HELP_AT):
     """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
     not finished). The autonomous planner asks no one: its one-operator run serves every operator count."""
     if planner == "autonomous":
@@ -151,7 +152,7 @@ def write(args, cells: dict) -> None:
                 f"| {s.get('first_help_iteration_mean', float('nan')):.1f} | {THESIS_ASK.get(p[:3] if p.startswith('pgf') else p, '—')} "
                 f"| {s['wall_s_last_part']:.0f} |")
     lines += ["", "## Does PGF beat OR-HITL? (paired by order: PGF − OR-HITL; other planners likewise)", "",
-              "| robots | operators | planner | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes PGF vs OR-HITL | verdict "
+              "| robots | operators | planner | planning s Δ (95 % CI) | total s Δ (95 % CI) | successes (it vs OR-HITL) | verdict "
               "(paired: planning Δ CI; successes: exact McNemar on the orders only one solved) |",
               "|---:|---:|---|---|---|---|---|"]
     for (r, h), pk in ((k, p) for k in keys for p in kinds if p != "or-hitl-adaptive"):
@@ -250,13 +251,13 @@ def main() -> None:
     cells = {}
     plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]
     plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
-    runs = [(p, "", None, False, 6) for p in args.planners.split(",")]
+    runs = [(p, "", None, False, HELP_AT) for p in args.planners.split(",")]
     runs += [(EARLY, f"-k{int(k)}", None, False, int(k)) for k in filter(None, args.help_at.split(","))]
     for spec in filter(None, args.pgf_variants.split(",")):
         gated = spec.endswith(":gated")
         tag, _, thr = spec.removesuffix(":gated").rpartition(":")
         VARIANTS["pgf" + tag] = (float(thr), gated)
-        runs.append(("pgf", tag, float(thr), gated, 6))
+        runs.append(("pgf", tag, float(thr), gated, HELP_AT))
     for r, h, n in plan:
         for p, tag, thr, gated, k in runs:
             s, outs = run_cell(args, p, r, h, n, tag, thr, gated, k)
