@@ -398,3 +398,25 @@ def test_bench_rollout_killed_between_rows_keeps_the_finished_rows(tmp_path):
     assert 1 <= len(rows) < 4, f"{len(rows)} rows: the kill came too late to test anything"
     assert [r["batch"] for r in rows] == [1, 64, 512, 2048][: len(rows)]
     assert all(r["steps_per_s"] > 0 for r in rows)
+
+
+@pytest.mark.parametrize("command, leaves_out", [("solve", {"pgf"}), ("warehouse", set())])
+def test_planner_help_names_every_registered_planner(command, leaves_out):
+    """`rtc solve --help` and `rtc warehouse --help` list what `--planner` accepts (the registry and, for solve,
+    the tree-search planners); a planner registered without its help updated fails here."""
+    import typer.main
+
+    from rtcjax.cli import app
+    from rtcjax.optim.planners import PLANNERS
+    from rtcjax.search import SEARCH_PLANNERS
+
+    cmd = typer.main.get_command(app).commands[command]
+    text = next(p.help for p in cmd.params if p.name == "planner")
+    named = set(re_words(text))
+    expected = set(PLANNERS) - leaves_out | (set(SEARCH_PLANNERS) if command == "solve" else set())
+    assert expected <= named, f"rtc {command} --planner help misses {sorted(expected - named)}"
+
+
+def re_words(text: str) -> list[str]:
+    import re
+    return re.findall(r"[a-z][a-z0-9]*(?:-[a-z0-9]+)*", text)

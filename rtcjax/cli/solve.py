@@ -54,7 +54,7 @@ def parse_mismatch(text: str | None):
 
 def solve_cmd(
     paths: list[Path] = typer.Argument(..., help="scene JSON files: one robot each, all planned as one fleet"),
-    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic; "
+    planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, or-hitl-sampled, or-hitl-early; "
                                 "tree search (thesis ch. 3): rrt, kpiece, grtc-heuristic, grtc-hitl, namo"),
     operator: str = typer.Option("simulated", help="who answers the OR-HITL planners and grtc-hitl: simulated or console (a person, in a browser)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),

@@ -199,9 +199,13 @@ class EventLog:
     def archive(path: Path) -> Path:
         """Compress the log ``path`` to ``path.gz`` (atomically; the plain file is removed); returns the archive.
 
-        Refused (`WarehouseError`) while a run holds its folder's lock: it is still appending to the log.
+        Refused (`WarehouseError`) while a run holds its folder's lock (it is still appending to the log), and
+        when there is no plain log at ``path`` (none written, or archived already); nothing is changed then.
         """
         path = Path(path)
+        if not path.is_file():
+            raise WarehouseError(f"{path}: no event log to archive"
+                                 + (f" (it is archived already: {_gz(path)})" if _gz(path).exists() else ""))
         lock = _lock(path.parent)
         try:
             return _move(path, _gz(path), open, lambda p, mode: gzip.open(p, mode, compresslevel=9))

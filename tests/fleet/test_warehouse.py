@@ -195,6 +195,11 @@ def test_an_archived_log_reads_the_same_resumes_and_a_damaged_one_is_a_clear_err
     gz = EventLog.archive(part / "events.jsonl")
     assert gz.name == "events.jsonl.gz" and not (part / "events.jsonl").exists()
     assert EventLog.read(part / "events.jsonl") == before
+    with pytest.raises(WarehouseError, match="archived already"):   # twice: a clear error, the archive kept
+        EventLog.archive(part / "events.jsonl")
+    with pytest.raises(WarehouseError, match="no event log to archive"):
+        EventLog.archive(tmp_path / "no-such-run" / "events.jsonl")
+    assert gz.exists() and not (tmp_path / "no-such-run").exists()
     (tmp_path / "fresh").mkdir()
     (tmp_path / "fresh" / "events.jsonl.gz").write_bytes(gz.read_bytes())
     with pytest.raises(WarehouseError, match="already holds a warehouse run"):   # an archive is a run too
