@@ -10,6 +10,10 @@
 #                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
 #                     bounded by --max-iterations PAR_ITERS (default 150) instead of wall time, so that the two
 #                     backends differ only in their physics; parity.md compares success and execution failures
+#   STAGES=train      issue 12: rtc train --generate-auto TRAIN_AUTO (4000) --generate-human TRAIN_HUMAN (1500) on
+#                     mjx-warp fleets of TRAIN_R (500) robots, 60 s orders, planning clock 0.2 s, for at most TRAIN_S
+#                     s; $OUT/train.log (its progress bars give the generation rate even when the cap stops it) and,
+#                     when it finished, $OUT/train/report.json and its plots
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
 # stash .wp1 and .wp2 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
 set -u
@@ -51,4 +55,10 @@ parity)
     done
   done
   python3 "$SRC/benchmarks/parity_table.py" "$P" | tee "$OUT/parity.md";;
+train)
+  stage train "${TRAIN_S:-540}" python3 -m rtcjax.cli train --generate-auto "${TRAIN_AUTO:-4000}" \
+    --generate-human "${TRAIN_HUMAN:-1500}" --robots "${TRAIN_R:-500}" --time-limit 60 --planning-clock 0.2 \
+    --backend mjx-warp --epochs 200 --seed 0 --out /root/train > "$OUT/train.log" 2>&1
+  tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
+  mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null;;
 esac; done
