@@ -9,6 +9,7 @@ first within ±0.30 m of the blocker, then anywhere on the shelf.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -88,18 +89,28 @@ def place_outside(scene: Scene, index: int, avoid: list[Rect], rng: np.random.Ge
     return None
 
 
-def straight_line_action(scene: Scene, bm, x0, rng: np.random.Generator, backend: str = "native") -> HighLevelAction:
-    """The heuristic's action for the state x0 of ``scene`` (its poses): push the blocker aside, or reach now."""
+def straight_line_action(scene: Scene, bm, x0, rng: np.random.Generator, backend: str = "native",
+                         accept: Callable[[Scene, HighLevelAction], bool] | None = None,
+                         tries: int = 20) -> HighLevelAction:
+    """The heuristic's action for the state x0 of ``scene`` (its poses): push the blocker aside, or reach now.
+
+    ``accept(scene, action)``: a push it refuses (GRTC: both approach states in a wall) is drawn again, up to
+    ``tries`` placements of the blocker, then the heuristic reaches instead; None accepts the first placement.
+    """
     who = first_blocker(bm, x0, backend)
     if who is None:
         return HighLevelAction(scene.goal)
     goal = scene.objects[scene.goal_index]
     pose = bm.robot_pose(x0)
     avoid = swept_volume(scene, pose, (goal.x, goal.y))
-    xy = place_outside(scene, who, avoid, rng)
-    if xy is None:
-        return HighLevelAction(scene.goal)
-    return HighLevelAction(scene.objects[who].name, *xy)
+    for _ in range(tries if accept is not None else 1):
+        xy = place_outside(scene, who, avoid, rng)
+        if xy is None:
+            break
+        act = HighLevelAction(scene.objects[who].name, *xy)
+        if accept is None or accept(scene, act):
+            return act
+    return HighLevelAction(scene.goal)
 
 
 def candidate_actions(scene: Scene, bm, x0, rng: np.random.Generator, count: int = 8, backend: str = "native") -> list[HighLevelAction]:

@@ -121,17 +121,24 @@ class ActionSource(Protocol):
 
 @dataclass
 class HeuristicSource:
-    """GRTC-Heuristic: the straight-line heuristic's action (`rtcjax.optim.heuristic`); its time is wall time."""
+    """GRTC-Heuristic: the straight-line heuristic's action (`rtcjax.optim.heuristic`); its time is wall time.
+
+    It proposes only pushes with an approach state clear of the walls (`approachable`, as the simulated
+    operator): a placement of the blocker that GRTC would refuse unplanned is drawn again, and when none of
+    ``tries`` is approachable it proposes the reach. (Without this, a blocker in a corner was proposed again and
+    again, each refused at once, until ``max_actions`` ended the run long before ``t_overall``.)"""
 
     rng: np.random.Generator
     backend: str = "native"
     label: str = "heuristic"
+    tries: int = 20
 
     def next(self, scene, x, message):
         from ..optim.heuristic import straight_line_action
 
         t0 = time.perf_counter()
-        act = straight_line_action(scene, make_batch_model(scene), x, self.rng, self.backend)
+        act = straight_line_action(scene, make_batch_model(scene), x, self.rng, self.backend, accept=approachable,
+                                   tries=self.tries)
         return act, time.perf_counter() - t0
 
 
@@ -203,7 +210,7 @@ class Outcome:
 
     success: bool = False
     failure: str | None = None          # None | "optimisation" (a search ended unsolved before the limit:
-                                        # a full tree) | "timeout" | "execution" (the world missed the goal) | "unstable"
+                                        # a full tree; no action; max_actions proposed) | "timeout" | "execution" (the world missed the goal) | "unstable"
     planning_time_s: float = 0.0
     guidance_time_s: float = 0.0
     waiting_time_s: float = 0.0          # queued for an operator busy with other robots (simulated; 0 alone)
@@ -439,7 +446,11 @@ def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | Non
         o.successful_actions += 1
         tell(act, "done")
         message = None
-    o.failure = "timeout"
+    if o.actions >= cfg.max_actions and run.left() > 0:   # the source's actions ran out, not the time
+        run.note(f"gave up after {o.actions} proposed actions (max_actions), {run.left():.1f} s before T_overall")
+        o.failure = "optimisation"
+    else:
+        o.failure = "timeout"
     return o
 
 

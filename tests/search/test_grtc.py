@@ -99,6 +99,26 @@ def test_with_try_reach_a_full_reach_tree_asks_again_and_without_it_ends_the_run
     assert src.seen[0] is None and all("could not plan the reach" in m for m in src.seen[1:])
     assert src.outcomes == ["failed: could not plan the reach to the goal (the search tree filled)"] * 3
     assert out.planning_time_s < 30.0                    # it stopped at max_actions, not at T_overall
+    assert out.failure == "optimisation" and "max_actions" in out.log[-1]   # said so, not called a timeout
+
+
+def test_the_heuristic_proposes_no_push_that_grtc_would_refuse_unplanned():
+    from rtcjax.dynamics import make_batch_model
+    from rtcjax.optim.heuristic import straight_line_action
+
+    # the blocker hugs the left wall on the way to the goal: every placement the plain heuristic draws for it
+    # puts both approach states in the wall (GRTC-Heuristic used to propose such pushes 1 000 times in a row)
+    corner = scene([cyl("goal", 1.62, 0.25), cyl("o1", 1.45, 0.25), box("b", 1.70, -0.05, (0.04, 0.07, 0.05), 10.0)])
+    bm = make_batch_model(corner)
+    x0 = bm.initial_state()[0]
+    ok = lambda a: a.is_reach(corner) or grtc.approachable(corner, a)   # noqa: E731
+    plain = [straight_line_action(corner, bm, x0, np.random.default_rng(i)) for i in range(10)]
+    assert not any(map(ok, plain))
+    src = grtc.HeuristicSource(np.random.default_rng(0))
+    got = [src.next(corner, x0, "failed")[0] for _ in range(20)]
+    assert all(map(ok, got)) and any(not a.is_reach(corner) for a in got)   # pushes it where it can, else reaches
+    first = straight_line_action(corner, bm, x0, np.random.default_rng(3), accept=lambda s, a: True)
+    assert first == plain[3]                              # accepting everything draws as the plain heuristic
 
 
 def test_a_push_plan_moves_the_named_object_into_its_region():
