@@ -9,7 +9,9 @@ forward approach state, then along the push, and the object's own path — is sw
 queueing the objects it meets. An earlier placement that a later sweep covers is queued again.
 The plan exists when the queue empties; the last object planned is the first pushed. NAMO fails
 when an object finds no place (the thesis: every 10-object scene, "filling up the space with the
-robot swept volume") or after ``max_pops``.
+robot swept volume") or after ``max_pops``. A place counts only if GRTC could push the object there (an
+approach state clear of the walls, `grtc.approachable`; `PLACE_TRIES` draws): otherwise an object
+against a wall got pushes that GRTC refused unplanned, replanned and refused again, up to ``max_actions``.
 
 Swept volumes here are straight-line sweeps, not the low-level planner's paths through ghosts.
 When a push fails in execution planning, the plan is recomputed from the state reached.
@@ -27,9 +29,10 @@ from ..optim.initial import base_for_ee
 from ..optim.subgoal import HighLevelAction
 from ..scene.geometry import overlaps
 from ..scene.spec import Scene
-from .grtc import GRTCConfig, Outcome, approach_states, solve_grtc
+from .grtc import GRTCConfig, Outcome, approach_states, approachable, solve_grtc
 
 PUSH_SHORT = 0.05    # m: the sweep of a push ends with the ee this far short of the placement
+PLACE_TRIES = 100    # places drawn for an object before it counts as having none GRTC could push it to
 
 
 def _hits(scene: Scene, volume, skip) -> list[int]:
@@ -57,7 +60,14 @@ def namo_plan(scene: Scene, pose, rng: np.random.Generator, max_pops: int = 50) 
             continue
         o = scene.objects[i]
         virtual = scene.with_poses([(*placed[j], s.yaw) if j in placed else (s.x, s.y, s.yaw) for j, s in enumerate(scene.objects)])
-        xy = place_outside(virtual, i, volume, rng)
+        xy = None
+        for _ in range(PLACE_TRIES):              # a place GRTC could push it to: an approach state clear of walls
+            cand = place_outside(virtual, i, volume, rng)
+            if cand is None:
+                break
+            if approachable(scene, HighLevelAction(o.name, *cand)):
+                xy = cand
+                break
         if xy is None:
             return None
         _, forward = approach_states((o.x, o.y), o.radius, xy)

@@ -102,7 +102,7 @@ def test_with_try_reach_a_full_reach_tree_asks_again_and_without_it_ends_the_run
     assert out.failure == "optimisation" and "max_actions" in out.log[-1]   # said so, not called a timeout
 
 
-def test_the_heuristic_proposes_no_push_that_grtc_would_refuse_unplanned():
+def test_the_heuristic_and_namo_propose_no_push_that_grtc_would_refuse_unplanned():
     from rtcjax.dynamics import make_batch_model
     from rtcjax.optim.heuristic import straight_line_action
 
@@ -119,6 +119,10 @@ def test_the_heuristic_proposes_no_push_that_grtc_would_refuse_unplanned():
     assert all(map(ok, got)) and any(not a.is_reach(corner) for a in got)   # pushes it where it can, else reaches
     first = straight_line_action(corner, bm, x0, np.random.default_rng(3), accept=lambda s, a: True)
     assert first == plain[3]                              # accepting everything draws as the plain heuristic
+    from rtcjax.search.namo import namo_plan
+    r = corner.robot
+    plans = [namo_plan(corner, (r.x, r.y, r.yaw), np.random.default_rng(i)) for i in range(5)]
+    assert all(p is None or all(map(ok, p)) for p in plans)   # NAMO too: no place GRTC cannot push to (none here)
 
 
 def test_a_push_plan_moves_the_named_object_into_its_region():
