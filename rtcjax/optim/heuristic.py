@@ -89,13 +89,28 @@ def place_outside(scene: Scene, index: int, avoid: list[Rect], rng: np.random.Ge
     return None
 
 
+def place_accepted(scene: Scene, index: int, avoid: list[Rect], rng: np.random.Generator,
+                   accept: Callable[[tuple[float, float]], bool] | None = None,
+                   tries: int = 20) -> tuple[float, float] | None:
+    """`place_outside` drawn again until ``accept(xy)`` holds: at most ``tries`` placements, None when none is
+    accepted or none is found; ``accept`` None takes the first placement."""
+    for _ in range(tries if accept is not None else 1):
+        xy = place_outside(scene, index, avoid, rng)
+        if xy is None:
+            return None
+        if accept is None or accept(xy):
+            return xy
+    return None
+
+
 def straight_line_action(scene: Scene, bm, x0, rng: np.random.Generator, backend: str = "native",
                          accept: Callable[[Scene, HighLevelAction], bool] | None = None,
                          tries: int = 20) -> HighLevelAction:
     """The heuristic's action for the state x0 of ``scene`` (its poses): push the blocker aside, or reach now.
 
     ``accept(scene, action)``: a push it refuses (GRTC: both approach states in a wall) is drawn again, up to
-    ``tries`` placements of the blocker, then the heuristic reaches instead; None accepts the first placement.
+    ``tries`` placements of the blocker (`place_accepted`), then the heuristic reaches instead; None accepts the
+    first placement.
     """
     who = first_blocker(bm, x0, backend)
     if who is None:
@@ -103,14 +118,10 @@ def straight_line_action(scene: Scene, bm, x0, rng: np.random.Generator, backend
     goal = scene.objects[scene.goal_index]
     pose = bm.robot_pose(x0)
     avoid = swept_volume(scene, pose, (goal.x, goal.y))
-    for _ in range(tries if accept is not None else 1):
-        xy = place_outside(scene, who, avoid, rng)
-        if xy is None:
-            break
-        act = HighLevelAction(scene.objects[who].name, *xy)
-        if accept is None or accept(scene, act):
-            return act
-    return HighLevelAction(scene.goal)
+    name = scene.objects[who].name
+    ok = None if accept is None else (lambda xy: accept(scene, HighLevelAction(name, *xy)))
+    xy = place_accepted(scene, who, avoid, rng, ok, tries)
+    return HighLevelAction(scene.goal) if xy is None else HighLevelAction(name, *xy)
 
 
 def candidate_actions(scene: Scene, bm, x0, rng: np.random.Generator, count: int = 8, backend: str = "native") -> list[HighLevelAction]:
@@ -128,5 +139,5 @@ def candidate_actions(scene: Scene, bm, x0, rng: np.random.Generator, count: int
     return acts
 
 
-__all__ = ["swept_path", "swept_volume", "first_blocker", "place_outside", "straight_line_action", "candidate_actions"]
+__all__ = ["swept_path", "swept_volume", "first_blocker", "place_outside", "place_accepted", "straight_line_action", "candidate_actions"]
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..optim.heuristic import place_outside, swept_path, swept_volume
+from ..optim.heuristic import place_accepted, swept_path, swept_volume
 from ..optim.initial import base_for_ee
 from ..optim.subgoal import HighLevelAction
 from ..scene.geometry import overlaps
@@ -60,14 +60,8 @@ def namo_plan(scene: Scene, pose, rng: np.random.Generator, max_pops: int = 50) 
             continue
         o = scene.objects[i]
         virtual = scene.with_poses([(*placed[j], s.yaw) if j in placed else (s.x, s.y, s.yaw) for j, s in enumerate(scene.objects)])
-        xy = None
-        for _ in range(PLACE_TRIES):              # a place GRTC could push it to: an approach state clear of walls
-            cand = place_outside(virtual, i, volume, rng)
-            if cand is None:
-                break
-            if approachable(scene, HighLevelAction(o.name, *cand)):
-                xy = cand
-                break
+        xy = place_accepted(virtual, i, volume, rng, lambda c: approachable(scene, HighLevelAction(o.name, *c)),
+                            PLACE_TRIES)  # a place GRTC could push it to: an approach state clear of walls
         if xy is None:
             return None
         _, forward = approach_states((o.x, o.y), o.radius, xy)
