@@ -37,7 +37,7 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
           "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
-          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s"]
+          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s", "operator_give_up"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
@@ -66,7 +66,7 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
     if planner == "grtc-hitl":   # the operator of `rtc solve --planner grtc-hitl --operator simulated`
         from rtcjax.search.grtc import simulated_operator
 
-        op = simulated_operator(seed, backend=args.backend)
+        op = simulated_operator(seed, backend=args.backend, give_up=getattr(args, "operator_give_up", 0) or None)
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
                         low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED_PLANNERS else None)
@@ -77,6 +77,7 @@ def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict
 
     return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend,
             "low_level": args.low_level, "try_reach_s": args.try_reach if planner in GUIDED_PLANNERS else 0.0,
+            "operator_give_up": getattr(args, "operator_give_up", 0) if planner == "grtc-hitl" else 0,
             "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
@@ -103,7 +104,11 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         "",
         "**The GRTC-HITL operator is simulated** (privileged look-ahead over the straight-line heuristic's candidate "
         "pushes, lognormal response time, median 2.5 s, simulated time; no person took part). Every run is guided "
-        "afresh; the thesis's person guided each scene once and the reach was then planned 10 times.",
+        "afresh; the thesis's person guided each scene once and the reach was then planned 10 times. "
+        + (f"**It heeds failure reports**: after {args.operator_give_up} failed pushes of one object (none done since) "
+           "it proposes that object no more (`--operator-give-up`)."
+           if getattr(args, "operator_give_up", 0) else
+           "It ignores failure reports (`--operator-give-up 0`): it may propose the same blocker's push again and again."),
         "",
         f"{len(scenes)} random `ch3` scenes (seeds {scenes[0] if scenes else '–'}–{scenes[-1] if scenes else '–'}; 10 "
         f"cylinders of 10 kg) × {args.runs} runs, T_overall = {args.t_overall:g} s (planning wall + guidance), "
@@ -244,6 +249,8 @@ def main(argv=None) -> int:
     ap.add_argument("--low-level", default="rrt", help="GRTC's approach, push and reach searches: rrt (thesis) | kpiece")
     ap.add_argument("--try-reach", type=float, default=0.0,
                     help="s: GRTC and NAMO first plan the reach alone this long whenever the state is new (0: thesis)")
+    ap.add_argument("--operator-give-up", type=int, default=0,
+                    help="GRTC-HITL's simulated operator drops an object after this many failed pushes of it (0: never)")
     ap.add_argument("--reduced", default="", help="say how this run is reduced from the thesis's (printed in the report)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch3_grtc")
@@ -270,6 +277,8 @@ def main(argv=None) -> int:
         return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
     if args.low_level not in ("rrt", "kpiece"):
         return bad(f"--low-level: choose rrt or kpiece, got {args.low_level!r}")
+    if args.operator_give_up < 0:
+        return bad(f"--operator-give-up must be ≥ 0 (0: never), got {args.operator_give_up}")
     if not (args.world_noise >= 0 and np.isfinite(args.world_noise)):
         return bad(f"--world-noise must be ≥ 0, got {args.world_noise}")
 
@@ -281,7 +290,8 @@ def main(argv=None) -> int:
     missing = [p for p in planners if p not in SEARCH_PLANNERS]
     todo = [p for p in planners if p not in missing]
     path = args.out / f"{args.name}.csv"
-    added = {"low_level": "rrt", "try_reach_s": "0.0"}   # a CSV from before --low-level / --try-reach: RRT, ask first
+    # a CSV from before --low-level / --try-reach / --operator-give-up: RRT, ask first, an operator that never gives up
+    added = {"low_level": "rrt", "try_reach_s": "0.0", "operator_give_up": "0"}
     if path.exists():   # a resumed sweep must keep its settings
         old = read_rows(path, added)
         r0 = old[0] if old else None
@@ -289,10 +299,13 @@ def main(argv=None) -> int:
                                or float(r0["t_pushing"]) != args.t_pushing or r0["backend"] != args.backend
                                or r0["low_level"] != args.low_level
                                or any(float(r["try_reach_s"]) != args.try_reach
-                                      for r in old if r["planner"] in GUIDED_PLANNERS)):
+                                      for r in old if r["planner"] in GUIDED_PLANNERS)
+                               or any(int(r["operator_give_up"]) != args.operator_give_up
+                                      for r in old if r["planner"] == "grtc-hitl")):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
                        f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}, "
-                       f"try-reach of its guided runs not {args.try_reach:g} s); "
+                       f"try-reach of its guided runs not {args.try_reach:g} s, or GRTC-HITL's operator-give-up "
+                       f"not {args.operator_give_up}); "
                        "choose another --name or --out")
     sweep = Sweep(path, FIELDS, added)
     with sweep:

@@ -9,7 +9,11 @@ distribution (default median 2.5 s, the thesis's mean human time per
 Adaptive problem); it never sleeps. With probability ``poor`` it gives a
 poor answer instead: a random valid push of a random non-goal object. ``accept`` narrows the
 pushes it considers (GRTC-HITL: only pushes whose approach states a wall leaves reachable, as an
-operator who knows the gripper must get behind the object would).
+operator who knows the gripper must get behind the object would). ``give_up`` makes it heed failure
+reports: after that many failed pushes of one object with no action done since, it proposes that
+object no more for the robot's problem and falls back on its other candidates, at worst the reach. None
+(the default) ignores the reports, as every result before session 24 did: it could propose the same
+blocker's push twenty times in a row.
 """
 
 from __future__ import annotations
@@ -46,11 +50,17 @@ class SimulatedOperator:
     simulated: bool = True
     log: list = field(default_factory=list)
     accept: Callable | None = None                 # accept(scene, action) -> bool: pushes it would consider (None: all)
+    give_up: int | None = None                     # failed pushes of one object (none done since) before it drops it (None: never)
 
     def __post_init__(self):
         if not 0.0 <= self.poor <= 1.0:
             raise ValueError("poor must be a fraction in [0, 1]")
+        if self.give_up is not None and (isinstance(self.give_up, bool) or not isinstance(self.give_up, int)
+                                         or self.give_up < 1):
+            raise ValueError(f"give_up must be a whole number ≥ 1 or None, got {self.give_up!r}")
         self._rngs: dict[int, np.random.Generator] = {}
+        self._failed: dict[int, dict[str, int]] = {}   # robot → object → failed pushes since the last done action
+        self._order: dict[int, int] = {}               # robot → the problem its failure counts belong to
 
     def _rng(self, order: int) -> np.random.Generator:
         if order not in self._rngs:
@@ -66,7 +76,19 @@ class SimulatedOperator:
         return Answer(self.choose(request), delay, "simulated")
 
     def report(self, robot: int, action: HighLevelAction, outcome: str) -> None:
+        """Hear what became of ``robot``'s ``action``: "done" or "failed: …" (kept in ``log``; counted for ``give_up``)."""
         self.log.append((robot, action, outcome))
+        counts = self._failed.setdefault(robot, {})
+        if outcome == "done":
+            counts.clear()
+        elif outcome.startswith("failed"):
+            counts[action.object] = counts.get(action.object, 0) + 1
+
+    def dropped(self, robot: int) -> set[str]:
+        """Objects it no longer proposes to push for ``robot``'s problem (empty unless ``give_up`` is set)."""
+        if self.give_up is None:
+            return set()
+        return {name for name, n in self._failed.get(robot, {}).items() if n >= self.give_up}
 
     # -- choosing -------------------------------------------------------------
     def choose(self, request: HelpRequest) -> HighLevelAction:
@@ -74,6 +96,10 @@ class SimulatedOperator:
 
         scene = request.scene
         rng = self._rng(request.order)
+        if self._order.get(request.robot) != request.order:   # a new problem for this robot: forget the old counts
+            self._order[request.robot] = request.order
+            self._failed.pop(request.robot, None)
+        dropped = self.dropped(request.robot)
         bm = self.bm_for.get(request.robot) or make_batch_model(scene)
         x0 = state_of(bm, scene)
         if rng.random() < self.poor:
@@ -81,6 +107,8 @@ class SimulatedOperator:
         acts = H.candidate_actions(scene, bm, x0, rng, self.candidates, self.backend)
         if self.accept is not None:
             acts = [a for a in acts if a.is_reach(scene) or self.accept(scene, a)]
+        if dropped:
+            acts = [a for a in acts if a.is_reach(scene) or a.object not in dropped]
         if len(acts) == 1:
             return acts[0]
         return acts[int(np.argmin(self.score(bm, scene, x0, acts)))]

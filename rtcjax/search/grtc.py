@@ -100,13 +100,16 @@ def approachable(scene: Scene, action: HighLevelAction) -> bool:
     return bool(clear_of_walls(scene, approach_states((o.x, o.y), o.radius, (action.x, action.y), r.yaw)).any())
 
 
-def simulated_operator(seed: int, poor: float = 0.0, median_s: float = 2.5, backend: str = "native"):
+def simulated_operator(seed: int, poor: float = 0.0, median_s: float = 2.5, backend: str = "native",
+                       give_up: int | None = None):
     """GRTC-HITL's simulated operator (`rtcjax.human.simulated.SimulatedOperator`): OR-HITL's, offering
-    only pushes with an approach state clear of the walls (`approachable`). ``rtc solve --operator
+    only pushes with an approach state clear of the walls (`approachable`); ``give_up``: it drops an object
+    after that many failed pushes of it (None: it ignores failure reports). ``rtc solve --operator
     simulated`` and the chapter-3 experiments all build it here."""
     from ..human.simulated import SimulatedOperator
 
-    return SimulatedOperator(seed=seed, poor=poor, median_s=median_s, backend=backend, accept=approachable)
+    return SimulatedOperator(seed=seed, poor=poor, median_s=median_s, backend=backend, accept=approachable,
+                             give_up=give_up)
 
 
 # -- action sources -------------------------------------------------------------------------

@@ -27,6 +27,7 @@ def _load():
     (["--low-level", "prm"], "--low-level"),
     (["--try-reach", "-2"], "--try-reach"),
     (["--first-scene", "-1"], "--first-scene"),
+    (["--operator-give-up", "-1"], "--operator-give-up"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
     assert _load().main(argv + ["--out", str(tmp_path)]) == 2
@@ -74,8 +75,11 @@ def test_tiny_sweep_writes_rows_report_and_plot_and_resumes(tmp_path, capsys):
     assert "other settings" in capsys.readouterr().err
     assert mod.main(argv + ["--try-reach", "1"]) == 2
     assert "try-reach" in capsys.readouterr().err
+    assert mod.main(argv + ["--operator-give-up", "3"]) == 2    # GRTC-HITL's operator would differ between rows
+    assert "operator-give-up" in capsys.readouterr().err
     with open(tmp_path / "t.csv", newline="") as f:
-        assert [r["try_reach_s"] for r in csv.DictReader(f)] == ["0.0", "0.0"]
+        assert [(r["try_reach_s"], r["operator_give_up"]) for r in csv.DictReader(f)] == [("0.0", "0"), ("0.0", "0")]
+    assert "It ignores failure reports" in (tmp_path / "t.md").read_text()
 
 
 def test_a_csv_from_before_low_level_resumes_as_rrt_and_refuses_kpiece(tmp_path, capsys):

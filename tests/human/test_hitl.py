@@ -120,3 +120,31 @@ def test_simulated_operator_is_reproducible_and_can_be_poor():
     assert choices <= {"a", "b"} and len(choices) >= 1
     with pytest.raises(ValueError):
         SimulatedOperator({0: bm}, poor=1.5)
+
+
+def test_simulated_operator_that_gives_up_drops_an_object_after_failed_pushes():
+    """give_up=2: two failed pushes of the blocker (no action done since) and it reaches instead; a done action
+    or a new problem forgets the count; without give_up it proposes the same blocker whatever it hears."""
+    bm = make_batch_model(BLOCKED)
+    from rtcjax.human.operator import HelpRequest
+
+    ask = lambda op, order=0: op.choose(HelpRequest(0, BLOCKED, order=order))
+    stubborn = SimulatedOperator({0: bm}, seed=4)
+    heeds = SimulatedOperator({0: bm}, seed=4, give_up=2)
+    for op in (stubborn, heeds):
+        first = ask(op)
+        assert first.object == "a"
+        op.report(0, first, "failed: could not plan the push of a")
+        assert ask(op).object == "a"          # one failure is not enough
+        op.report(0, first, "failed: could not plan the push of a")
+    assert ask(stubborn).object == "a"
+    assert ask(heeds).is_reach(BLOCKED) and heeds.dropped(0) == {"a"}
+    heeds.report(0, HighLevelAction("b", 0.0, 0.0), "done")     # any done action: the state is new
+    assert heeds.dropped(0) == set() and ask(heeds).object == "a"
+    for _ in range(2):
+        heeds.report(0, first, "failed: could not plan the push of a")
+    assert heeds.dropped(0) == {"a"}
+    assert ask(heeds, order=1).object == "a" and heeds.dropped(0) == set()   # another problem: counts reset
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="give_up"):
+            SimulatedOperator({0: bm}, give_up=bad)
