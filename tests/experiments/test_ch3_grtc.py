@@ -126,3 +126,6 @@ def test_the_experiment_asks_the_operator_of_rtc_solve(monkeypatch):
     mod.solve_one("rrt", random_scene("ch3", 0), 0, 1, args)
     assert seen["planner"] == "rrt" and seen["try_reach_s"] is None          # the unguided planners ignore it
     assert op.simulated and op.accept is approachable and op.seed == mod.run_seed(0, 1)
+    assert op.give_up is None                          # --operator-give-up 0 (the default): it ignores reports
+    mod.solve_one("grtc-hitl", random_scene("ch3", 0), 0, 1, mod.argparse.Namespace(**vars(args), operator_give_up=3))
+    assert seen["operator"].give_up == 3
