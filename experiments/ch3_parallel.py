@@ -19,7 +19,8 @@ timeline is its measured planning wall time + the operator's simulated response 
 **The operator is simulated** (`rtcjax.human.simulated.SimulatedOperator`, as ``rtc solve --operator
 simulated`` builds it: privileged look-ahead over the straight-line heuristic's candidate pushes whose
 approach states a wall leaves clear, lognormal response time with median ``--median-s`` (2.5 s),
-simulated, never slept). It is not distracted by other robots unless ``--switch-s`` adds seconds to
+simulated, never slept; with ``--operator-give-up K`` it proposes no more pushes of an object after K failed
+pushes of it, none done since). It is not distracted by other robots unless ``--switch-s`` adds seconds to
 each answer that follows one to another robot. The thesis's person: 20 scenes, 20 robots in groups of
 four vs 20 guided individually, T_overall 300 s.
 
@@ -27,7 +28,7 @@ Writes ``results/<name>.csv`` (one row per robot run, fsynced; a killed run resu
 and ``results/<name>.md``.
 
   python experiments/ch3_parallel.py [--scenes 4] [--group 4] [--runs 1] [--t-overall 60] [--t-pushing 10]
-      [--median-s 2.5] [--switch-s 0] [--try-reach 0] [--backend native] [--thesis] [--out results] [--name ch3_parallel_cpu_reduced]
+      [--median-s 2.5] [--switch-s 0] [--try-reach 0] [--operator-give-up 0] [--backend native] [--thesis] [--out results] [--name ch3_parallel_cpu_reduced]
 
 The defaults are a reduced run (one group of four, T_overall 60 s: a few minutes on a 2-core CPU);
 ``--thesis`` sets the thesis's 20 scenes and T_overall 300 s. Exit statuses: 0 when the run finished,
@@ -46,9 +47,12 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "group", "success", "failure", "planning_time_s", "guidance_time_s",
           "waiting_time_s", "execution_time_s", "overall_s", "total_time_s", "actions", "successful_actions",
-          "failed_actions", "propagations", "t_overall", "t_pushing", "median_s", "switch_s", "backend", "try_reach_s"]
+          "failed_actions", "propagations", "t_overall", "t_pushing", "median_s", "switch_s", "backend", "try_reach_s",
+          "operator_give_up"]
 MODES = ("parallel", "individual")
-ADDED = {"try_reach_s": "0.0"}   # columns added since the first CSVs, as such a CSV ran (before --try-reach: Algorithm 1)
+# columns added since the first CSVs, as such a CSV ran (before --try-reach: Algorithm 1; before --operator-give-up:
+# an operator that ignores failure reports)
+ADDED = {"try_reach_s": "0.0", "operator_give_up": "0"}
 # Thesis Table 3.2 (μ, σ) and the success rates of §3.5.4's text.
 THESIS = {
     "success": ("60 %", "70 %"),
@@ -65,7 +69,7 @@ def run_seed(scene: int, run: int) -> int:
 def operator_for(run: int, args):
     from rtcjax.search.grtc import simulated_operator
 
-    return simulated_operator(run, median_s=args.median_s)
+    return simulated_operator(run, median_s=args.median_s, give_up=args.operator_give_up or None)
 
 
 def row_of(mode: str, scene_id: int, run: int, group: int, r, args) -> dict:
@@ -77,7 +81,7 @@ def row_of(mode: str, scene_id: int, run: int, group: int, r, args) -> dict:
             "total_time_s": f"{r.total_time_s:.3f}", "actions": r.human_inputs, "successful_actions": r.successful_actions,
             "failed_actions": r.failed_inputs, "propagations": r.propagations, "t_overall": args.t_overall,
             "t_pushing": args.t_pushing, "median_s": args.median_s, "switch_s": args.switch_s, "backend": args.backend,
-            "try_reach_s": args.try_reach}
+            "try_reach_s": args.try_reach, "operator_give_up": args.operator_give_up}
 
 
 def _f(r, k) -> float:
@@ -104,6 +108,8 @@ def summarise(rows: list[dict], args, hw: str, groups: list[dict]) -> str:
         f"lognormal response time, median {args.median_s:g} s, simulated time; "
         + (f"{args.switch_s:g} s more for an answer that follows one to another robot; " if args.switch_s else
            "not slowed by other robots' requests; ")
+        + (f"it gives up on an object after {args.operator_give_up} failed pushes of it with no action done since "
+           "(`--operator-give-up`); " if args.operator_give_up else "it ignores failure reports; ")
         + "no person took part). Parallel: groups of "
         f"{args.group} robots sharing the one operator, first come first served "
         "(`rtcjax.fleet.search_parallel.solve_shared`); individual: each robot alone with the operator "
@@ -184,6 +190,9 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="native")
     ap.add_argument("--try-reach", type=float, default=0.0, help="s: plan the reach alone first whenever the state is new, "
                     "ask only when it fails (beyond the thesis; 0: Algorithm 1)")
+    ap.add_argument("--operator-give-up", type=int, default=0,
+                    help="the simulated operator proposes no more pushes of an object after this many failed pushes of "
+                         "it with no action done since (0: never, it ignores failure reports, as the committed runs)")
     ap.add_argument("--thesis", action="store_true", help="the thesis's scale: 20 scenes, T_overall 300 s")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default=None, help="file stem (default ch3_parallel_cpu_reduced; --thesis ch3_parallel)")
@@ -211,6 +220,8 @@ def main(argv=None) -> int:
         return bad(f"--switch-s must be ≥ 0 seconds, got {args.switch_s}")
     if not (args.try_reach >= 0 and np.isfinite(args.try_reach)):
         return bad(f"--try-reach must be a non-negative number of seconds, got {args.try_reach}")
+    if args.operator_give_up < 0:
+        return bad(f"--operator-give-up must be ≥ 0 (0: never), got {args.operator_give_up}")
     if args.backend not in ("native", "mjx", "mjx-warp"):
         return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
 
@@ -221,7 +232,7 @@ def main(argv=None) -> int:
         rows = read_rows(path, ADDED)
         r0 = rows[0] if rows else None
         want = {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "median_s": args.median_s,
-                "switch_s": args.switch_s, "try_reach_s": args.try_reach}
+                "switch_s": args.switch_s, "try_reach_s": args.try_reach, "operator_give_up": args.operator_give_up}
         if r0 is not None and (any(r0.get(k) is None or float(r0[k]) != v for k, v in want.items())
                                or r0.get("backend") != args.backend):
             return bad(f"{path} holds runs of other settings ({', '.join(f'{k} {r0.get(k)}' for k in (*want, 'backend'))}); "

@@ -52,6 +52,15 @@ def parse_mismatch(text: str | None):
     return Mismatch(**kw)
 
 
+# grtc-hitl's simulated operator gives up on an object after this many failed pushes of it (none done since):
+# results/ch3_grtc_cpu_T300_alg1_giveup3.md against the operator that ignores reports
+GRTC_GIVE_UP = 3
+
+
+def _give_up_note(k: int) -> str:
+    return f"; it gives up on an object after {k} failed pushes" if k else "; it ignores failure reports"
+
+
 def solve_cmd(
     paths: list[Path] = typer.Argument(..., help="scene JSON files: one robot each, all planned as one fleet"),
     planner: str = typer.Option("autonomous", help="autonomous, ol-autonomous, or-hitl-adaptive, or-hitl-fixed, adaptive-heuristic, or-hitl-sampled, or-hitl-early; "
@@ -59,6 +68,10 @@ def solve_cmd(
     operator: str = typer.Option("simulated", help="who answers the OR-HITL planners and grtc-hitl: simulated or console (a person, in a browser)"),
     help_after: float = typer.Option(20.0, help="or-hitl-fixed: seconds of planning without success before asking (Fixed z)"),
     poor: float = typer.Option(0.0, help="simulated operator: fraction of poor answers"),
+    operator_give_up: Optional[int] = typer.Option(
+        None, help="simulated operator: it proposes no more pushes of an object after this many failed pushes of it "
+        "with no action done since (0: it never gives up, ignoring failure reports); default 3 for grtc-hitl, 0 for "
+        "the OR-HITL planners (as their committed results were measured)"),
     port: int = typer.Option(8000, help="console operator: port on 127.0.0.1"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     devices: str = typer.Option("1", help="local devices (GPUs) a fleet's robots are split over: all or N (mjx, mjx-warp)"),
@@ -123,6 +136,13 @@ def solve_cmd(
         _fail(f"--help-after must be a positive number of seconds, got {help_after}")
     if not 0.0 <= poor <= 1.0:
         _fail(f"--poor must be a fraction in [0, 1], got {poor}")
+    if operator_give_up is not None:
+        if operator_give_up < 0:
+            _fail(f"--operator-give-up must be a whole number ≥ 0 (0: never), got {operator_give_up}")
+        asks = planner == "grtc-hitl" or (planner in PLANNERS and load(planner).policy.answerer == "operator")
+        if not asks or operator != "simulated":
+            _fail("--operator-give-up is for the simulated operator of grtc-hitl and the OR-HITL planners "
+                  f"(got planner {planner}, operator {operator})")
     if not 0 <= port <= 65535:
         _fail(f"--port must be 0 … 65535, got {port}")
     if render is not None and render.suffix.lower() not in (".gif", ".png"):
@@ -157,7 +177,8 @@ def solve_cmd(
     scenes = [_load_scene(p) for p in paths]
     if planner in SEARCH_PLANNERS:
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
-                             json_out, out, render, force_limit, batch, operator, port, try_reach)
+                             json_out, out, render, force_limit, batch, operator, port, try_reach,
+                             GRTC_GIVE_UP if operator_give_up is None else operator_give_up)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -167,8 +188,8 @@ def solve_cmd(
         if operator == "simulated":
             from ..human.simulated import SimulatedOperator
 
-            op = SimulatedOperator(seed=seed, poor=poor, backend="native")
-            typer.echo("operator: simulated (not a person)")
+            op = SimulatedOperator(seed=seed, poor=poor, backend="native", give_up=operator_give_up or None)
+            typer.echo("operator: simulated (not a person)" + _give_up_note(operator_give_up or 0))
         else:
             from ..console import ConsoleOperator
 
@@ -222,7 +243,7 @@ def solve_cmd(
 
 def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
                   json_out, out, render, force_limit=None, batch=None, operator="simulated", port=8000,
-                  try_reach=0.0) -> None:
+                  try_reach=0.0, give_up: int = 0) -> None:
     """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs.
 
     ``grtc-hitl`` asks the simulated operator, or with ``operator="console"`` a person in the browser
@@ -232,8 +253,8 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
     if planner == "grtc-hitl" and operator == "simulated":
         from ..search.grtc import simulated_operator
 
-        op = simulated_operator(seed, poor=poor)
-        typer.echo("operator: simulated (not a person)")
+        op = simulated_operator(seed, poor=poor, give_up=give_up or None)
+        typer.echo("operator: simulated (not a person)" + _give_up_note(give_up))
     elif planner == "grtc-hitl":
         op = _serve_console(port)
         typer.echo(f"operator: a person at the console, {op.url}")

@@ -26,7 +26,8 @@ class SearchSolveResult(SolveResult):
     """A `SolveResult` (same fields) plus the search's counts: tree nodes and propagations summed over
     its searches, the searches run, the pushes that were planned and executed, the time spent
     producing high-level actions (s; the heuristic's wall time or the operator's response time),
-    the low-level planner, and how long each control is held (s)."""
+    the low-level planner, how long each control is held (s), and for a simulated operator the failed
+    pushes of one object after which it gives up on it (0: never; None: no simulated operator)."""
 
     tree_nodes: int = 0
     propagations: int = 0
@@ -37,6 +38,7 @@ class SearchSolveResult(SolveResult):
     control_duration_s: float = 1.0
     force_limit: float | None = None
     try_reach_s: float = 0.0
+    operator_give_up: int | None = None
 
 
 def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
@@ -64,7 +66,8 @@ def search_runner(scene: Scene, cfg: G.GRTCConfig, seed: int = 0, backend: str =
 
 
 def search_result(out: G.Outcome, planner: str, cfg: G.GRTCConfig, backend: str, seed: int, world_noise: float,
-                  operator: str | None, force_limit: float | None = None) -> SearchSolveResult:
+                  operator: str | None, force_limit: float | None = None,
+                  operator_give_up: int | None = None) -> SearchSolveResult:
     """The `SearchSolveResult` of an `Outcome`; ``operator``: the action source's label (None: no source).
     ``total_time_s`` = planning + guidance + waiting for the operator (``queued_time_s``) + execution."""
     human = out.guidance_time_s if operator not in (None, "heuristic") else 0.0
@@ -80,7 +83,7 @@ def search_result(out: G.Outcome, planner: str, cfg: G.GRTCConfig, backend: str,
         tree_nodes=out.tree_nodes, propagations=out.propagations, searches=out.searches,
         successful_actions=out.successful_actions, guidance_time_s=out.guidance_time_s, low_level=cfg.planner,
         control_duration_s=float(out.control_duration_s), force_limit=force_limit,
-        try_reach_s=cfg.try_reach_s if planner in GUIDED_PLANNERS else 0.0,
+        try_reach_s=cfg.try_reach_s if planner in GUIDED_PLANNERS else 0.0, operator_give_up=operator_give_up,
     )
 
 
@@ -124,8 +127,11 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
         source = NamoSource(np.random.default_rng([seed, order, 7919]))
         out = G.drive(G.grtc_steps(run), lambda ask: G.Reply(*source.next(ask.scene, ask.x, ask.message)))
         source = None   # NAMO's plans are the planner's own: no guidance source is reported
+    give_up = None
+    if planner == "grtc-hitl" and getattr(operator, "simulated", False):
+        give_up = getattr(operator, "give_up", None) or 0
     return search_result(out, planner, cfg, backend, seed, world_noise, None if source is None else source.label,
-                         force_limit)
+                         force_limit, give_up)
 
 
 __all__ = ["SEARCH_PLANNERS", "SearchSolveResult", "search_config", "search_runner", "search_result", "solve_search"]

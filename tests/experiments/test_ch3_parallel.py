@@ -27,6 +27,7 @@ def _load():
     (["--runs", "0"], "--scenes and --runs"),
     (["--backend", "gpu"], "--backend"),
     (["--try-reach", "-1"], "--try-reach"),
+    (["--operator-give-up", "-1"], "--operator-give-up"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
     assert _load().main(argv + ["--out", str(tmp_path)]) == 2
@@ -64,6 +65,8 @@ def test_a_run_of_other_try_reach_settings_is_refused_and_an_old_csv_counts_as_a
             str(tmp_path), "--name", "t"]
     assert _load().main(base + ["--try-reach", "1"]) == 2
     assert "try_reach_s 0.0" in capsys.readouterr().err
+    assert _load().main(base + ["--operator-give-up", "3"]) == 2    # an old CSV's operator ignored failure reports
+    assert "operator_give_up 0" in capsys.readouterr().err
 
 
 def test_the_report_of_a_run_where_no_robot_waited_says_so():
@@ -74,6 +77,11 @@ def test_the_report_of_a_run_where_no_robot_waited_says_so():
            "waiting_time_s": "0.000", "planning_time_s": "1.0", "execution_time_s": "3.0", "actions": "0",
            "successful_actions": "0", "failed_actions": "0"}
     args = argparse.Namespace(median_s=2.5, switch_s=0.0, group=2, runs=1, t_overall=60.0, t_pushing=10.0,
-                              backend="native", reduced=True, try_reach=5.0)
+                              backend="native", reduced=True, try_reach=5.0, operator_give_up=3)
     md = mod.summarise([row, {**row, "planner": "individual"}], args, "a CPU", [])
     assert "None of the 1 parallel robots waited." in md and "tries the reach alone for 5 s" in md
+    assert "gives up on an object after 3 failed pushes" in md
+    assert mod.operator_for(0, args).give_up == 3
+    assert mod.operator_for(0, argparse.Namespace(**{**vars(args), "operator_give_up": 0})).give_up is None
+    assert "ignores failure reports" in mod.summarise([row], argparse.Namespace(**{**vars(args), "operator_give_up": 0}),
+                                                       "a CPU", [])

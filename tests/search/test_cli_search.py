@@ -38,9 +38,10 @@ def test_grtc_hitl_with_the_simulated_operator(scene_file, tmp_path):
     r = rtc("solve", scene_file, "--planner", "grtc-hitl", "--operator", "simulated", "--time-limit", "60", "--seed", "0",
             "--json", tmp_path / "h.json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr + r.stdout
-    assert "operator: simulated (not a person)" in r.stdout
+    assert "operator: simulated (not a person); it gives up on an object after 3 failed pushes" in r.stdout
     d = json.loads((tmp_path / "h.json").read_text())
     assert d["success"] is True and d["operator"] == "simulated" and d["human_inputs"] >= 1 and d["human_time_s"] > 0
+    assert d["operator_give_up"] == 3                  # the default; --operator-give-up 0: one that ignores reports
 
 
 def test_grtc_hitl_tries_the_reach_before_asking(scene_file, tmp_path):
@@ -49,12 +50,18 @@ def test_grtc_hitl_tries_the_reach_before_asking(scene_file, tmp_path):
     assert r.returncode == 0, r.stderr + r.stdout
     d = json.loads((tmp_path / "t.json").read_text())
     assert d["success"] is True and d["human_inputs"] == 0 and d["human_time_s"] == 0 and d["try_reach_s"] == 30.0
+    assert d["operator_give_up"] == 3
 
 
 @pytest.mark.parametrize("args, msg", [(("--planner", "grtc-hitl", "--operator", "nobody"), "unknown operator"),
                                        (("--planner", "kpiece", "--low-level", "prm"), "--low-level"),
                                        (("--planner", "grtc-hitl", "--try-reach", "-1"), "--try-reach"),
-                                       (("--planner", "rrt", "--try-reach", "5"), "--try-reach")])
+                                       (("--planner", "rrt", "--try-reach", "5"), "--try-reach"),
+                                       (("--planner", "grtc-hitl", "--operator-give-up", "-1"), "--operator-give-up"),
+                                       (("--planner", "rrt", "--operator-give-up", "2"), "--operator-give-up"),
+                                       (("--planner", "autonomous", "--operator-give-up", "2"), "--operator-give-up"),
+                                       (("--planner", "grtc-hitl", "--operator", "console", "--operator-give-up", "2"),
+                                        "--operator-give-up")])
 def test_bad_input_is_one_line_and_exit_2(scene_file, tmp_path, args, msg):
     r = rtc("solve", scene_file, *args, "--json", tmp_path / "x.json", cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.startswith("rtc: error:") and msg in r.stderr and len(r.stderr.splitlines()) == 1
