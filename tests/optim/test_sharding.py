@@ -4,11 +4,13 @@ JAX reads ``--xla_force_host_platform_device_count`` when it starts, so the flee
 (tests/optim/sharded_fleet_probe.py: R = 6 robots, 2 of them parked on the 4-device mesh), side by side: one on
 1 device (today's unsharded program), one split over 4. One MJX shape each; about 2 minutes on 2 idle cores.
 
-Bit for bit, every robot, pushing or not. Each device runs the fleet step's one call (`Core.plan`) on its
-own robots' worlds, each world through the same compiled body (on a CPU a `lax.map` over worlds), so a
-robot's numbers do not depend on how many devices, or which other robots, share the call. (Before the
-fused call, robots pushing an object differed by a few float32 ulps once XLA compiled the CPU program for
-more than one device.) MJX's Warp implementation is exact split over 4 devices too.
+Every robot, pushing or not, makes the same decisions (success, failure, iterations, the effects in the same
+order) and its numbers (costs, plans) agree to float32 rounding (relative 1e-5). Each device runs the fleet
+step's one call (`Core.plan`) on its own robots' worlds, each world through the same compiled body (on a CPU
+a `lax.map` over worlds), so a robot's result does not depend on how many devices, or which other robots,
+share the call. On most CPUs it is bit for bit; on the 2-core AMD EPYC of session 25 a robot's reach cost
+differed in its last float32 bit (308.72006 against 308.72000), because XLA compiles the 1-device and the
+4-device programs separately. MJX's Warp implementation is exact split over 4 devices too.
 The command line's checks of ``--devices`` are cases of tests/test_cli_fuzz.py.
 """
 
@@ -51,7 +53,25 @@ def test_sharded_fleet_gives_every_robot_its_unsharded_result(probes):
     assert four["effects"] == one["effects"]            # the same effects (iterations, finishes) in the same order
     for r, (a, b) in enumerate(zip(one["results"], four["results"])):
         assert a["iterations"] == 3 and a["cost"]
-        assert b == a, r                                 # bit for bit: costs, iterations, plans
+        assert _same(b, a), (r, b, a)                    # costs and plans to float32 rounding, the rest exactly
+
+
+def _same(a, b, rel: float = 1e-5) -> bool:
+    """``a`` and ``b`` (JSON values) equal, their floats to ``rel`` (of the larger magnitude, at least 1e-6)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k], rel) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_same(x, y, rel) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
+        return abs(a - b) <= rel * max(abs(a), abs(b), 0.1)
+    return a == b
+
+
+def test_same_tells_float32_rounding_from_a_different_result():
+    assert _same({"c": [308.7200622558594, 1], "ok": True}, {"c": [308.7200012207031, 1], "ok": True})
+    assert not _same({"c": [308.72, 1]}, {"c": [308.80, 1]})
+    assert not _same({"c": [1.0, 1]}, {"c": [1.0, 2]}) and not _same({"ok": True}, {"ok": False})
+    assert not _same([0.0, 0.0], [0.0, 1e-4]) and not _same({"a": 1.0}, {"b": 1.0})
 
 
 @pytest.mark.slow

@@ -78,12 +78,15 @@ def test_try_reach_asks_only_when_the_reach_alone_fails():
     out = grtc.solve_grtc(OPEN, src, cfg, jax.random.key(0))
     assert out.success and out.actions == 0 and out.searches == 1 and out.guidance_time_s == 0.0, out.log
     assert out.log[0].startswith("try-reach: solved")
-    # goal walled off: the try fails within its budget, then GRTC asks once and plans the reach it names
-    cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "t_overall": 3.0, "try_reach_s": 1.0})
-    src = Scripted([HighLevelAction("goal")])
+    # goal walled off: the try fails within its budget, then GRTC asks and plans the reach each answer names.
+    # (Whether a named reach ends by the time limit or by a full tree, which with try-reach asks again, depends
+    # on the machine's speed; either way only a failed reach makes GRTC ask, and the first ask follows the try.)
+    cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "t_overall": 8.0, "try_reach_s": 1.0})
+    src = Scripted([HighLevelAction("goal")] * 100)
     out = grtc.solve_grtc(WALLED, src, cfg, jax.random.key(0))
-    assert not out.success and src.seen == [None] and out.actions == 1 and out.searches == 2, out.log
-    assert out.log[0].startswith("try-reach: failed") and out.log[2].startswith("reach: failed")
+    assert not out.success and src.seen[0] is None and out.actions >= 1 and out.searches == out.actions + 1, out.log
+    assert out.log[0].startswith("try-reach: failed") and any(line.startswith("reach: failed") for line in out.log[1:])
+    assert all("could not plan the reach" in m for m in src.seen[1:]), src.seen
 
 
 def test_with_try_reach_a_full_reach_tree_asks_again_and_without_it_ends_the_run():
