@@ -116,7 +116,7 @@ def main() -> None:
         ref_pos = None
         base_time = None
         for name in args.variants.split(","):
-            gc.collect()  # old Warp stream wrappers die here, not mid-capture (see mjx_backend._warp_stream_race)
+            gc.collect()  # old Warp stream wrappers die here, not mid-capture (see mjx_backend.warp_transient)
             try:
                 m = variant(name)
                 warp = "warp" in name.split("+")

@@ -423,17 +423,13 @@ class MjxRollout:
         R, K, n = u.shape[:3]
         dt = jnp.dtype(self.dtype)
         xs, us = jnp.asarray(x, dt), jnp.asarray(to_ctrl(u), dt)
-        retried = False
+
+        def run():
+            q, v, f, st, ovf = self._fn()(self.mx, xs, us)
+            return q, v, f, st, np.asarray(ovf)
+
         while True:
-            try:
-                q, v, f, st, ovf = self._fn()(self.mx, xs, us)
-                ovf = np.asarray(ovf)
-            except Exception as e:
-                if self.impl != "warp" or retried or not _warp_stream_race(e):
-                    raise
-                retried = True  # once: the jitted call is pure (nothing donated), so run it again
-                gc.collect()
-                continue
+            q, v, f, st, ovf = rerun_warp_transient(run, self.impl == "warp")
             if not ovf.any() or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
                 break
             self.warp_contacts *= 2
@@ -451,16 +447,41 @@ class MjxRollout:
         )
 
 
-def _warp_stream_race(e: BaseException) -> bool:
-    """Warp 1.18's ``unknown stream`` at graph-capture start.
+# Warp 1.18 errors at CUDA-graph capture that a pure call survives when run once more.
+WARP_TRANSIENT = (
+    # Warp keeps one registry entry per CUDA stream without a reference count: each
+    # FFI call wraps XLA's stream in a new ``wp.Stream``, and when an old wrapper is
+    # garbage-collected it unregisters the stream the current call is about to
+    # capture on. Seen once on an H100 (``benchmarks/gpu_h100_warp_profile.md``).
+    "unknown stream",
+    # ``cudaStreamEndCapture`` at the solver's ``capture_while`` found work forked
+    # off XLA's stream and not joined back. Seen once on an H100 after 25 s of a
+    # 1 000-robot warehouse (``results/gpu_s26/warehouse/wh_warp.log``); the plan
+    # stage's 120 fleet steps on the same machine did not meet it.
+    "capturing stream has unjoined work",
+)
 
-    Warp keeps one registry entry per CUDA stream without a reference count: each
-    FFI call wraps XLA's stream in a new ``wp.Stream``, and when an old wrapper is
-    garbage-collected it unregisters the stream the current call is about to
-    capture on. Seen once on an H100 (``benchmarks/gpu_h100_warp_profile.md``).
-    The jitted rollout is pure, so `MjxRollout` runs it once more.
+
+def warp_transient(e: BaseException) -> bool:
+    """True for a Warp graph-capture error (`WARP_TRANSIENT`) after which a pure call may be run again."""
+    return any(m in str(e) for m in WARP_TRANSIENT)
+
+
+def rerun_warp_transient(call, warp: bool = True):
+    """``call()``, run once more after ``gc.collect()`` if it raised a `warp_transient` error.
+
+    ``call`` must be pure (a jitted call with nothing donated) and must read what it
+    needs from the device, since an error inside a dispatched call surfaces at the
+    first read. A second error in a row, any other error, or any error when ``warp``
+    is False reaches the caller.
     """
-    return "unknown stream" in str(e)
+    try:
+        return call()
+    except Exception as e:
+        if not warp or not warp_transient(e):
+            raise
+    gc.collect()
+    return call()
 
 
 def warp_data(mjx, m, contacts: int, nworld: int):
@@ -518,4 +539,4 @@ def device_summary() -> str:
     return f"{devs[0].platform}: {len(devs)} × {getattr(devs[0], 'device_kind', devs[0].platform)}"
 
 
-__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data"]
+__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data", "warp_transient", "rerun_warp_transient"]

@@ -246,12 +246,21 @@ class Core:
         return self._placed[1]
 
     def _run_jax(self, kind: str, *args):
+        """Run the compiled ``kind`` call; again with larger Warp pools while its overflow flag is set,
+        and once more after a Warp graph-capture error (`warp_transient`): the call is pure, nothing is donated."""
+        from ..dynamics.mjx_backend import rerun_warp_transient
+
         R = self.bm.R
         if self.mesh is not None:
             args = self.mesh.place(args, R)
-        while True:
+
+        def run():
             out = self._jax(kind)(self._model(), *args)
-            if not bool(out[-1]) or not self._mjx.grow_pool():
+            return out, bool(out[-1])  # an error inside the call surfaces here, at the first read
+
+        while True:
+            out, overflow = rerun_warp_transient(run, self._mjx.impl == "warp")
+            if not overflow or not self._mjx.grow_pool():
                 out = out[:-1]
                 return out if self.mesh is None else self.mesh.unpad(out, R)
 

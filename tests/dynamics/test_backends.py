@@ -169,6 +169,42 @@ def test_warp_stream_race_is_run_again_once_and_other_errors_surface(probe_model
         m(x0, u)
 
 
+def test_rerun_warp_transient_runs_a_capture_error_once_more_and_nothing_else():
+    """The fleet's compiled calls (`Core._run_jax`) and `MjxRollout` share this rule. The unjoined-work
+    error is the one that stopped a 1 000-robot mjx-warp warehouse on an H100 after 25 s."""
+    from rtcjax.dynamics.mjx_backend import rerun_warp_transient, warp_transient
+
+    unjoined = ("UNKNOWN: FFI callback error: RuntimeError: Warp CUDA error 904: capturing stream has unjoined "
+                "work (in function wp_cuda_graph_pause_capture, warp.cu:4058) [executable_name='jit_plan']")
+    assert warp_transient(RuntimeError(unjoined)) and warp_transient(RuntimeError("Warp error: unknown stream"))
+    assert not warp_transient(RuntimeError("CUDA_ERROR_OUT_OF_MEMORY"))
+
+    def calls(*errors):
+        left, n = list(errors), [0]
+
+        def call():
+            n[0] += 1
+            if left:
+                raise RuntimeError(left.pop(0))
+            return "result"
+        return call, n
+
+    call, n = calls(unjoined)
+    assert rerun_warp_transient(call) == "result" and n[0] == 2
+    call, n = calls(unjoined, unjoined)                     # twice in a row: the caller sees it
+    with pytest.raises(RuntimeError, match="unjoined"):
+        rerun_warp_transient(call)
+    assert n[0] == 2
+    call, n = calls("CUDA_ERROR_OUT_OF_MEMORY")             # not a capture error
+    with pytest.raises(RuntimeError, match="OUT_OF_MEMORY"):
+        rerun_warp_transient(call)
+    assert n[0] == 1
+    call, n = calls(unjoined)                               # not a Warp call
+    with pytest.raises(RuntimeError, match="unjoined"):
+        rerun_warp_transient(call, warp=False)
+    assert n[0] == 1
+
+
 def test_warp_refuses_what_it_cannot_run(probe_model):
     from rtcjax.dynamics.mjx_backend import MjxRollout, _check_warp_batchable
 
