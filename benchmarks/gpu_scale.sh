@@ -2,6 +2,10 @@
 # GPU session for fleet scale (issues 10 and 11), in calls of at most 10 minutes; results under $OUT.
 #   STAGES=plan       rtc bench plan, R = 1024 (env PLAN_R) as one fleet beside one at a time on mjx-warp
 #                     (plan_warp.json/.log), and the same R on native, all host cores (plan_native.json/.log)
+#   STAGES=graph      the plan stage's mjx-warp fleet alone (no baseline) once per Warp graph mode in GRAPHS (default
+#                     "default warp_staged"; RTC_WARP_GRAPH, rtcjax/dynamics/mjx_backend.py), R = PLAN_R (1024), each
+#                     for at most GRAPH_S (200) s: plan_graph_<mode>.json/.log; the "in calls" column says how much of
+#                     the wall is the batched calls and how much the host's
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s; run folders /root/runs/wh_{warp,native} (a later call on the
@@ -29,6 +33,12 @@ plan)
   stage plan-native "${NAT_S:-220}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" --backend native \
     --baseline-max "${NAT_BASE:-8}" --time-limit 60 --out "$OUT/plan_native.json" > "$OUT/plan_native.log" 2>&1
   quiet "$OUT/plan_native.log";;
+graph)
+  for g in ${GRAPHS:-default warp_staged}; do
+    RTC_WARP_GRAPH=$g stage "graph-$g" "${GRAPH_S:-200}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" \
+      --backend mjx-warp --no-baseline --time-limit 60 --out "$OUT/plan_graph_$g.json" > "$OUT/plan_graph_$g.log" 2>&1
+    quiet "$OUT/plan_graph_$g.log" 8
+  done;;
 warehouse)
   R=${WH_R:-1000}; N=${WH_N:-10000}
   for b in warp native; do

@@ -11,7 +11,8 @@ executed with the autonomous planner, twice in the same run:
 Both are timed as wall seconds of the whole run after a warm-up that
 compiles every program of that shape (JIT compiles are not counted). Numbers:
 problems solved, solved per wall second, median planning time per problem
-(wall, as each robot is charged), rollouts simulated per wall second.
+(wall, as each robot is charged), rollouts simulated per wall second, and the share of the wall time spent
+inside the batched rollout calls (the rest is the host's: executing knots in the Worlds, bookkeeping, transfers).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class PlanRow:
     rollouts_per_s: float
     speedup: float | None     # fleet solved/s over one-at-a-time's (fleet rows)
     devices: int = 1          # local devices the fleet's robots were split over (the baseline: always 1)
+    in_calls: float | None = None  # share of wall_s inside the batched rollout calls
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -59,16 +61,16 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
         stats: dict = {}
         wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices))
-        fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"])
+        fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"))
         fleet.devices = devices
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
-            f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts)")
+            f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls)")
         if on_row is not None and baseline:   # a run killed during the baseline keeps the fleet's row
             on_row(rows)
         if baseline:
             solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
-            one_stats: dict = {"rollouts": 0}
+            one_stats: dict = {"rollouts": 0, "call_s": 0.0}
 
             subset = scenes[: baseline_max or R]
 
@@ -78,10 +80,11 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
                     st: dict = {}
                     out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st)[0])
                     one_stats["rollouts"] += st["rollouts"]
+                    one_stats["call_s"] += st["call_s"]
                 return out
 
             w1, res1 = _timed(one_by_one)
-            single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"])
+            single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"], one_stats["call_s"])
             fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
             rows.append(single)
             log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{len(subset)} solved in {w1:7.2f} s")
@@ -90,20 +93,21 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
     return rows
 
 
-def _row(R, backend, mode, results, wall, rollouts) -> PlanRow:
+def _row(R, backend, mode, results, wall, rollouts, call_s=None) -> PlanRow:
     solved = sum(bool(r.success) for r in results)
     return PlanRow(R, backend, mode, solved, wall, solved / wall, statistics.median(r.planning_time_s for r in results),
-                   rollouts / wall, None)
+                   rollouts / wall, None, in_calls=None if call_s is None else call_s / wall)
 
 
 def table(rows: list[PlanRow]) -> str:
     lines = ["| problems | backend | devices | mode | solved | wall s | solved / s | median planning s | rollouts / s | "
-             "fleet ÷ one-at-a-time |",
-             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+             "in calls | fleet ÷ one-at-a-time |",
+             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.2f}×"
+        ic = "" if r.in_calls is None else f"{100 * r.in_calls:.0f} %"
         lines.append(f"| {r.robots} | {r.backend} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
-                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {sp} |")
+                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {sp} |")
     return "\n".join(lines)
 
 

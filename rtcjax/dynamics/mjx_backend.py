@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import gc
+import os
 
 import numpy as np
 
@@ -41,9 +42,11 @@ WARP_CONTACTS_MAX = 1024
 
 # Who captures the CUDA graph of Warp's step on a GPU ("warp", "jax", "none",
 # "warp_staged", "warp_staged_ex"); None leaves MJX's default ("warp" on a
-# GPU, "jax" on a CPU, where no graph is captured).
-WARP_GRAPH_MODE: str | None = None
+# GPU, "jax" on a CPU, where no graph is captured). The environment variable
+# RTC_WARP_GRAPH sets it for a whole process (a benchmark's knob; "default" or
+# unset: None), and MjxRollout(warp_graph=...) for one rollout.
 GRAPH_MODES = ("warp", "jax", "none", "warp_staged", "warp_staged_ex")
+WARP_GRAPH_MODE: str | None = None if os.environ.get("RTC_WARP_GRAPH", "default") == "default" else os.environ["RTC_WARP_GRAPH"]
 
 
 @functools.cache
@@ -177,7 +180,8 @@ class MjxRollout:
             raise ValueError(f"warp_contacts must be positive, got {warp_contacts}")
         warp_graph = WARP_GRAPH_MODE if warp_graph is None else warp_graph
         if warp_graph is not None and warp_graph not in GRAPH_MODES:
-            raise ValueError(f"unknown warp_graph {warp_graph!r}; choose one of {', '.join(GRAPH_MODES)}")
+            raise ValueError(f"unknown warp_graph {warp_graph!r} (argument or RTC_WARP_GRAPH); "
+                             f"choose one of {', '.join(GRAPH_MODES)} or default")
         self.warp_graph = warp_graph
         enable_compilation_cache()
         self.mjx = _quiet_import_mjx()

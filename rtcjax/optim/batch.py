@@ -36,6 +36,7 @@ Arrays in and out are JAX arrays (host numpy is converted at the edges).
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 
 import jax
@@ -198,6 +199,7 @@ class Core:
 
         self.bm = bm
         self.rollouts = 0   # trajectories simulated so far (on the JAX backends every robot's, active or not)
+        self.call_s = 0.0   # wall seconds inside the batched calls so far (JAX: dispatch to the first read; native: the engine)
         self.backend = default_backend() if backend == "auto" else backend
         self.cost, self.opt, self.stall = cost, opt, stall
         if isinstance(devices, RobotMesh):   # an explicit mesh (also of one device: the sharded program on one GPU)
@@ -259,7 +261,9 @@ class Core:
             return out, bool(out[-1])  # an error inside the call surfaces here, at the first read
 
         while True:
+            t = time.perf_counter()
             out, overflow = rerun_warp_transient(run, self._mjx.impl == "warp")
+            self.call_s += time.perf_counter() - t
             if not overflow or not self._mjx.grow_pool():
                 out = out[:-1]
                 return out if self.mesh is None else self.mesh.unpad(out, R)
@@ -377,7 +381,10 @@ class Core:
         self.rollouts += len(rows) * K
         if len(rows) == 0:
             return _empty(self.bm, R, K, n)
-        return _padded(self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows), rows, R)
+        t = time.perf_counter()
+        ro = self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows)
+        self.call_s += time.perf_counter() - t
+        return _padded(ro, rows, R)
 
     def warm_up(self, x0, st, stall, keys, task: C.Task, n: int):
         """Compile (or load from the cache) what `plan` runs for these shapes, outside any timed planning: on

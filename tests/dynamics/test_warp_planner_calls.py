@@ -74,3 +74,16 @@ def test_warp_graph_mode_reaches_mjx_and_bad_modes_are_refused(probe_model, prob
         assert MjxRollout(probe_model, impl="warp").mx.opt._impl.graph_mode == wp.JaxCallableGraphMode.NONE
     finally:
         mjx_backend.WARP_GRAPH_MODE = old
+
+
+def test_rtc_warp_graph_sets_the_process_default():
+    """The benchmarks' knob: ``RTC_WARP_GRAPH=warp_staged rtc bench plan …`` runs every rollout in that mode."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from rtcjax.dynamics import mjx_backend as m; print(m.WARP_GRAPH_MODE)"
+    for env, want in (("warp_staged", "warp_staged"), ("default", "None"), (None, "None")):
+        e = {k: v for k, v in os.environ.items() if k != "RTC_WARP_GRAPH"} | ({} if env is None else {"RTC_WARP_GRAPH": env})
+        out = subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, check=True).stdout
+        assert out.strip() == want

@@ -134,9 +134,14 @@ def test_robots_that_end_early_leave_the_others_running():
     """A free shelf is done after its 8 knots; the blocked one keeps its own count of iterations."""
     from tests.optim.test_planner import FREE
 
-    res = solve_fleet([FREE, BLOCKED], PlannerConfig(time_limit=30.0), backend="native", clock=ticking())
+    stats: dict = {}
+    t = time.perf_counter()
+    res = solve_fleet([FREE, BLOCKED], PlannerConfig(time_limit=30.0), backend="native", clock=ticking(), stats=stats)
+    wall = time.perf_counter() - t
     assert res[0].success and res[0].iterations == 0 and res[0].execution_time_s == pytest.approx(3.0)
     assert res[1].success and res[1].iterations >= 1
+    # what `rtc bench plan` reports as "in calls": the engine's share of the run, never more than the run
+    assert stats["rollouts"] > 0 and stats["steps"] >= 8 and 0 < stats["call_s"] < wall
 
 
 def test_a_robot_whose_world_goes_unstable_fails_that_order_and_the_others_go_on():
