@@ -66,7 +66,7 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
     if planner == "grtc-hitl":   # the operator of `rtc solve --planner grtc-hitl --operator simulated`
         from rtcjax.search.grtc import simulated_operator
 
-        op = simulated_operator(seed, backend=args.backend, give_up=getattr(args, "operator_give_up", 0) or None)
+        op = simulated_operator(seed, backend=args.backend, give_up=getattr(args, "operator_give_up", 0))
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
                         low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED_PLANNERS else None)

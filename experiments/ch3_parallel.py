@@ -69,7 +69,7 @@ def run_seed(scene: int, run: int) -> int:
 def operator_for(run: int, args):
     from rtcjax.search.grtc import simulated_operator
 
-    return simulated_operator(run, median_s=args.median_s, give_up=args.operator_give_up or None)
+    return simulated_operator(run, median_s=args.median_s, give_up=args.operator_give_up)
 
 
 def row_of(mode: str, scene_id: int, run: int, group: int, r, args) -> dict:

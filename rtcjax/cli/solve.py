@@ -188,7 +188,7 @@ def solve_cmd(
         if operator == "simulated":
             from ..human.simulated import SimulatedOperator
 
-            op = SimulatedOperator(seed=seed, poor=poor, backend="native", give_up=operator_give_up or None)
+            op = SimulatedOperator(seed=seed, poor=poor, backend="native", give_up=operator_give_up)
             typer.echo("operator: simulated (not a person)" + _give_up_note(operator_give_up or 0))
         else:
             from ..console import ConsoleOperator
@@ -253,7 +253,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
     if planner == "grtc-hitl" and operator == "simulated":
         from ..search.grtc import simulated_operator
 
-        op = simulated_operator(seed, poor=poor, give_up=give_up or None)
+        op = simulated_operator(seed, poor=poor, give_up=give_up)
         typer.echo("operator: simulated (not a person)" + _give_up_note(give_up))
     elif planner == "grtc-hitl":
         op = _serve_console(port)

@@ -50,14 +50,15 @@ class SimulatedOperator:
     simulated: bool = True
     log: list = field(default_factory=list)
     accept: Callable | None = None                 # accept(scene, action) -> bool: pushes it would consider (None: all)
-    give_up: int | None = None                     # failed pushes of one object (none done since) before it drops it (None: never)
+    give_up: int | None = None                     # failed pushes of one object (none done since) before it drops it (None or 0: never)
 
     def __post_init__(self):
         if not 0.0 <= self.poor <= 1.0:
             raise ValueError("poor must be a fraction in [0, 1]")
         if self.give_up is not None and (isinstance(self.give_up, bool) or not isinstance(self.give_up, int)
-                                         or self.give_up < 1):
-            raise ValueError(f"give_up must be a whole number ≥ 1 or None, got {self.give_up!r}")
+                                         or self.give_up < 0):
+            raise ValueError(f"give_up must be a whole number ≥ 0 (0: never) or None, got {self.give_up!r}")
+        self.give_up = self.give_up or None   # 0, as on the command line: it never gives up
         self._rngs: dict[int, np.random.Generator] = {}
         self._failed: dict[int, dict[str, int]] = {}   # robot → object → failed pushes since the last done action
         self._order: dict[int, int] = {}               # robot → the problem its failure counts belong to

@@ -145,6 +145,7 @@ def test_simulated_operator_that_gives_up_drops_an_object_after_failed_pushes():
         heeds.report(0, first, "failed: could not plan the push of a")
     assert heeds.dropped(0) == {"a"}
     assert ask(heeds, order=1).object == "a" and heeds.dropped(0) == set()   # another problem: counts reset
-    for bad in (0, -1, 1.5, True):
+    for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="give_up"):
             SimulatedOperator({0: bm}, give_up=bad)
+    assert SimulatedOperator({0: bm}, give_up=0).give_up is None   # 0, as `--operator-give-up 0`: never
