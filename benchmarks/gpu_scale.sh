@@ -3,9 +3,11 @@
 #   STAGES=plan       rtc bench plan, R = 1024 (env PLAN_R) as one fleet beside one at a time on mjx-warp
 #                     (plan_warp.json/.log), and the same R on native, all host cores (plan_native.json/.log)
 #   STAGES=graph      the plan stage's mjx-warp fleet alone (no baseline) once per Warp graph mode in GRAPHS (default
-#                     "default warp_staged"; RTC_WARP_GRAPH, rtcjax/dynamics/mjx_backend.py), R = PLAN_R (1024), each
-#                     for at most GRAPH_S (200) s: plan_graph_<mode>.json/.log; the "in calls" column says how much of
-#                     the wall is the batched calls and how much the host's
+#                     "default warp_staged"; RTC_WARP_GRAPH, rtcjax/dynamics/mjx_backend.py) and smallest fused call
+#                     in BUCKETS (default 2048; RTC_MIN_BUCKET, rtcjax/optim/batch.py), R = PLAN_R (1024), each for at
+#                     most GRAPH_S (200) s: plan_graph_<mode>_b<bucket>.json/.log; the "in calls" column says how much
+#                     of the wall is the batched calls and how much the host's. A fresh machine first builds Warp's
+#                     kernels (~100 s): session 26's R = 512 run did not finish in 215 s on a fresh machine
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s; run folders /root/runs/wh_{warp,native} (a later call on the
@@ -34,11 +36,12 @@ plan)
     --baseline-max "${NAT_BASE:-8}" --time-limit 60 --out "$OUT/plan_native.json" > "$OUT/plan_native.log" 2>&1
   quiet "$OUT/plan_native.log";;
 graph)
-  for g in ${GRAPHS:-default warp_staged}; do
-    RTC_WARP_GRAPH=$g stage "graph-$g" "${GRAPH_S:-200}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" \
-      --backend mjx-warp --no-baseline --time-limit 60 --out "$OUT/plan_graph_$g.json" > "$OUT/plan_graph_$g.log" 2>&1
-    quiet "$OUT/plan_graph_$g.log" 8
-  done;;
+  for g in ${GRAPHS:-default warp_staged}; do for b in ${BUCKETS:-2048}; do
+    RTC_WARP_GRAPH=$g RTC_MIN_BUCKET=$b stage "graph-$g-b$b" "${GRAPH_S:-200}" python3 -m rtcjax.cli bench plan \
+      --robots "${PLAN_R:-1024}" --backend mjx-warp --no-baseline --time-limit 60 --out "$OUT/plan_graph_${g}_b$b.json" \
+      > "$OUT/plan_graph_${g}_b$b.log" 2>&1
+    quiet "$OUT/plan_graph_${g}_b$b.log" 8
+  done; done;;
 warehouse)
   R=${WH_R:-1000}; N=${WH_N:-10000}
   for b in warp native; do

@@ -36,6 +36,7 @@ Arrays in and out are JAX arrays (host numpy is converted at the edges).
 
 from __future__ import annotations
 
+import os
 import time
 from collections import Counter
 
@@ -51,8 +52,20 @@ from .trajopt import OptConfig, ask, tell
 # How often each compiled program was traced (tests count compilations with it).
 TRACES: Counter = Counter()
 _JIT: dict = {}
-# A fused call below this many worlds costs a GPU the same (its latency: the knots' steps in sequence).
+# A fused call below this many worlds costs a GPU about the same (its latency: the knots' steps in sequence;
+# session 8: ~0.3 s for 1 920 worlds). The environment variable RTC_MIN_BUCKET overrides it for a process
+# (a benchmark's knob: `STAGES=graph BUCKETS=… bash benchmarks/gpu_scale.sh`).
 GPU_MIN_BUCKET = 2048
+
+
+def gpu_min_bucket() -> int:
+    """`GPU_MIN_BUCKET`, or RTC_MIN_BUCKET when set (a whole number ≥ 1; anything else raises a one-line error)."""
+    v = os.environ.get("RTC_MIN_BUCKET")
+    if v is None:
+        return GPU_MIN_BUCKET
+    if not v.isdigit() or int(v) < 1:
+        raise ValueError(f"RTC_MIN_BUCKET must be a whole number ≥ 1, got {v!r}")
+    return int(v)
 
 
 def _price(ro, task, horizon, cost: C.CostConfig):
@@ -187,7 +200,7 @@ class Core:
     """Iterate and evaluate R robots' trajectories on one backend (see the module docstring).
 
     ``devices``: 1 (unsharded), N or "all" local devices, or a `RobotMesh` (JAX backends only).
-    ``min_bucket``: the smallest world count of a fused `plan` call on a JAX backend ("auto": 2048 on a GPU,
+    ``min_bucket``: the smallest world count of a fused `plan` call on a JAX backend ("auto": `gpu_min_bucket` on a GPU,
     None on a CPU — two buckets, R and R·k worlds; an int m: buckets m · 2^j; ignored on a mesh, whose
     devices run their own R / D robots at R / D · k worlds each).
     """
@@ -210,7 +223,7 @@ class Core:
             self.mesh = RobotMesh.make(n_dev) if n_dev > 1 else None   # None: one device, no sharding
         self._placed = (None, None)                               # (the model placed, its placement on the mesh)
         if min_bucket == "auto":
-            min_bucket = GPU_MIN_BUCKET if jax.default_backend() == "gpu" else None
+            min_bucket = gpu_min_bucket() if jax.default_backend() == "gpu" else None
         self.min_bucket = None if self.mesh is not None else min_bucket
         if self.backend == "native":
             from ..dynamics.native import NativeRollout

@@ -21,6 +21,19 @@ def test_buckets_double_from_the_floor_and_stop_at_the_full_call():
     assert bucket(500, 120, 2048) == 120
 
 
+def test_rtc_min_bucket_overrides_the_gpu_floor_and_bad_values_are_refused(monkeypatch):
+    from rtcjax.optim.batch import GPU_MIN_BUCKET, gpu_min_bucket
+
+    monkeypatch.delenv("RTC_MIN_BUCKET", raising=False)
+    assert gpu_min_bucket() == GPU_MIN_BUCKET
+    monkeypatch.setenv("RTC_MIN_BUCKET", "256")
+    assert gpu_min_bucket() == 256
+    for bad in ("0", "-4", "1e3", "many"):
+        monkeypatch.setenv("RTC_MIN_BUCKET", bad)
+        with pytest.raises(ValueError, match="RTC_MIN_BUCKET"):
+            gpu_min_bucket()
+
+
 def _plan(core, x0, st, stall, keys, task, h, u):
     evals, going = np.array([True, False]), np.array([False, True])
     return core.plan(x0, u, evals, np.array([2, 3]), st, stall, keys, going, task, h)
