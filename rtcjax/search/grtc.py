@@ -104,7 +104,7 @@ def simulated_operator(seed: int, poor: float = 0.0, median_s: float = 2.5, back
                        give_up: int | None = None):
     """GRTC-HITL's simulated operator (`rtcjax.human.simulated.SimulatedOperator`): OR-HITL's, offering
     only pushes with an approach state clear of the walls (`approachable`); ``give_up``: it drops an object
-    after that many failed pushes of it (None: it ignores failure reports). ``rtc solve --operator
+    after that many failed pushes of it (None or 0: it ignores failure reports). ``rtc solve --operator
     simulated`` and the chapter-3 experiments all build it here."""
     from ..human.simulated import SimulatedOperator
 
@@ -181,7 +181,7 @@ class GRTCConfig:
     approach_tol_xy: float = 0.03      # m
     approach_tol_yaw: float = 0.2      # rad
     planner: str = "rrt"               # low-level planner: rrt | kpiece
-    reach: rrt.RRTConfig = rrt.RRTConfig(batch=16, m=4, capacity=16384, goal_bias=0.1)
+    reach: rrt.RRTConfig = rrt.RRTConfig(batch=16, m=4, capacity=65536, goal_bias=0.1)
     push: rrt.RRTConfig = rrt.RRTConfig(batch=8, m=4, capacity=4096, goal_bias=0.5)
     kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=64, capacity=16384)
     max_actions: int = 1000            # proposed actions before giving up
