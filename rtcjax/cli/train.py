@@ -1,6 +1,7 @@
 """`rtc train`: generate fleet data, train φ_auto and φ_human, and evaluate them, in one process.
 
-Exit status: 0 trained (report.json written), 2 bad input or a damaged DIR (one line).
+Exit status: 0 trained (report.json written), 2 bad input or a damaged DIR (one line), 4 an error stopped the
+data generation part-way (one line; the finished orders are kept, and the same command continues it).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def train_cmd(
     from tqdm import tqdm
 
     from ..fleet.training import run
-    from ..fleet.warehouse import WarehouseError
+    from ..fleet.warehouse import WarehouseError, WarehouseStopped
     from ..predict.train import PredictorError
 
     _check_backend(backend)
@@ -71,6 +72,10 @@ def train_cmd(
                 planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset)
     except (PredictorError, WarehouseError) as e:
         _fail(str(e))
+    except WarehouseStopped as e:
+        typer.echo(f"rtc: error: data generation stopped after {e.summary['orders']} orders: {e}; the finished orders "
+                   "are kept: run the same command again to continue", err=True)
+        raise typer.Exit(4)
     finally:
         for b in bars.values():
             b.close()

@@ -1,7 +1,9 @@
 """`rtc warehouse`: a fleet of robots fulfilling orders with simulated operators; report in the run folder.
 
 Exit status: 0 when the run ends (whatever its successes), 2 bad input (nothing run, nothing overwritten),
-3 when ``--part-s`` stopped it before every order was finished (``--resume`` continues it).
+3 when ``--part-s`` stopped it before every order was finished (``--resume`` continues it), 4 when an error
+stopped it part-way (a GPU fault, an engine error: one line names it; the finished orders are summarised in the
+run folder and ``--resume`` continues it).
 """
 
 from __future__ import annotations
@@ -48,10 +50,13 @@ def warehouse_cmd(
     resume: bool = typer.Option(False, "--resume", help="continue the run in --out (finished orders are kept)"),
     part_s: float = typer.Option(None, "--part-s", help="stop after this many wall seconds (exit 3); --resume continues"),
 ):
-    """Run a warehouse: R robots, N orders, H simulated operators; summary.json, report.md and pictures in --out."""
+    """Run a warehouse: R robots, N orders, H simulated operators; summary.json, report.md and pictures in --out.
+
+    Exit status: 0 the run ended, 2 bad input, 3 a --part-s part ended, 4 an error stopped it part-way (--resume
+    continues both)."""
     from tqdm import tqdm
 
-    from ..fleet.warehouse import WarehouseConfig, WarehouseError, run_warehouse
+    from ..fleet.warehouse import WarehouseConfig, WarehouseError, WarehouseStopped, run_warehouse
 
     _check_backend(backend)
     if part_s is not None and not (part_s > 0 and part_s < float("inf")):
@@ -80,10 +85,13 @@ def warehouse_cmd(
     if cfg.operator == "console":
         person = _serve_console(port)
         typer.echo(f"console: {person.url}  (a person answers every robot's requests)")
+    stopped = None
     try:
         s = run_warehouse(cfg, out, resume=resume, progress=progress, person=person, part_s=part_s)
     except WarehouseError as e:
         _fail(str(e))
+    except WarehouseStopped as e:
+        s, stopped = e.summary, e
     finally:
         for b in bars:
             b.close()
@@ -94,6 +102,10 @@ def warehouse_cmd(
                f"{s['mean_total_time_s']:.2f} s per order; {s['orders_per_sim_hour']:.0f} orders per simulated hour; "
                f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s")
     typer.echo(f"wrote {out}/summary.json, report.md, timeline.png, successes.png, times.png")
+    if stopped is not None:
+        typer.echo(f"rtc: error: the run stopped after {s['orders']}/{cfg.orders} orders: {stopped}; the finished "
+                   "orders are kept: run again with --resume to continue", err=True)
+        raise typer.Exit(4)
     if not s["complete"]:
         typer.echo(f"part done: {s['orders']}/{cfg.orders} orders finished; run again with --resume to continue")
         raise typer.Exit(3)

@@ -73,6 +73,16 @@ class WarehouseError(ValueError):
     """A warehouse run that cannot start (bad configuration, a run folder of another configuration)."""
 
 
+class WarehouseStopped(RuntimeError):
+    """A run that an error stopped part-way (a GPU fault, an engine error): ``summary`` is what was finished,
+    written to the run folder like a part's (``complete`` false, ``stopped_by`` the error's first line);
+    ``--resume`` continues it. The error itself is the ``__cause__``."""
+
+    def __init__(self, summary: dict):
+        super().__init__(summary["stopped_by"])
+        self.summary = summary
+
+
 @dataclass(frozen=True)
 class WarehouseConfig:
     robots: int = 6
@@ -372,6 +382,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()
     work = {"rollouts": 0, "steps": 0}
+    failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
         R = min(cfg.robots, len(pending))
         # a robot resumes its timeline where its last logged order ended
@@ -468,6 +479,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         stop = None if part_s is None else (lambda: time.perf_counter() - t_wall >= part_s)
         try:
             run.run(refill, stop)
+        except Exception as e:   # the finished orders are in the log: summarise them as a part, then stop
+            failed = e
         finally:
             elog.close()
             work.update(rollouts=run.fleet.core.rollouts, steps=run.steps)
@@ -477,10 +490,16 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     events = EventLog.read(out / "events.jsonl")
     summary = summarise(cfg, events, wall, resumed=resume)
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"], devices_last_part=devices,
-                   orders_last_part=summary["orders"] - len(finished), complete=summary["orders"] == cfg.orders)
+                   orders_last_part=summary["orders"] - len(finished),
+                   complete=failed is None and summary["orders"] == cfg.orders)
+    if failed is not None:
+        first = (str(failed).strip().splitlines() or [""])[0]
+        summary["stopped_by"] = f"{type(failed).__name__}: {first}"[:500]
     if settings:
         summary["planner_settings"] = {k: v if isinstance(v, (int, float, str, bool)) else repr(v) for k, v in settings.items()}
     _publish(cfg, summary, events, out)
+    if failed is not None:
+        raise WarehouseStopped(summary) from failed
     return summary
 
 
@@ -584,6 +603,6 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
     }
 
 
-__all__ = ["SCHEMA", "WarehouseConfig", "WarehouseError", "EventLog", "order_scene", "run_warehouse", "summarise",
+__all__ = ["SCHEMA", "WarehouseConfig", "WarehouseError", "WarehouseStopped", "EventLog", "order_scene", "run_warehouse", "summarise",
            "resummarise", "rohe",
            "ALLOCATORS"]

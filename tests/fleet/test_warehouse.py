@@ -186,6 +186,46 @@ def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
     assert s["orders"] == CFG.orders and s["successes"] == uninterrupted["successes"]
 
 
+def test_an_error_part_way_keeps_the_finished_orders_exits_4_and_resume_finishes(run, tmp_path, monkeypatch):
+    """A GPU fault or an engine error mid-run (here the fleet step raises Warp's capture error at its 12th call)
+    stops the run like a part: what was finished is summarised (complete false, stopped_by its first line), one
+    line names it, exit 4; --resume then finishes every order once, with the uninterrupted run's successes."""
+    from typer.testing import CliRunner
+
+    from rtcjax.cli import app
+    from rtcjax.optim import step as S
+
+    _, uninterrupted, _ = run
+    real, calls = S.step, [0]
+
+    def failing(*a, **k):
+        calls[0] += 1
+        if calls[0] == 12:
+            raise RuntimeError("UNKNOWN: FFI callback error: capturing stream has unjoined work\n  (traceback)")
+        return real(*a, **k)
+
+    out = tmp_path / "stopped"
+    args = ["warehouse", "--robots", "3", "--orders", "6", "--preset", "ch4", "--seed", "3", "--planner", "or-hitl-adaptive",
+            "--operator", "simulated", "--backend", "native", "--out", str(out)]
+    monkeypatch.setattr(S, "step", failing)
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 4, r.output
+    assert "the run stopped after" in r.output and "capturing stream has unjoined work" in r.output
+    assert "--resume" in r.output and "Traceback" not in r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and s["orders"] < 6
+    assert s["stopped_by"] == "RuntimeError: UNKNOWN: FFI callback error: capturing stream has unjoined work"
+    kept = sorted(e["order"] for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome")
+    assert len(kept) == s["orders"] and (out / "report.md").exists()
+    monkeypatch.setattr(S, "step", real)
+    r = CliRunner().invoke(app, [*args, "--resume"])
+    assert r.exit_code == 0, r.output
+    outs = [e for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
+    assert sorted(e["order"] for e in outs) == list(range(6))          # none lost, none repeated
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is True and "stopped_by" not in s and s["successes"] == uninterrupted["successes"]
+
+
 def test_an_archived_log_reads_the_same_resumes_and_a_damaged_one_is_a_clear_error(run, tmp_path):
     """`EventLog.archive` gzips a run's log (results kept in git); a resumed run restores and appends to it."""
     out, uninterrupted, _ = run
