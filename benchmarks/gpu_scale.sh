@@ -10,7 +10,7 @@
 #                     kernels (~100 s): session 26's R = 512 run did not finish in 215 s on a fresh machine
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
-#                     warehouse on native for NAT_WH_S s; run folders /root/runs/wh_{warp,native} (a later call on the
+#                     warehouse on native for NAT_WH_S s (WH_BACKENDS="warp native" by default); run folders /root/runs/wh_{warp,native} (a later call on the
 #                     warm machine resumes them), their summaries, reports and logs copied to $OUT/wh_*
 #   STAGES=parity     issue 10 §3: the same scenes (PAR_SETS, default ch4:10 ch4:20 ch5:10 ch5:20; PAR_SEEDS seeds
 #                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
@@ -44,7 +44,7 @@ graph)
   done; done;;
 warehouse)
   R=${WH_R:-1000}; N=${WH_N:-10000}
-  for b in warp native; do
+  for b in ${WH_BACKENDS:-warp native}; do
     be=$([ $b = warp ] && echo mjx-warp || echo native); cap=$([ $b = warp ] && echo "${WH_S:-330}" || echo "${NAT_WH_S:-150}")
     run=/root/runs/wh_$b; res=$([ -f "$run/config.json" ] && echo --resume || true)   # a later call resumes it
     mkdir -p /root/runs
