@@ -181,6 +181,7 @@ class GRTCConfig:
     approach_tol_xy: float = 0.03      # m
     approach_tol_yaw: float = 0.2      # rad
     planner: str = "rrt"               # low-level planner: rrt | kpiece
+    # the reach tree holds what 300 s of a 2-core CPU grows (16 384 filled after 130–210 s: session 26)
     reach: rrt.RRTConfig = rrt.RRTConfig(batch=16, m=4, capacity=65536, goal_bias=0.1)
     push: rrt.RRTConfig = rrt.RRTConfig(batch=8, m=4, capacity=4096, goal_bias=0.5)
     kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=64, capacity=16384)
