@@ -53,3 +53,19 @@ def test_rtc_train_generates_trains_reports_and_pgf_runs_on_it(tmp_path):
     assert r.exit_code == 0, r.output
     s = json.loads((w / "summary.json").read_text())
     assert s["orders"] == 2 and "rohe" in s
+
+
+def test_rtc_train_stopped_by_an_error_in_generation_says_so_and_exits_4(tmp_path, monkeypatch):
+    """An error part-way through the fleet's data generation (a GPU fault) is one line and exit 4, not a traceback:
+    the warehouse summarised what it finished, and the same command continues it."""
+    from rtcjax.fleet import training
+    from rtcjax.fleet.warehouse import WarehouseStopped
+
+    def stopped(*a, **k):
+        raise WarehouseStopped({"orders": 2, "stopped_by": "RuntimeError: capturing stream has unjoined work"})
+
+    monkeypatch.setattr(training, "run", stopped)
+    r = CliRunner().invoke(app, ["train", *ARGS, "--out", str(tmp_path / "ckpt")])
+    assert r.exit_code == 4, r.output
+    assert "stopped after 2 orders: RuntimeError: capturing stream has unjoined work" in r.output
+    assert "same command" in r.output and "Traceback" not in r.output
