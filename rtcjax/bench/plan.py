@@ -11,8 +11,9 @@ executed with the autonomous planner, twice in the same run:
 Both are timed as wall seconds of the whole run after a warm-up that
 compiles every program of that shape (JIT compiles are not counted). Numbers:
 problems solved, solved per wall second, median planning time per problem
-(wall, as each robot is charged), rollouts simulated per wall second, and the share of the wall time spent
-inside the batched rollout calls (the rest is the host's: executing knots in the Worlds, bookkeeping, transfers).
+(wall, as each robot is charged), rollouts simulated per wall second, the share of the wall time spent
+inside the batched rollout calls (the rest is the host's: executing knots in the Worlds, bookkeeping, transfers),
+and the worlds a call holds on average, real and as stepped (a GPU call is padded to its bucket).
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ class PlanRow:
     speedup: float | None     # fleet solved/s over one-at-a-time's (fleet rows)
     devices: int = 1          # local devices the fleet's robots were split over (the baseline: always 1)
     in_calls: float | None = None  # share of wall_s inside the batched rollout calls
+    worlds_per_call: float | None = None   # real worlds (rollouts) a batched call, on average
+    run_per_call: float | None = None      # worlds a call stepped, padding to its bucket included
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -61,7 +64,8 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
         stats: dict = {}
         wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices))
-        fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"))
+        fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
+                     stats.get("worlds_run"))
         fleet.devices = devices
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
@@ -70,7 +74,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
             on_row(rows)
         if baseline:
             solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
-            one_stats: dict = {"rollouts": 0, "call_s": 0.0}
+            one_stats: dict = {"rollouts": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0}
 
             subset = scenes[: baseline_max or R]
 
@@ -80,11 +84,13 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
                     st: dict = {}
                     out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st)[0])
                     one_stats["rollouts"] += st["rollouts"]
-                    one_stats["call_s"] += st["call_s"]
+                    for k in ("call_s", "calls", "worlds_run"):
+                        one_stats[k] += st[k]
                 return out
 
             w1, res1 = _timed(one_by_one)
-            single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"], one_stats["call_s"])
+            single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"], one_stats["call_s"],
+                          one_stats["calls"], one_stats["worlds_run"])
             fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
             rows.append(single)
             log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{len(subset)} solved in {w1:7.2f} s")
@@ -93,21 +99,24 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
     return rows
 
 
-def _row(R, backend, mode, results, wall, rollouts, call_s=None) -> PlanRow:
+def _row(R, backend, mode, results, wall, rollouts, call_s=None, calls=None, worlds_run=None) -> PlanRow:
     solved = sum(bool(r.success) for r in results)
+    per = (lambda n: None) if not calls else (lambda n: n / calls)  # noqa: E731
     return PlanRow(R, backend, mode, solved, wall, solved / wall, statistics.median(r.planning_time_s for r in results),
-                   rollouts / wall, None, in_calls=None if call_s is None else call_s / wall)
+                   rollouts / wall, None, in_calls=None if call_s is None else call_s / wall,
+                   worlds_per_call=per(rollouts), run_per_call=None if worlds_run is None else per(worlds_run))
 
 
 def table(rows: list[PlanRow]) -> str:
     lines = ["| problems | backend | devices | mode | solved | wall s | solved / s | median planning s | rollouts / s | "
-             "in calls | fleet ÷ one-at-a-time |",
-             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "in calls | worlds / call (stepped) | fleet ÷ one-at-a-time |",
+             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.2f}×"
         ic = "" if r.in_calls is None else f"{100 * r.in_calls:.0f} %"
+        wc = "" if r.worlds_per_call is None else f"{r.worlds_per_call:,.0f} ({r.run_per_call:,.0f})"
         lines.append(f"| {r.robots} | {r.backend} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
-                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {sp} |")
+                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {wc} | {sp} |")
     return "\n".join(lines)
 
 

@@ -346,6 +346,7 @@ class FleetRun:
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
         self.fleet.core.rollouts = 0
         self.fleet.core.call_s = 0.0
+        self.fleet.core.calls = self.fleet.core.worlds_run = 0
         self.steps = 0
         self.desk = HelpDesk(self.fleet, operator, self.backend, seed, self.orders, self.robot_ids, clock, log)
         self.frames = [self._frames0(r) for r in range(R)]
@@ -619,8 +620,9 @@ def solve_fleet(
     ("planning", "waiting", "executing", "backing-off", "done", "failed") with
     the live scene and the plan's ee points (n+1, 2); ``on_finish(robot,
     result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
-    ``rollouts`` (trajectories simulated, warm-up excluded), ``steps`` and ``call_s`` (wall seconds inside the batched
-    rollout calls; the rest is the host's: worlds, bookkeeping, transfers); ``on_progress`` hears every
+    ``rollouts`` (trajectories simulated, warm-up excluded), ``steps``, ``call_s`` (wall seconds inside the batched
+    rollout calls; the rest is the host's: worlds, bookkeeping, transfers), ``calls`` and ``worlds_run`` (worlds the calls
+    stepped, padding to the call's bucket included); ``on_progress`` hears every
     planner iteration (see `FleetRun`); ``devices`` ("all" or N, JAX backends): local devices the fleet's robot
     axis is split over (`rtcjax.dynamics.sharding`).
     """
@@ -630,7 +632,8 @@ def solve_fleet(
         return run.run()
     finally:
         if stats is not None:
-            stats.update(rollouts=run.fleet.core.rollouts, steps=run.steps, call_s=run.fleet.core.call_s)
+            c = run.fleet.core
+            stats.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run)
 
 
 def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed: int, world_noise: float,

@@ -213,6 +213,8 @@ class Core:
         self.bm = bm
         self.rollouts = 0   # trajectories simulated so far (on the JAX backends every robot's, active or not)
         self.call_s = 0.0   # wall seconds inside the batched calls so far (JAX: dispatch to the first read; native: the engine)
+        self.calls = 0      # batched rollout calls so far
+        self.worlds_run = 0  # worlds those calls stepped, padding included (rollouts: the real ones)
         self.backend = default_backend() if backend == "auto" else backend
         self.cost, self.opt, self.stall = cost, opt, stall
         if isinstance(devices, RobotMesh):   # an explicit mesh (also of one device: the sharded program on one GPU)
@@ -288,6 +290,7 @@ class Core:
         x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
         if self.backend != "native":
             self.rollouts += self.bm.R * self.opt.k
+            self.calls, self.worlds_run = self.calls + 1, self.worlds_run + self.bm.R * self.opt.k
             act = jnp.asarray(active) if self.mesh is None else self.mesh.parked_mask(active, self.bm.R)  # parked: never active
             return self._run_jax("iterate", x0, st, stall, keys, act, task, horizon)
         cand, keys = self._ask(keys, st, jnp.asarray(active))
@@ -302,6 +305,7 @@ class Core:
         controls = jnp.asarray(controls, jnp.float32)
         if self.backend != "native":
             self.rollouts += self.bm.R
+            self.calls, self.worlds_run = self.calls + 1, self.worlds_run + self.bm.R
             return self._run_jax("evaluate", x0, controls, task, horizon)
         ro = self._native_rollout(x0, np.asarray(controls, np.float64)[:, None], active)
         return self._price(ro, task, horizon)
@@ -341,6 +345,7 @@ class Core:
             return eval_h, eval_n, out, waited
         rows, samp = self._worlds(evals, going)
         self.rollouts += int(evals.sum()) + K * int(going.sum())
+        self.calls, self.worlds_run = self.calls + 1, self.worlds_run + int(rows.size)
         gm = jnp.asarray(going) if self.mesh is None else self.mesh.parked_mask(going, R)
         (bd_h, ok_h, bd_n, ok_n, st, stall, stuck, keys), = self._run_jax(
             "plan", x0, u_eval, h_eval, st, stall, keys, gm, task, horizon, rows, samp)
@@ -394,6 +399,7 @@ class Core:
         self.rollouts += len(rows) * K
         if len(rows) == 0:
             return _empty(self.bm, R, K, n)
+        self.calls, self.worlds_run = self.calls + 1, self.worlds_run + len(rows) * K
         t = time.perf_counter()
         ro = self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows)
         self.call_s += time.perf_counter() - t

@@ -142,6 +142,7 @@ def test_robots_that_end_early_leave_the_others_running():
     assert res[1].success and res[1].iterations >= 1
     # what `rtc bench plan` reports as "in calls": the engine's share of the run, never more than the run
     assert stats["rollouts"] > 0 and stats["steps"] >= 8 and 0 < stats["call_s"] < wall
+    assert 0 < stats["calls"] <= stats["rollouts"] == stats["worlds_run"]     # native pads nothing
 
 
 def test_a_robot_whose_world_goes_unstable_fails_that_order_and_the_others_go_on():

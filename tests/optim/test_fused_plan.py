@@ -53,6 +53,7 @@ def test_one_fused_call_gives_what_evaluate_and_iterate_give_apart_and_compiles_
     _plan(small, x0, st, stall, keys, task, h, u)
     assert TRACES["plan"] == before + 2          # W = 10 and W = 8, each once
     assert small.rollouts == 2 * 6 and waited.shape == (2,) and (waited >= 0).all()
+    assert small.calls == 2 and small.worlds_run == 2 * 8            # what `rtc bench plan` reports: 6 real, 8 stepped
 
     # the bucketed call computes the same numbers as the full one
     np.testing.assert_allclose(np.asarray(sbn.total), np.asarray(bn.total), rtol=1e-5)
