@@ -101,10 +101,12 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
 
 def _row(R, backend, mode, results, wall, rollouts, call_s=None, calls=None, worlds_run=None) -> PlanRow:
     solved = sum(bool(r.success) for r in results)
-    per = (lambda n: None) if not calls else (lambda n: n / calls)  # noqa: E731
+    def per(n):   # per batched call (None when not counted)
+        return None if not calls or n is None else n / calls
+
     return PlanRow(R, backend, mode, solved, wall, solved / wall, statistics.median(r.planning_time_s for r in results),
                    rollouts / wall, None, in_calls=None if call_s is None else call_s / wall,
-                   worlds_per_call=per(rollouts), run_per_call=None if worlds_run is None else per(worlds_run))
+                   worlds_per_call=per(rollouts), run_per_call=per(worlds_run))
 
 
 def table(rows: list[PlanRow]) -> str:

@@ -344,9 +344,7 @@ class FleetRun:
         self._pool = None
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
-        self.fleet.core.rollouts = 0
-        self.fleet.core.call_s = 0.0
-        self.fleet.core.calls = self.fleet.core.worlds_run = 0
+        self.fleet.core.reset_counts()
         self.steps = 0
         self.desk = HelpDesk(self.fleet, operator, self.backend, seed, self.orders, self.robot_ids, clock, log)
         self.frames = [self._frames0(r) for r in range(R)]

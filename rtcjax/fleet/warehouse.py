@@ -479,6 +479,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         stop = None if part_s is None else (lambda: time.perf_counter() - t_wall >= part_s)
         try:
             run.run(refill, stop)
+        except WarehouseError:   # bad input found on the way: one line, exit 2, as before the run
+            raise
         except Exception as e:   # the finished orders are in the log: summarise them as a part, then stop
             failed = e
         finally:

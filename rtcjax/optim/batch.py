@@ -211,10 +211,7 @@ class Core:
         from ..dynamics.sharding import RobotMesh, device_count
 
         self.bm = bm
-        self.rollouts = 0   # trajectories simulated so far (on the JAX backends every robot's, active or not)
-        self.call_s = 0.0   # wall seconds inside the batched calls so far (JAX: dispatch to the first read; native: the engine)
-        self.calls = 0      # batched rollout calls so far
-        self.worlds_run = 0  # worlds those calls stepped, padding included (rollouts: the real ones)
+        self.reset_counts()
         self.backend = default_backend() if backend == "auto" else backend
         self.cost, self.opt, self.stall = cost, opt, stall
         if isinstance(devices, RobotMesh):   # an explicit mesh (also of one device: the sharded program on one GPU)
@@ -253,6 +250,17 @@ class Core:
                                                   mesh, specs(), 11, 1))
         return _cached(key, lambda: _compiled(_jax_evaluate(rt.traced(), self.cost), mesh, specs(), 4, 2))
 
+    def reset_counts(self) -> None:
+        """Zero the counters a benchmark reads: ``rollouts`` (trajectories simulated; on the JAX backends' iterate
+        and evaluate calls every robot's, active or not), ``calls`` (batched rollout calls), ``worlds_run`` (worlds
+        those calls stepped, padding to a bucket included) and ``call_s`` (wall seconds inside them; JAX: dispatch
+        to the first read, native: the engine)."""
+        self.rollouts, self.calls, self.worlds_run, self.call_s = 0, 0, 0, 0.0
+
+    def _count(self, real: int, stepped: int) -> None:
+        """One batched call of ``real`` trajectories, stepped as ``stepped`` worlds."""
+        self.rollouts, self.calls, self.worlds_run = self.rollouts + real, self.calls + 1, self.worlds_run + stepped
+
     def _model(self):
         """The stacked model to pass: as it is on one device; on a mesh, padded and placed (redone when it changes)."""
         mx = self._mjx.mx
@@ -289,8 +297,7 @@ class Core:
         active = np.asarray(active, bool)
         x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
         if self.backend != "native":
-            self.rollouts += self.bm.R * self.opt.k
-            self.calls, self.worlds_run = self.calls + 1, self.worlds_run + self.bm.R * self.opt.k
+            self._count(self.bm.R * self.opt.k, self.bm.R * self.opt.k)
             act = jnp.asarray(active) if self.mesh is None else self.mesh.parked_mask(active, self.bm.R)  # parked: never active
             return self._run_jax("iterate", x0, st, stall, keys, act, task, horizon)
         cand, keys = self._ask(keys, st, jnp.asarray(active))
@@ -304,8 +311,7 @@ class Core:
         x0, task, horizon = jnp.asarray(x0, jnp.float32), _device(task), jnp.asarray(horizon, jnp.int32)
         controls = jnp.asarray(controls, jnp.float32)
         if self.backend != "native":
-            self.rollouts += self.bm.R
-            self.calls, self.worlds_run = self.calls + 1, self.worlds_run + self.bm.R
+            self._count(self.bm.R, self.bm.R)
             return self._run_jax("evaluate", x0, controls, task, horizon)
         ro = self._native_rollout(x0, np.asarray(controls, np.float64)[:, None], active)
         return self._price(ro, task, horizon)
@@ -344,8 +350,7 @@ class Core:
                 waited[going] = clock() - t0
             return eval_h, eval_n, out, waited
         rows, samp = self._worlds(evals, going)
-        self.rollouts += int(evals.sum()) + K * int(going.sum())
-        self.calls, self.worlds_run = self.calls + 1, self.worlds_run + int(rows.size)
+        self._count(int(evals.sum()) + K * int(going.sum()), int(rows.size))
         gm = jnp.asarray(going) if self.mesh is None else self.mesh.parked_mask(going, R)
         (bd_h, ok_h, bd_n, ok_n, st, stall, stuck, keys), = self._run_jax(
             "plan", x0, u_eval, h_eval, st, stall, keys, gm, task, horizon, rows, samp)
@@ -396,10 +401,9 @@ class Core:
         """The active robots' rollouts of ``u`` (R, K, n, 4) on the engine, padded to all R."""
         rows = np.nonzero(active)[0]
         R, K, n = u.shape[:3]
-        self.rollouts += len(rows) * K
         if len(rows) == 0:
             return _empty(self.bm, R, K, n)
-        self.calls, self.worlds_run = self.calls + 1, self.worlds_run + len(rows) * K
+        self._count(len(rows) * K, len(rows) * K)
         t = time.perf_counter()
         ro = self._native(np.asarray(x0, np.float64)[rows], u[rows], robots=rows)
         self.call_s += time.perf_counter() - t
