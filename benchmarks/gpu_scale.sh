@@ -8,6 +8,9 @@
 #                     most GRAPH_S (200) s: plan_graph_<mode>_b<bucket>.json/.log; the "in calls" column says how much
 #                     of the wall is the batched calls and how much the host's. A fresh machine first builds Warp's
 #                     kernels (~100 s): session 26's R = 512 run did not finish in 215 s on a fresh machine
+#   STAGES=latency    one rollout call's latency by batch size on mjx-warp beside the raw engine (LAT_BATCHES, default
+#                     128,512,2048,4096; 10 objects, 8 knots; latency.json/.log): whether a smaller fused call (RTC_MIN_BUCKET)
+#                     would return sooner
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s (WH_BACKENDS="warp native" by default); run folders /root/runs/wh_{warp,native} (a later call on the
@@ -35,6 +38,10 @@ plan)
   stage plan-native "${NAT_S:-220}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" --backend native \
     --baseline-max "${NAT_BASE:-8}" --time-limit 60 --out "$OUT/plan_native.json" > "$OUT/plan_native.log" 2>&1
   quiet "$OUT/plan_native.log";;
+latency)
+  stage latency "${LAT_S:-150}" python3 -m rtcjax.cli bench rollout --objects 10 --batches "${LAT_BATCHES:-128,512,2048,4096}" \
+    --engines mjx-warp,raw-batch --out "$OUT/latency.json" > "$OUT/latency.log" 2>&1
+  quiet "$OUT/latency.log" 12;;
 graph)
   for g in ${GRAPHS:-default warp_staged}; do for b in ${BUCKETS:-2048}; do
     RTC_WARP_GRAPH=$g RTC_MIN_BUCKET=$b stage "graph-$g-b$b" "${GRAPH_S:-200}" python3 -m rtcjax.cli bench plan \
