@@ -24,7 +24,7 @@
 #                     s; $OUT/train.log (its progress bars give the generation rate even when the cap stops it) and,
 #                     when it finished, $OUT/train/report.json and its plots
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
-# stash .wp1 and .wp2 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
+# stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
 set -u
 # a later call on the warm machine finds the packages installed already (/tmp/site)
 [ -d /tmp/site/mujoco ] && export SKIP_INSTALL=1

@@ -2,8 +2,8 @@
 # Pack warp-lang for the device machine, whose carry limit (64 MiB a call, the tracked tree of ~22 MB
 # included) is below its wheel's 149 MB: download the cp312 wheel, drop its examples, tests and CPU
 # compiler (warp-clang.so; the GPU needs NVRTC only), xz the rest (~79 MB) and split it into
-# .wp1/part00 (40 MB) and .wp2/part01 (~39 MB), both git-ignored. About 4 minutes on 2 cores.
-# Each part leaves ~5 MB of a call's limit beside the tree, so two calls stash the parts in /root/wst
+# .wp1/part00, .wp2/part01 and .wp3/part02 (27 MB each), all git-ignored. About 4 minutes on 2 cores.
+# Each part leaves room beside the tree (~29 MB since results/ grew), so three calls stash the parts in /root/wst
 # and the run carries only the MuJoCo wheels (.whl: mujoco, mujoco-core, mujoco-mjx, ompl, glfw,
 # pyopengl, ~25 MB; .whl2: trimesh); benchmarks/gpu_env.sh installs from the stash. The wheels, for the
 # device's Python 3.12 (--no-deps; mujoco 4 needs mujoco-core):
@@ -11,9 +11,10 @@
 #     --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform any -d .whl \
 #     mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 ompl==2.0.1 glfw pyopengl   (and trimesh into .whl2)
 #
-# Then, on the device, three calls back to back (the machine stays warm 30 s):
+# Then, on the device, four calls back to back (the machine stays warm 30 s):
 #   run(carry=[".wp1"], "mkdir -p /root/wst && cp .wp1/* /root/wst/")
 #   run(carry=[".wp2"], "cp .wp2/* /root/wst/")
+#   run(carry=[".wp3"], "cp .wp3/* /root/wst/")
 #   run(carry=[".whl", ".whl2"], "STAGES=plan bash benchmarks/gpu_scale.sh", timeout_s=600)
 # (gpu_warp.sh runs its stages under one 570 s deadline; caps TP_S, TPG_S, PARITY_S, PROF_S)
 # (/root/wst lies outside the tree: each call replaces the tree, ignored folders too.)
@@ -26,9 +27,9 @@ python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 -
   -d "$tmp" "warp-lang==$V"
 mkdir "$tmp/x" && (cd "$tmp/x" && unzip -q "$tmp"/warp_lang-*.whl && rm -rf warp/examples warp/tests warp/bin/warp-clang.so)
 (cd "$tmp/x" && tar cf - . | xz -T0 -9 > "$tmp/warp.tar.xz")
-for d in .wp1 .wp2; do grep -qx "/$d/" .git/info/exclude || echo "/$d/" >> .git/info/exclude; rm -rf "$d"; mkdir "$d"; done
-split -b 40000000 -d "$tmp/warp.tar.xz" "$tmp/part"
-mv "$tmp/part00" .wp1/part00 && mv "$tmp/part01" .wp2/part01
-[ ! -e "$tmp/part02" ] || { echo "pack_warp: tarball over 80 MB, needs another stash call" >&2; exit 1; }
-ls -l .wp1 .wp2
+for d in .wp1 .wp2 .wp3; do grep -qx "/$d/" .git/info/exclude || echo "/$d/" >> .git/info/exclude; rm -rf "$d"; mkdir "$d"; done
+split -b 27000000 -d "$tmp/warp.tar.xz" "$tmp/part"
+mv "$tmp/part00" .wp1/part00 && mv "$tmp/part01" .wp2/part01 && mv "$tmp/part02" .wp3/part02
+[ ! -e "$tmp/part03" ] || { echo "pack_warp: tarball over 81 MB, needs another stash call" >&2; exit 1; }
+ls -l .wp1 .wp2 .wp3
 rm -rf "$tmp"
