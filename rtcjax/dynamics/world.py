@@ -159,8 +159,16 @@ class World:
 
     # -- execution ----------------------------------------------------------
     def _max_contact(self, force: np.ndarray) -> bool:
-        """Raise ``force`` (N,) to each object's largest contact force (N) now; whether the robot touches a static geom."""
+        """Raise ``force`` (N,) to each object's largest contact force (N) now; whether the robot touches a static geom.
+
+        The planar worlds read the contact sensors the planner's costs read (`scene.indices`: ``sens_force``,
+        ``sens_static``), as `WorldBatch` does for many worlds at once; the 3-D world, which has no such sensors,
+        scans its contacts."""
         m, d = self.model, self.data
+        if self.real == "planar":
+            sd = d.sensordata
+            np.maximum(force, np.sqrt((sd[self._pidx.sens_force] ** 2).sum(-1)), out=force)
+            return bool(sd[self._pidx.sens_static].max() > 0.5)
         if d.ncon == 0:
             return False
         g = d.contact.geom[: d.ncon]                  # (ncon, 2) geom ids
@@ -175,28 +183,39 @@ class World:
                     force[s] = fn
         return static
 
+    def _noise(self, qvel: np.ndarray) -> None:
+        """Add the thesis's velocity noise to ``qvel`` (nv,) in place: one draw of (n_scene, 2) from this world's
+        generator whenever an object moves faster than ``noise_speed``."""
+        if self.noise_std_step > 0:
+            v = qvel[self._obj_v]
+            moving = np.hypot(v[:, 0], v[:, 1]) > self.noise_speed
+            if moving.any():
+                noise = self.rng.normal(0.0, self.noise_std_step, size=v.shape)
+                qvel[self._obj_v[moving]] += noise[moving]
+
     def step(self, control) -> KnotReport:
-        """Execute one control (4,) for one knot; returns the `KnotReport`."""
-        u = np.asarray(control, dtype=np.float64)
-        if u.shape != (4,) or not np.all(np.isfinite(u)):
-            raise ValueError(f"control must be 4 finite numbers, got {control!r}")
+        """Execute one control (4,) for one knot; returns the `KnotReport`.
+
+        A step that raises MuJoCo's bad-acceleration warning or leaves a non-finite velocity ends the knot early
+        and the report says ``unstable``."""
+        u = check_control(control)
         m, d = self.model, self.data
         d.ctrl[:] = to_ctrl(u)
         force = np.zeros(self.bm.N)
         static = False
         bad = False
+        warn0 = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         for _ in range(self.bm.steps_per_knot):
-            if self.noise_std_step > 0:
-                v = d.qvel[self._obj_v]
-                moving = np.hypot(v[:, 0], v[:, 1]) > self.noise_speed
-                if moving.any():
-                    noise = self.rng.normal(0.0, self.noise_std_step, size=v.shape)
-                    d.qvel[self._obj_v[moving]] += noise[moving]
+            self._noise(d.qvel)
             mujoco.mj_step(m, d)
             static |= self._max_contact(force)
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qvel)):
+            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > warn0 or not np.all(np.isfinite(d.qvel)):
                 bad = True
                 break
+        return self._knot_done(force, static, bad)
+
+    def _knot_done(self, force: np.ndarray, static: bool, bad: bool) -> KnotReport:
+        """Advance the world's clock by one knot and report the state it is in now."""
         self.time += self.bm.knot_dt
         x = self.observe()
         bm = self.bm
@@ -209,3 +228,11 @@ class World:
             unstable=unstable,
             time=self.time,
         )
+
+
+def check_control(control) -> np.ndarray:
+    """``control`` as a (4,) float64 array; a clear error for any other shape or a non-finite number."""
+    u = np.asarray(control, dtype=np.float64)
+    if u.shape != (4,) or not np.all(np.isfinite(u)):
+        raise ValueError(f"control must be 4 finite numbers, got {control!r}")
+    return u

@@ -25,7 +25,6 @@ import asyncio
 import concurrent.futures
 import json
 import math
-import os
 import threading
 import time
 import zlib
@@ -36,6 +35,7 @@ import numpy as np
 
 from ..dynamics import make_batch_model
 from ..dynamics.world import Mismatch, World
+from ..dynamics.worlds import WorldBatch
 from ..human.operator import HelpRequest
 from ..optim import step as S
 from ..optim.phases import FAILURES, Phase
@@ -341,7 +341,7 @@ class FleetRun:
         self._asks: dict[int, S.Ask] = {}
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain, devices)
         self.worlds = [self._world(r) for r in range(R)]
-        self._pool = None
+        self._worlds = WorldBatch()
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
         self.fleet.core.reset_counts()
@@ -385,14 +385,13 @@ class FleetRun:
                 self.on_update(self.robot_ids[r], label, self.worlds[r].snapshot(), [tuple(map(float, p)) for p in plan])
 
     def _execute(self, effects) -> dict:
-        """Every Execute effect's knot, in its robot's World; worlds step on threads (the engine releases the GIL;
-        each world has its own noise generator, so the reports do not depend on the threading)."""
+        """Every Execute effect's knot, in its robot's World: a few one after another, more in one `WorldBatch`
+        call (the same reports either way, bit for bit: each world has its own noise generator, and the batch steps
+        its state as `World.step` does; below ~8 worlds the batch's per-step dispatch costs more than it saves)."""
         todo = [e for e in effects if isinstance(e, S.Execute)]
         if len(todo) < 8:
             return {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
-        if self._pool is None:
-            self._pool = concurrent.futures.ThreadPoolExecutor(min(32, os.cpu_count() or 1), thread_name_prefix="world")
-        reps = self._pool.map(lambda e: self.worlds[e.robot].step(e.control), todo)
+        reps = self._worlds.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
         return {e.robot: rep for e, rep in zip(todo, reps)}
 
     def _handle(self, effects) -> dict:
@@ -582,9 +581,6 @@ class FleetRun:
                     break
         finally:
             self.desk.close()
-            if self._pool is not None:
-                self._pool.shutdown()
-                self._pool = None
         return self.results
 
 
@@ -620,18 +616,22 @@ def solve_fleet(
     result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
     ``rollouts`` (trajectories simulated, warm-up excluded), ``steps``, ``call_s`` (wall seconds inside the batched
     rollout calls; the rest is the host's: worlds, bookkeeping, transfers), ``calls`` and ``worlds_run`` (worlds the calls
-    stepped, padding to the call's bucket included); ``on_progress`` hears every
+    stepped, padding to the call's bucket included) and ``setup_s`` (wall seconds building the fleet before its
+    first step: models, their placement on the device, the worlds); ``on_progress`` hears every
     planner iteration (see `FleetRun`); ``devices`` ("all" or N, JAX backends): local devices the fleet's robot
     axis is split over (`rtcjax.dynamics.sharding`).
     """
+    t0 = time.perf_counter()
     run = FleetRun(scenes, cfg, backend, seed, world_noise, world_real, mismatch, log, clock, bm, operator, orders,
                    robot_ids, on_update, on_finish, on_progress=on_progress, devices=devices)
+    setup_s = time.perf_counter() - t0
     try:
         return run.run()
     finally:
         if stats is not None:
             c = run.fleet.core
-            stats.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run)
+            stats.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
+                         setup_s=setup_s)
 
 
 def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed: int, world_noise: float,

@@ -1,0 +1,121 @@
+"""`WorldBatch`: one knot of many planar `World`s at once, their engine steps on one `mujoco.batch.Batch`.
+
+A fleet executes a knot in hundreds of worlds per planning step. `World.step` runs 50 engine steps with numpy
+between them (the thesis's velocity noise and the contact sensors); in Python, one world after another, that is
+~3.5 ms a knot, and threads do not help, since the numpy holds the GIL. Here each engine step is one
+`Batch.step` call for all the worlds (the engine's threads, no GIL), and the noise, the sensor maxima and the
+stability checks are numpy over all of them, so the host's share per engine step no longer grows with the
+number of worlds in Python.
+
+The result is bit for bit `World.step`'s, world by world: each world's state is loaded into the batch, the same
+noise is drawn from the same generator in the same order, the engine steps the same states, and the state is
+written back into the world's `MjData` after the knot (`tests/dynamics/test_world_batch.py`). The 3-D worlds
+(free joints, no contact sensors) step alone through `World.step`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from .types import to_ctrl
+from .world import KnotReport, World, check_control
+
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def _state_fields(m: mujoco.MjModel) -> list[str]:
+    """The fields of ``m``'s integration state (mjSTATE_INTEGRATION) that have a size in this model."""
+    spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    d = mujoco.MjData(m)
+    return [f for f, bit in mjbatch._STATE_FIELDS.items()
+            if int(bit) & spec and hasattr(d, f) and np.size(getattr(d, f)) > 0]
+
+
+class WorldBatch:
+    """Executes one knot in each of many worlds (see the module docstring).
+
+    Args:
+      nthread: the engine's threads (0: all CPUs).
+    """
+
+    def __init__(self, nthread: int = 0):
+        self.nthread = nthread
+        self._batch: mjbatch.Batch | None = None
+        self._key = None
+        self._fields: list[str] = []
+
+    def _batch_for(self, worlds: Sequence[World]) -> mjbatch.Batch:
+        """A batch of at least len(worlds) simulations of their layout, running each world's own model."""
+        m0 = worlds[0].model
+        key = (m0.nq, m0.nv, m0.nu, m0.nsensordata, m0.ngeom, m0.nbody)
+        if any((w.model.nq, w.model.nv, w.model.nu, w.model.nsensordata, w.model.ngeom, w.model.nbody) != key
+               for w in worlds):
+            raise ValueError("WorldBatch.step: the worlds of one call must share one layout (their models' sizes)")
+        if self._batch is None or self._key != key or self._batch.nsim < len(worlds):
+            n = max(len(worlds), 2 * self._batch.nsim if self._batch is not None and self._key == key else 1)
+            self._batch, self._key, self._fields = mjbatch.Batch(m0, nsim=n, nthread=self.nthread), key, _state_fields(m0)
+        b = self._batch
+        b.set_models([w.model for w in worlds] + [m0] * (b.nsim - len(worlds)))
+        return b
+
+    def step(self, worlds: Sequence[World], controls) -> list[KnotReport]:
+        """Execute ``controls[i]`` (4,) for one knot in ``worlds[i]``; their reports, in order.
+
+        Each world must appear once. Planar worlds run together; 3-D worlds run alone (`World.step`)."""
+        worlds = list(worlds)
+        controls = [check_control(c) for c in controls]
+        if len(controls) != len(worlds):
+            raise ValueError(f"{len(worlds)} worlds but {len(controls)} controls")
+        if len({id(w) for w in worlds}) != len(worlds):
+            raise ValueError("WorldBatch.step: a world appears twice in one call")
+        reports: list[KnotReport | None] = [None] * len(worlds)
+        planar = [i for i, w in enumerate(worlds) if w.real == "planar"]
+        for i, w in enumerate(worlds):
+            if w.real != "planar":
+                reports[i] = w.step(controls[i])
+        if planar:
+            for i, rep in zip(planar, self._step_planar([worlds[i] for i in planar], [controls[i] for i in planar])):
+                reports[i] = rep
+        return reports  # type: ignore[return-value]
+
+    def _step_planar(self, ws: list[World], us: list[np.ndarray]) -> list[KnotReport]:
+        b = self._batch_for(ws)
+        n, N, S = len(ws), ws[0].bm.N, ws[0].bm.steps_per_knot
+        for f in self._fields:
+            b.bind(f)[:n] = np.stack([np.asarray(getattr(w.data, f), np.float64).reshape(-1) for w in ws]).reshape(
+                b.bind(f)[:n].shape)
+        b.bind("ctrl")[:n] = np.stack([to_ctrl(u) for u in us])
+        qvel, sd = b.bind("qvel"), b.bind("sensordata")
+        fs, ss = ws[0]._pidx.sens_force, ws[0]._pidx.sens_static
+        warn0 = b.warning[:n, _BADQACC, 1].copy()
+        force, static, bad = np.zeros((n, N)), np.zeros(n, bool), np.zeros(n, bool)
+        noisy = [i for i, w in enumerate(ws) if w.noise_std_step > 0]
+        # the objects' planar velocities of the noisy worlds, flattened: owner world, its qvel addresses, its speed
+        owner = np.concatenate([np.full(len(ws[i]._obj_v), i) for i in noisy]) if noisy else np.zeros(0, int)
+        adr = np.concatenate([ws[i]._obj_v for i in noisy]) if noisy else np.zeros((0, 2), int)
+        speed = np.concatenate([np.full(len(ws[i]._obj_v), ws[i].noise_speed) for i in noisy]) if noisy else np.zeros(0)
+        ids = np.arange(n, dtype=np.int32)
+        for _ in range(S):
+            if len(owner):
+                vx, vy = qvel[owner, adr[:, 0]], qvel[owner, adr[:, 1]]
+                live = ~bad[owner]
+                for i in np.unique(owner[live & (np.hypot(vx, vy) > speed)]):
+                    ws[i]._noise(qvel[i])     # the world's own draw (the same test again, on its row)
+            b.step(ids=ids)
+            force[ids] = np.maximum(force[ids], np.sqrt((sd[ids][:, fs] ** 2).sum(-1)))
+            static[ids] |= sd[ids][:, ss].max(axis=1) > 0.5
+            broke = (b.warning[ids, _BADQACC, 1] > warn0[ids]) | ~np.isfinite(qvel[ids]).all(axis=1)
+            if broke.any():
+                bad[ids[broke]] = True
+                ids = ids[~broke]
+                if len(ids) == 0:
+                    break
+        reports = []
+        for i, w in enumerate(ws):
+            b.get_data(i, w.data)
+            reports.append(w._knot_done(force[i], bool(static[i]), bool(bad[i])))
+        return reports
