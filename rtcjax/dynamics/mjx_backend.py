@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import gc
 import os
+import sys
 
 import numpy as np
 
@@ -412,6 +413,26 @@ class MjxRollout:
 
         return run
 
+    # After a capture error that a rerun does not clear (NVIDIA/warp#1469: MuJoCo Warp's solver loop,
+    # ``capture_while``, pauses a capture that XLA has forked work off, and CUDA refuses), the next mode:
+    # warp_staged captures once into fixed buffers and replays the graph, so no capture meets XLA's streams
+    # again; "none" captures nothing. On a CPU, where Warp captures no graphs (and staged ones are refused), "none".
+    GRAPH_FALLBACK = {None: "warp_staged", "warp": "warp_staged", "jax": "warp_staged", "warp_staged_ex": "warp_staged",
+                      "warp_staged": "none"}
+
+    def fall_back_graph(self) -> bool:
+        """Move Warp's CUDA-graph capture to the next mode of `GRAPH_FALLBACK` (the models are put again and
+        the programs compile again); False when there is none (not Warp, or "none" already)."""
+        import jax
+
+        if self.impl != "warp" or self.warp_graph == "none":
+            return False
+        self.warp_graph = self.GRAPH_FALLBACK[self.warp_graph] if jax.default_backend() == "gpu" else "none"
+        self._puts = {}
+        self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in self.bm.models])
+        self._key, self._shared_host = self._static_key(), None
+        return True
+
     def grow_pool(self) -> bool:
         """Double Warp's contact pool after an overflow; False when it is at its cap (or not Warp)."""
         if self.impl != "warp" or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
@@ -433,7 +454,7 @@ class MjxRollout:
             return q, v, f, st, np.asarray(ovf)
 
         while True:
-            q, v, f, st, ovf = rerun_warp_transient(run, self.impl == "warp")
+            q, v, f, st, ovf = rerun_warp_transient(run, self.impl == "warp", self.fall_back_graph)
             if not ovf.any() or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
                 break
             self.warp_contacts *= 2
@@ -471,19 +492,29 @@ def warp_transient(e: BaseException) -> bool:
     return any(m in str(e) for m in WARP_TRANSIENT)
 
 
-def rerun_warp_transient(call, warp: bool = True):
+def rerun_warp_transient(call, warp: bool = True, fall_back=None):
     """``call()``, run once more after ``gc.collect()`` if it raised a `warp_transient` error.
 
     ``call`` must be pure (a jitted call with nothing donated) and must read what it
     needs from the device, since an error inside a dispatched call surfaces at the
-    first read. A second error in a row, any other error, or any error when ``warp``
-    is False reaches the caller.
+    first read. A second error in a row reaches the caller, unless ``fall_back()``
+    (given, and True: the caller now captures Warp's graphs another way, see
+    `MjxRollout.fall_back_graph`) lets ``call`` run a third time. Any other error,
+    or any error when ``warp`` is False, reaches the caller at once.
     """
     try:
         return call()
     except Exception as e:
         if not warp or not warp_transient(e):
             raise
+    gc.collect()
+    try:
+        return call()
+    except Exception as e:
+        if not warp_transient(e) or fall_back is None or not fall_back():
+            raise
+        print(f"rtcjax: Warp's graph capture failed twice ({str(e).splitlines()[0][:160]}); "
+              "running on with another graph mode", file=sys.stderr)
     gc.collect()
     return call()
 

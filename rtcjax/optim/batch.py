@@ -285,7 +285,7 @@ class Core:
 
         while True:
             t = time.perf_counter()
-            out, overflow = rerun_warp_transient(run, self._mjx.impl == "warp")
+            out, overflow = rerun_warp_transient(run, self._mjx.impl == "warp", self._mjx.fall_back_graph)
             self.call_s += time.perf_counter() - t
             if not overflow or not self._mjx.grow_pool():
                 out = out[:-1]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 import pytest
 
@@ -140,19 +141,20 @@ def test_warp_contact_pool_overflow_grows_the_pool_and_loses_nothing(probe_model
 def test_warp_stream_race_is_run_again_once_and_other_errors_surface(probe_model, probe_inputs_fx, mjx_warp_probe):
     """Warp 1.18 can lose its registry entry for XLA's stream when an old wrapper is
     garbage-collected (seen on an H100). That error must cost one rerun, not the
-    rollout; a second one in a row, or any other error, must reach the caller."""
+    rollout; a second one in a row moves the rollout to another graph mode (and a
+    third run); with no mode left, or for any other error, the caller sees it."""
     from rtcjax.dynamics.mjx_backend import MjxRollout
 
     x0, u = probe_inputs_fx
     m = MjxRollout(probe_model, impl="warp")
-    real = m._fn()
+    compiled = m._fn   # the program of the rollout's current graph mode (a fallback compiles another)
 
     errors = []  # what the next calls raise, in order
 
     def fn(*a):
         if errors:
             raise RuntimeError(errors.pop(0))
-        return real(*a)
+        return compiled()(*a)
 
     m._fn = lambda: fn
     race = "FFI callback error: RuntimeError: Warp error: unknown stream [executable_name='jit_run']"
@@ -161,6 +163,14 @@ def test_warp_stream_race_is_run_again_once_and_other_errors_surface(probe_model
     assert not errors
     np.testing.assert_array_equal(r.unstable, mjx_warp_probe.unstable)
     np.testing.assert_allclose(r.objects, mjx_warp_probe.objects, atol=1e-6)
+    errors[:] = [race, race]              # twice in a row: the rollout moves to another graph mode, its physics unchanged
+    key = m.cache_key
+    r = m(x0, u)
+    assert not errors and m.warp_graph == ("warp_staged" if jax.default_backend() == "gpu" else "none")
+    assert m.cache_key != key
+    np.testing.assert_array_equal(r.unstable, mjx_warp_probe.unstable)
+    np.testing.assert_allclose(r.objects, mjx_warp_probe.objects, atol=1e-6)
+    m.warp_graph = "none"                 # no mode left to fall back to: the caller sees the error
     errors[:] = [race, race]
     with pytest.raises(RuntimeError, match="unknown stream"):
         m(x0, u)
@@ -194,6 +204,12 @@ def test_rerun_warp_transient_runs_a_capture_error_once_more_and_nothing_else():
     call, n = calls(unjoined, unjoined)                     # twice in a row: the caller sees it
     with pytest.raises(RuntimeError, match="unjoined"):
         rerun_warp_transient(call)
+    assert n[0] == 2
+    call, n = calls(unjoined, unjoined)                     # twice, and the caller can capture another way
+    assert rerun_warp_transient(call, fall_back=lambda: True) == "result" and n[0] == 3
+    call, n = calls(unjoined, unjoined)                     # twice, and it has no other way left
+    with pytest.raises(RuntimeError, match="unjoined"):
+        rerun_warp_transient(call, fall_back=lambda: False)
     assert n[0] == 2
     call, n = calls("CUDA_ERROR_OUT_OF_MEMORY")             # not a capture error
     with pytest.raises(RuntimeError, match="OUT_OF_MEMORY"):
