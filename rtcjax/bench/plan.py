@@ -13,6 +13,7 @@ compiles every program of that shape (JIT compiles are not counted). Numbers:
 problems solved, solved per wall second, median planning time per problem
 (wall, as each robot is charged), rollouts simulated per wall second, the share of the wall time spent
 inside the batched rollout calls (the rest is the host's: executing knots in the Worlds, bookkeeping, transfers),
+the set-up inside the fleet's wall (its models, their placement on the device and its worlds, before the first step),
 and the worlds a call holds on average, real and as stepped (a GPU call is padded to its bucket).
 """
 
@@ -45,6 +46,7 @@ class PlanRow:
     in_calls: float | None = None  # share of wall_s inside the batched rollout calls
     worlds_per_call: float | None = None   # real worlds (rollouts) a batched call, on average
     run_per_call: float | None = None      # worlds a call stepped, padding to its bucket included
+    setup_s: float | None = None           # of wall_s: building the fleet before its first step (models, worlds)
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -55,7 +57,8 @@ def _timed(fn) -> tuple[float, object]:
 
 def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, preset: str = "ch4", seed: int = 0,
         baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None,
-        baseline_max: int | None = None, devices: int = 1) -> list[PlanRow]:
+        baseline_max: int | None = None, devices: int = 1, progress: bool = False) -> list[PlanRow]:
+    """The rows of every fleet size (and its baseline); ``progress``: a bar of robots done on stderr per fleet."""
     cfg = load("autonomous", {"time_limit": time_limit})
     warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
     rows: list[PlanRow] = []
@@ -63,13 +66,16 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         scenes = [random_scene(preset, s) for s in range(R)]
         solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
         stats: dict = {}
-        wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices))
+        bar = _bar(progress, R, f"R={R} fleet")
+        wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices,
+                                               on_finish=bar))
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
-        fleet.devices = devices
+        fleet.devices, fleet.setup_s = devices, stats.get("setup_s")
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
-            f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls)")
+            f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"
+            f" {stats.get('setup_s', 0):.2f} s set-up)")
         if on_row is not None and baseline:   # a run killed during the baseline keeps the fleet's row
             on_row(rows)
         if baseline:
@@ -99,6 +105,23 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
     return rows
 
 
+def _bar(on: bool, total: int, desc: str):
+    """An ``on_finish`` callback that moves a tqdm bar of robots done (stderr), or None when ``on`` is false."""
+    if not on:
+        return None
+    import sys
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="robot", file=sys.stderr)
+
+    def done(robot, result):
+        bar.update(1)
+        if bar.n >= total:
+            bar.close()
+    return done
+
+
 def _row(R, backend, mode, results, wall, rollouts, call_s=None, calls=None, worlds_run=None) -> PlanRow:
     solved = sum(bool(r.success) for r in results)
     def per(n):   # per batched call (None when not counted)
@@ -111,14 +134,15 @@ def _row(R, backend, mode, results, wall, rollouts, call_s=None, calls=None, wor
 
 def table(rows: list[PlanRow]) -> str:
     lines = ["| problems | backend | devices | mode | solved | wall s | solved / s | median planning s | rollouts / s | "
-             "in calls | worlds / call (stepped) | fleet ÷ one-at-a-time |",
-             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "in calls | set-up s | worlds / call (stepped) | fleet ÷ one-at-a-time |",
+             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.2f}×"
         ic = "" if r.in_calls is None else f"{100 * r.in_calls:.0f} %"
+        su = "" if r.setup_s is None else f"{r.setup_s:.2f}"
         wc = "" if r.worlds_per_call is None else f"{r.worlds_per_call:,.0f} ({r.run_per_call:,.0f})"
         lines.append(f"| {r.robots} | {r.backend} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
-                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {wc} | {sp} |")
+                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {su} | {wc} | {sp} |")
     return "\n".join(lines)
 
 

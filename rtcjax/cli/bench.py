@@ -96,7 +96,7 @@ def bench_plan(
     if baseline_max is not None and baseline_max < 1:
         _fail(f"--baseline-max must be at least 1, got {baseline_max}")
     rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max,
-                  devices=n_devices)
+                  devices=n_devices, progress=True)
     if as_json:
         from dataclasses import asdict
 
