@@ -9,8 +9,11 @@
 #                     of the wall is the batched calls and how much the host's. A fresh machine first builds Warp's
 #                     kernels (~100 s): session 26's R = 512 run did not finish in 215 s on a fresh machine
 #   STAGES=latency    one rollout call's latency by batch size on mjx-warp beside the raw engine (LAT_BATCHES, default
-#                     128,512,2048,4096; 10 objects, 8 knots; latency.json/.log): whether a smaller fused call (RTC_MIN_BUCKET)
-#                     would return sooner
+#                     128,512,2048,4096; 10 objects, 8 knots; latency_<mode>.json/.log) once per Warp graph mode in LAT_GRAPHS
+#                     (default "default"; e.g. "default jax warp_staged"): whether a smaller fused call (RTC_MIN_BUCKET) or
+#                     another capture would return sooner. Session 27: ~0.8 ms an engine step at 128-512 worlds, a floor
+#                     of ~0.32 s for a call of 400 steps; the first mjx-warp row on a fresh machine waits for Warp's kernel
+#                     build (>150 s)
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s (WH_BACKENDS="warp native" by default); run folders /root/runs/wh_{warp,native} (a later call on the
@@ -39,9 +42,12 @@ plan)
     --baseline-max "${NAT_BASE:-8}" --time-limit 60 --out "$OUT/plan_native.json" > "$OUT/plan_native.log" 2>&1
   quiet "$OUT/plan_native.log";;
 latency)
-  stage latency "${LAT_S:-150}" python3 -m rtcjax.cli bench rollout --objects 10 --batches "${LAT_BATCHES:-128,512,2048,4096}" \
-    --engines mjx-warp,raw-batch --out "$OUT/latency.json" > "$OUT/latency.log" 2>&1
-  quiet "$OUT/latency.log" 12;;
+  for g in ${LAT_GRAPHS:-default}; do
+    RTC_WARP_GRAPH=$g stage "latency-$g" "${LAT_S:-150}" python3 -m rtcjax.cli bench rollout --objects 10 \
+      --batches "${LAT_BATCHES:-128,512,2048,4096}" --engines "${LAT_ENGINES:-mjx-warp,raw-batch}" --repeats 2 \
+      --out "$OUT/latency_$g.json" > "$OUT/latency_$g.log" 2>&1
+    quiet "$OUT/latency_$g.log" 12
+  done;;
 graph)
   for g in ${GRAPHS:-default warp_staged}; do for b in ${BUCKETS:-2048}; do
     RTC_WARP_GRAPH=$g RTC_MIN_BUCKET=$b stage "graph-$g-b$b" "${GRAPH_S:-200}" python3 -m rtcjax.cli bench plan \
