@@ -42,7 +42,10 @@ def _start(core, bm):
 
 
 @pytest.mark.slow
-def test_one_iteration_compiles_once_per_shape_and_serves_new_scenes_of_that_layout():
+def test_one_iteration_compiles_once_per_shape_and_serves_new_scenes_of_that_layout(monkeypatch):
+    from rtcjax.optim import batch
+
+    monkeypatch.setattr(batch, "_JIT", {})   # none of the programs other tests compiled: this test counts its own
     bm = make_batch_model([SCENE_A, SCENE_B])
     core = Core(bm, "mjx", C.CostConfig(), OPT)
     before = TRACES["iterate"]
