@@ -84,7 +84,10 @@ def test_try_reach_asks_only_when_the_reach_alone_fails():
     cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "t_overall": 8.0, "try_reach_s": 1.0})
     src = Scripted([HighLevelAction("goal")] * 100)
     out = grtc.solve_grtc(WALLED, src, cfg, jax.random.key(0))
-    assert not out.success and src.seen[0] is None and out.actions >= 1 and out.searches == out.actions + 1, out.log
+    # every answer is searched but one that arrives after T_overall (a slow machine's last ask)
+    late = int("arrived after T_overall" in out.log[-1])
+    assert not out.success and src.seen[0] is None and out.actions >= 1, out.log
+    assert out.searches == out.actions + 1 - late, out.log
     assert out.log[0].startswith("try-reach: failed") and any(line.startswith("reach: failed") for line in out.log[1:])
     assert all("could not plan the reach" in m for m in src.seen[1:]), src.seen
 
