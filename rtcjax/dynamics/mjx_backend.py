@@ -26,7 +26,7 @@ import numpy as np
 from ..compile_cache import enable_compilation_cache
 from ..scene.gripper import ee_point
 from .model import BatchModel
-from .types import Rollout, diverged, in_hand, normalize_inputs, to_ctrl
+from .types import Rollout, diverged, in_hand, normalize_inputs, sensed_force, sensed_static, to_ctrl
 
 
 IMPLS = ("jax", "warp")
@@ -198,9 +198,13 @@ class MjxRollout:
         # Warp batches worlds itself, on a CPU too.
         self.sequential = (jax.default_backend() == "cpu" if sequential is None else sequential) and impl == "jax"
         self._puts: dict = {}     # `_put_cached`: one mjx.Model per distinct MuJoCo model
-        self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in bm.models])
-        self._key = self._static_key()
-        self._shared_host = None   # `replaced`: host copies of the shared fields
+        self._put_all()
+
+    def _put_all(self) -> None:
+        """Put and stack every robot's model of ``self.bm``; the compiled programs' key follows, and the host copies
+        of the shared fields (`replaced`) are read again when next needed."""
+        self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in self.bm.models])
+        self._key, self._shared_host = self._static_key(), None
 
     def _static_key(self) -> tuple:
         """What a compiled rollout depends on: the models' static structure and which fields are per robot."""
@@ -272,8 +276,7 @@ class MjxRollout:
             ref = self._shared_host[i]
             if not all(nl[i].shape == ref.shape and np.array_equal(nl[i], ref, equal_nan=True) for nl in new):
                 self.bm = bm
-                self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in bm.models])
-                self._key, self._shared_host = self._static_key(), None
+                self._put_all()
                 return self
         idx = np.asarray(rows)
         for i, (leaf, ax) in enumerate(zip(leaves, axes)):
@@ -338,8 +341,8 @@ class MjxRollout:
                 def step(carry, _):
                     d, fmax, st = carry
                     d = mjx.step(m, d)
-                    f = jnp.sqrt(jnp.sum(d.sensordata[fs] ** 2, axis=-1))
-                    return (d, jnp.maximum(fmax, f), jnp.maximum(st, jnp.max(d.sensordata[ss]))), None
+                    f = sensed_force(d.sensordata, fs, jnp)
+                    return (d, jnp.maximum(fmax, f), jnp.maximum(st, sensed_static(d.sensordata, ss, jnp))), None
 
                 init = (d, jnp.zeros(bm.N, d.qpos.dtype), jnp.zeros((), d.qpos.dtype))
                 (d, fmax, st), _ = jax.lax.scan(step, init, None, length=S)
@@ -429,8 +432,7 @@ class MjxRollout:
             return False
         self.warp_graph = self.GRAPH_FALLBACK[self.warp_graph] if jax.default_backend() == "gpu" else "none"
         self._puts = {}
-        self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in self.bm.models])
-        self._key, self._shared_host = self._static_key(), None
+        self._put_all()
         return True
 
     def grow_pool(self) -> bool:

@@ -13,7 +13,7 @@ from mujoco import batch as mjbatch
 
 from ..scene.gripper import ee_point
 from .model import BatchModel
-from .types import Rollout, diverged, in_hand, normalize_inputs, to_ctrl
+from .types import Rollout, diverged, in_hand, normalize_inputs, sensed_force, sensed_static, to_ctrl
 
 CHUNK = 2048  # simulations per Batch.rollout call (bounds the sensordata buffer)
 
@@ -108,8 +108,8 @@ class NativeRollout:
                 ids = None if (full and lo == 0 and hi == B) else ids_all[lo:hi]
                 out = buf[: hi - lo]
                 batch.rollout(nstep=S, record=("sensordata",), ids=ids, out={"sensordata": out})
-                force[lo:hi, k] = np.sqrt((out[:, :, fs] ** 2).sum(-1)).max(axis=1)
-                static[lo:hi, k] = out[:, :, ss].max(axis=(1, 2)) > 0.5
+                force[lo:hi, k] = sensed_force(out, fs).max(axis=1)
+                static[lo:hi, k] = sensed_static(out, ss).max(axis=1) > 0.5
             knots_q[:, k + 1], knots_v[:, k + 1] = qpos(), qvel()
 
         unstable = diverged(knots_q, knots_v).any(axis=1)

@@ -50,6 +50,17 @@ def to_ctrl(controls, xp=np):
     return xp.concatenate([u, u[..., 3:4]], axis=-1)
 
 
+def sensed_force(sensordata, sens_force, xp=np):
+    """(…, N) each object's largest contact force (N) from its contact sensor: sensordata (…, nsensordata),
+    sens_force (N, 3) addresses (`scene.indices.Indices.sens_force`)."""
+    return xp.sqrt(xp.sum(sensordata[..., sens_force] ** 2, axis=-1))
+
+
+def sensed_static(sensordata, sens_static, xp=np):
+    """(…,) the largest found-flag of the gripper × wall sensors (`Indices.sens_static`); above 0.5: a contact."""
+    return xp.max(sensordata[..., sens_static], axis=-1)
+
+
 def in_hand(robot, objects, xp=np):
     """(…, N) bool: object centres inside the region between the fingers.
 

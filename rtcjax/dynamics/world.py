@@ -27,7 +27,7 @@ from ..scene.physics import THESIS_TIMESTEP
 from ..scene.se2 import quat_yaw
 from ..scene.spec import Scene
 from .model import BatchModel
-from .types import diverged, in_hand, to_ctrl
+from .types import diverged, in_hand, sensed_force, sensed_static, to_ctrl
 
 
 @dataclass(frozen=True)
@@ -166,9 +166,8 @@ class World:
         scans its contacts."""
         m, d = self.model, self.data
         if self.real == "planar":
-            sd = d.sensordata
-            np.maximum(force, np.sqrt((sd[self._pidx.sens_force] ** 2).sum(-1)), out=force)
-            return bool(sd[self._pidx.sens_static].max() > 0.5)
+            np.maximum(force, sensed_force(d.sensordata, self._pidx.sens_force), out=force)
+            return bool(sensed_static(d.sensordata, self._pidx.sens_static) > 0.5)
         if d.ncon == 0:
             return False
         g = d.contact.geom[: d.ncon]                  # (ncon, 2) geom ids

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from .types import to_ctrl
+from .types import sensed_force, sensed_static, to_ctrl
 from .world import KnotReport, World, check_control
 
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -33,6 +33,11 @@ def _state_fields(m: mujoco.MjModel) -> list[str]:
     d = mujoco.MjData(m)
     return [f for f, bit in mjbatch._STATE_FIELDS.items()
             if int(bit) & spec and hasattr(d, f) and np.size(getattr(d, f)) > 0]
+
+
+def _sizes(m: mujoco.MjModel) -> tuple:
+    """The sizes that must agree for models to share one `mujoco.batch.Batch`."""
+    return m.nq, m.nv, m.nu, m.nsensordata, m.ngeom, m.nbody
 
 
 class WorldBatch:
@@ -51,9 +56,8 @@ class WorldBatch:
     def _batch_for(self, worlds: Sequence[World]) -> mjbatch.Batch:
         """A batch of at least len(worlds) simulations of their layout, running each world's own model."""
         m0 = worlds[0].model
-        key = (m0.nq, m0.nv, m0.nu, m0.nsensordata, m0.ngeom, m0.nbody)
-        if any((w.model.nq, w.model.nv, w.model.nu, w.model.nsensordata, w.model.ngeom, w.model.nbody) != key
-               for w in worlds):
+        key = _sizes(m0)
+        if any(_sizes(w.model) != key for w in worlds):
             raise ValueError("WorldBatch.step: the worlds of one call must share one layout (their models' sizes)")
         if self._batch is None or self._key != key or self._batch.nsim < len(worlds):
             n = max(len(worlds), 2 * self._batch.nsim if self._batch is not None and self._key == key else 1)
@@ -86,8 +90,8 @@ class WorldBatch:
         b = self._batch_for(ws)
         n, N, S = len(ws), ws[0].bm.N, ws[0].bm.steps_per_knot
         for f in self._fields:
-            b.bind(f)[:n] = np.stack([np.asarray(getattr(w.data, f), np.float64).reshape(-1) for w in ws]).reshape(
-                b.bind(f)[:n].shape)
+            rows = b.bind(f)
+            rows[:n] = np.stack([np.asarray(getattr(w.data, f), np.float64).reshape(-1) for w in ws]).reshape(rows[:n].shape)
         b.bind("ctrl")[:n] = np.stack([to_ctrl(u) for u in us])
         qvel, sd = b.bind("qvel"), b.bind("sensordata")
         fs, ss = ws[0]._pidx.sens_force, ws[0]._pidx.sens_static
@@ -106,8 +110,9 @@ class WorldBatch:
                 for i in np.unique(owner[live & (np.hypot(vx, vy) > speed)]):
                     ws[i]._noise(qvel[i])     # the world's own draw (the same test again, on its row)
             b.step(ids=ids)
-            force[ids] = np.maximum(force[ids], np.sqrt((sd[ids][:, fs] ** 2).sum(-1)))
-            static[ids] |= sd[ids][:, ss].max(axis=1) > 0.5
+            now = sd[ids]
+            force[ids] = np.maximum(force[ids], sensed_force(now, fs))
+            static[ids] |= sensed_static(now, ss) > 0.5
             broke = (b.warning[ids, _BADQACC, 1] > warn0[ids]) | ~np.isfinite(qvel[ids]).all(axis=1)
             if broke.any():
                 bad[ids[broke]] = True

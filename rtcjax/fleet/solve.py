@@ -341,7 +341,7 @@ class FleetRun:
         self._asks: dict[int, S.Ask] = {}
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain, devices)
         self.worlds = [self._world(r) for r in range(R)]
-        self._worlds = WorldBatch()
+        self._world_batch = WorldBatch()
         self.fs = S.init(self.fleet, np.stack([w.observe() for w in self.worlds]), self.orders, seed)
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
         self.fleet.core.reset_counts()
@@ -391,7 +391,7 @@ class FleetRun:
         todo = [e for e in effects if isinstance(e, S.Execute)]
         if len(todo) < 8:
             return {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
-        reps = self._worlds.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
+        reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
         return {e.robot: rep for e, rep in zip(todo, reps)}
 
     def _handle(self, effects) -> dict:
