@@ -37,7 +37,7 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
           "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
-          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s", "operator_give_up"]
+          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s", "operator_give_up", "reach_limit_s"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
@@ -69,7 +69,8 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
         op = simulated_operator(seed, backend=args.backend, give_up=getattr(args, "operator_give_up", 0))
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
-                        low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED_PLANNERS else None)
+                        low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED_PLANNERS else None,
+                        reach_s=getattr(args, "reach_limit", 0.0) if planner in GUIDED_PLANNERS else None)
 
 
 def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict:
@@ -78,6 +79,7 @@ def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict
     return {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "backend": args.backend,
             "low_level": args.low_level, "try_reach_s": args.try_reach if planner in GUIDED_PLANNERS else 0.0,
             "operator_give_up": getattr(args, "operator_give_up", 0) if planner == "grtc-hitl" else 0,
+            "reach_limit_s": getattr(args, "reach_limit", 0.0) if planner in GUIDED_PLANNERS else 0.0,
             "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
@@ -117,6 +119,9 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         + (f"**GRTC and NAMO try the reach alone for {args.try_reach:g} s** whenever the state is new and ask for "
            "an action only when it fails (`--try-reach`; the thesis's Algorithm 1 asks first), "
            if getattr(args, "try_reach", 0.0) > 0 else "")
+        + (f"**a reach the action source names is planned for at most {args.reach_limit:g} s**, then the next "
+           "action is asked for (`--reach-limit`; the thesis plans it until T_overall), "
+           if getattr(args, "reach_limit", 0.0) > 0 else "")
         + f"batched planners on `{args.backend}` (`rtcjax.search`, "
         f"`GRTCConfig` batch sizes), world noise {args.world_noise:g}, plans executed in the World. "
         + ("**Reduced run** (thesis: 10 scenes × 10 runs, T_overall 300 s): " + args.reduced + ". "
@@ -249,6 +254,9 @@ def main(argv=None) -> int:
     ap.add_argument("--low-level", default="rrt", help="GRTC's approach, push and reach searches: rrt (thesis) | kpiece")
     ap.add_argument("--try-reach", type=float, default=0.0,
                     help="s: GRTC and NAMO first plan the reach alone this long whenever the state is new (0: thesis)")
+    ap.add_argument("--reach-limit", type=float, default=0.0,
+                    help="s: with --try-reach, a reach the action source names is planned this long at most, then "
+                         "the next action is asked for (0: until T_overall, the thesis)")
     ap.add_argument("--operator-give-up", type=int, default=0,
                     help="GRTC-HITL's simulated operator drops an object after this many failed pushes of it (0: never)")
     ap.add_argument("--reduced", default="", help="say how this run is reduced from the thesis's (printed in the report)")
@@ -269,6 +277,10 @@ def main(argv=None) -> int:
         return bad(f"--first-scene must be ≥ 0, got {args.first_scene}")
     if not (args.try_reach >= 0 and np.isfinite(args.try_reach)):
         return bad(f"--try-reach must be a non-negative number of seconds, got {args.try_reach}")
+    if not (args.reach_limit >= 0 and np.isfinite(args.reach_limit)):
+        return bad(f"--reach-limit must be a non-negative number of seconds, got {args.reach_limit}")
+    if args.reach_limit > 0 and args.try_reach <= 0:
+        return bad("--reach-limit works with --try-reach (Algorithm 1 plans the reach until T_overall)")
     for name in ("t_overall", "t_pushing"):
         v = getattr(args, name)
         if not (v > 0 and np.isfinite(v)):
@@ -291,7 +303,7 @@ def main(argv=None) -> int:
     todo = [p for p in planners if p not in missing]
     path = args.out / f"{args.name}.csv"
     # a CSV from before --low-level / --try-reach / --operator-give-up: RRT, ask first, an operator that never gives up
-    added = {"low_level": "rrt", "try_reach_s": "0.0", "operator_give_up": "0"}
+    added = {"low_level": "rrt", "try_reach_s": "0.0", "operator_give_up": "0", "reach_limit_s": "0.0"}
     if path.exists():   # a resumed sweep must keep its settings
         old = read_rows(path, added)
         r0 = old[0] if old else None
@@ -301,11 +313,13 @@ def main(argv=None) -> int:
                                or any(float(r["try_reach_s"]) != args.try_reach
                                       for r in old if r["planner"] in GUIDED_PLANNERS)
                                or any(int(r["operator_give_up"]) != args.operator_give_up
-                                      for r in old if r["planner"] == "grtc-hitl")):
+                                      for r in old if r["planner"] == "grtc-hitl")
+                               or any(float(r["reach_limit_s"]) != args.reach_limit
+                                      for r in old if r["planner"] in GUIDED_PLANNERS)):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
                        f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}, "
                        f"try-reach of its guided runs not {args.try_reach:g} s, or GRTC-HITL's operator-give-up "
-                       f"not {args.operator_give_up}); "
+                       f"not {args.operator_give_up}, or reach limit not {args.reach_limit:g} s); "
                        "choose another --name or --out")
     sweep = Sweep(path, FIELDS, added)
     with sweep:

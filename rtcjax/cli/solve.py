@@ -89,6 +89,8 @@ def solve_cmd(
     try_reach: float = typer.Option(0.0, help="grtc-heuristic, grtc-hitl, namo: first plan the reach alone for this many "
                                     "seconds whenever the state is new, and ask for an action only when it fails "
                                     "(0: the thesis's Algorithm 1)"),
+    reach_limit: float = typer.Option(0.0, help="with --try-reach: a reach the action source names is planned for at "
+                                      "most this many seconds, then the next action is asked for (0: until the time limit)"),
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
@@ -163,6 +165,10 @@ def solve_cmd(
         _fail(f"--try-reach must be a non-negative number of seconds, got {try_reach}")
     if try_reach > 0 and planner not in GUIDED_PLANNERS:
         _fail(f"--try-reach is for the guided planners ({', '.join(GUIDED_PLANNERS)}), not {planner}")
+    if not (reach_limit >= 0 and reach_limit < float("inf")):
+        _fail(f"--reach-limit must be a non-negative number of seconds, got {reach_limit}")
+    if reach_limit > 0 and try_reach <= 0:
+        _fail("--reach-limit works with --try-reach (Algorithm 1 as the thesis wrote it plans the reach until the time limit)")
     if force_limit is not None and planner not in SEARCH_PLANNERS:
         _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
     mm = parse_mismatch(mismatch)
@@ -178,7 +184,7 @@ def solve_cmd(
     if planner in SEARCH_PLANNERS:
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
                              json_out, out, render, force_limit, batch, operator, port, try_reach,
-                             GRTC_GIVE_UP if operator_give_up is None else operator_give_up)
+                             GRTC_GIVE_UP if operator_give_up is None else operator_give_up, reach_limit)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -243,7 +249,7 @@ def solve_cmd(
 
 def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
                   json_out, out, render, force_limit=None, batch=None, operator="simulated", port=8000,
-                  try_reach=0.0, give_up: int = 0) -> None:
+                  try_reach=0.0, give_up: int = 0, reach_limit: float = 0.0) -> None:
     """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs.
 
     ``grtc-hitl`` asks the simulated operator, or with ``operator="console"`` a person in the browser
@@ -260,7 +266,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
         typer.echo(f"operator: a person at the console, {op.url}")
     try:
         results = _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level,
-                               quiet, force_limit, batch, try_reach)
+                               quiet, force_limit, batch, try_reach, reach_limit)
     finally:
         if op is not None and not op.simulated:
             op.stop()
@@ -268,7 +274,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
 
 
 def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level, quiet,
-                 force_limit, batch, try_reach=0.0) -> tuple[list, float]:
+                 force_limit, batch, try_reach=0.0, reach_limit=0.0) -> tuple[list, float]:
     """Solve the scenes one after the other; (results, wall s)."""
     import time
 
@@ -283,7 +289,8 @@ def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_no
             op.label(0, p.stem)
             op.update(0, "planning", sc)
         res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
-                           world_real=world, mismatch=mm, force_limit=force_limit, batch=batch, try_reach_s=try_reach)
+                           world_real=world, mismatch=mm, force_limit=force_limit, batch=batch, try_reach_s=try_reach,
+                           reach_s=reach_limit)
         if op is not None and not op.simulated:
             op.update(0, "done" if res.success else "failed", sc)
         results.append(res)

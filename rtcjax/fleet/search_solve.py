@@ -38,20 +38,25 @@ class SearchSolveResult(SolveResult):
     control_duration_s: float = 1.0
     force_limit: float | None = None
     try_reach_s: float = 0.0
+    reach_s: float = 0.0
     operator_give_up: int | None = None
 
 
 def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
                   force_limit: float | None = None, batch: int | None = None,
-                  try_reach_s: float | None = None) -> G.GRTCConfig:
-    """The `GRTCConfig` ``rtc solve --planner planner`` runs with (see `solve_search`); ``try_reach_s``
-    None keeps ``cfg``'s (default 0: the thesis's Algorithm 1)."""
+                  try_reach_s: float | None = None, reach_s: float | None = None) -> G.GRTCConfig:
+    """The `GRTCConfig` ``rtc solve --planner planner`` runs with (see `solve_search`); ``try_reach_s`` and
+    ``reach_s`` None keep ``cfg``'s (default 0: the thesis's Algorithm 1)."""
     base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
             "force_limit": force_limit}
     if try_reach_s is not None:
         if not (try_reach_s >= 0 and try_reach_s < float("inf")):
             raise ValueError(f"try_reach_s must be a non-negative number of seconds, got {try_reach_s}")
         base["try_reach_s"] = float(try_reach_s)
+    if reach_s is not None:
+        if not (reach_s >= 0 and reach_s < float("inf")):
+            raise ValueError(f"reach_s must be a non-negative number of seconds, got {reach_s}")
+        base["reach_s"] = float(reach_s)
     cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
     return G.scaled(cfg, batch) if batch is not None else cfg
 
@@ -83,7 +88,8 @@ def search_result(out: G.Outcome, planner: str, cfg: G.GRTCConfig, backend: str,
         tree_nodes=out.tree_nodes, propagations=out.propagations, searches=out.searches,
         successful_actions=out.successful_actions, guidance_time_s=out.guidance_time_s, low_level=cfg.planner,
         control_duration_s=float(out.control_duration_s), force_limit=force_limit,
-        try_reach_s=cfg.try_reach_s if planner in GUIDED_PLANNERS else 0.0, operator_give_up=operator_give_up,
+        try_reach_s=cfg.try_reach_s if planner in GUIDED_PLANNERS else 0.0,
+        reach_s=cfg.reach_s if planner in GUIDED_PLANNERS and cfg.try_reach_s > 0 else 0.0, operator_give_up=operator_give_up,
     )
 
 
@@ -91,7 +97,7 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
                  operator=None, world_noise: float = 0.0, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
                  log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None,
                  force_limit: float | None = None, batch: int | None = None,
-                 try_reach_s: float | None = None) -> SearchSolveResult:
+                 try_reach_s: float | None = None, reach_s: float | None = None) -> SearchSolveResult:
     """Plan and execute ``scene`` with the tree-search ``planner`` (see `SEARCH_PLANNERS`).
 
     ``operator`` answers ``grtc-hitl`` (a `SimulatedOperator` or a person's `Operator`);
@@ -99,7 +105,9 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
     contact-force limit as a further validity test (off in the thesis's chapter 3; report such runs apart);
     ``batch``: nodes each search expands an iteration (`grtc.scaled`; None: the CPU defaults);
     ``try_reach_s``: the GRTC planners first plan the reach alone for this long whenever the state is
-    new and ask only when it fails (`GRTCConfig.try_reach_s`; None: ``cfg``'s, 0 by default).
+    new and ask only when it fails (`GRTCConfig.try_reach_s`; None: ``cfg``'s, 0 by default); ``reach_s``:
+    with it, a reach the source names is planned for at most this long before the next action is asked for
+    (`GRTCConfig.reach_s`; None: ``cfg``'s, 0 by default: until the time limit).
     """
     from ..dynamics.rollout import default_backend
 
@@ -109,7 +117,7 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
         raise ValueError("planner grtc-hitl needs an operator")
     backend = default_backend() if backend == "auto" else backend
     order = order_id(scene)
-    cfg = search_config(planner, time_limit, cfg, low_level, force_limit, batch, try_reach_s)
+    cfg = search_config(planner, time_limit, cfg, low_level, force_limit, batch, try_reach_s, reach_s)
     run = search_runner(scene, cfg, seed, backend, world_noise, log, world_real, mismatch)
     source = None
     if planner in ("rrt", "kpiece"):

@@ -11,7 +11,8 @@ poor answer instead: a random valid push of a random non-goal object. ``accept``
 pushes it considers (GRTC-HITL: only pushes whose approach states a wall leaves reachable, as an
 operator who knows the gripper must get behind the object would). ``give_up`` makes it heed failure
 reports: after that many failed pushes of one object with no action done since, it proposes that
-object no more for the robot's problem and falls back on its other candidates, at worst the reach. None
+object no more for the robot's problem and falls back on its other candidates, at worst the reach; after
+as many failed reaches (GRTC's reach limit, a full tree) it proposes a push while one is left. None
 (the default) ignores the reports, as every result before session 24 did: it could propose the same
 blocker's push twenty times in a row.
 """
@@ -110,6 +111,8 @@ class SimulatedOperator:
             acts = [a for a in acts if a.is_reach(scene) or self.accept(scene, a)]
         if dropped:
             acts = [a for a in acts if a.is_reach(scene) or a.object not in dropped]
+            if scene.goal in dropped and any(not a.is_reach(scene) for a in acts):   # the reach failed as often:
+                acts = [a for a in acts if not a.is_reach(scene)]                    # a push, while one is left
         if len(acts) == 1:
             return acts[0]
         return acts[int(np.argmin(self.score(bm, scene, x0, acts)))]

@@ -192,6 +192,10 @@ class GRTCConfig:
                                        # source names that ends unsolved early (a full tree) also goes back for
                                        # the next action (0: the thesis's Algorithm 1: ask first, that reach ends
                                        # the run)
+    reach_s: float = 0.0               # s: with try_reach_s > 0, a reach the source names is planned for at most
+                                       # this long; unsolved by then, it goes back for the next action as a full
+                                       # tree does (0: until t_overall). Beyond the thesis: a reach that has not
+                                       # come in this long seldom comes, and another push is what frees it
 
 
 def scaled(cfg: GRTCConfig, batch: int) -> GRTCConfig:
@@ -315,17 +319,18 @@ class Runner:
         g = P.ReachGoal(int(bm.goal_slot[0]))
         return bool(g.satisfied(bm.robot_pose(self.x)[None], bm.object_poses(self.x)[None])[0])
 
-    def reach(self, retry: bool = False) -> Outcome | None:
+    def reach(self, retry: bool = False, limit_s: float = 0.0) -> Outcome | None:
         """Plan the reach until the overall limit, execute it, judge it in the World. ``retry``: a search
-        that ended unsolved before the limit (a full tree) returns None (the caller asks again) instead of
-        failing the run."""
+        that ended unsolved before the overall limit (a full tree, or ``limit_s`` s > 0 passed) returns None
+        (the caller asks again) instead of failing the run."""
         o = self.out
         if self.left() <= 0:
             o.failure = "timeout"
             return o
-        res = self.plan(P.reach_problem(self.prop, self.x), self.left(), "reach")
+        capped = retry and 0 < limit_s < self.left()
+        res = self.plan(P.reach_problem(self.prop, self.x), limit_s if capped else self.left(), "reach")
         if not res.solved:
-            if retry and res.failure != "time" and self.left() > 0:
+            if retry and (res.failure != "time" or capped) and self.left() > 0:
                 return None
             o.failure = "timeout" if res.failure == "time" else "optimisation"
             return o
@@ -412,11 +417,14 @@ def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | Non
             continue
         if act.is_reach(snap):
             run.note(f"action {o.actions}: reach the goal")
-            done = run.reach(retry=cfg.try_reach_s > 0)
+            t_reach = run.spent()
+            done = run.reach(retry=cfg.try_reach_s > 0, limit_s=cfg.reach_s)
             if done is not None:
                 return done
             o.failed_actions += 1
-            message = "could not plan the reach to the goal (the search tree filled)"
+            message = ("could not plan the reach to the goal "
+                       + (f"within the reach limit ({cfg.reach_s:g} s)" if cfg.reach_s > 0 and run.spent() - t_reach >= cfg.reach_s
+                          else "(the search tree filled)"))
             tell(act, f"failed: {message}")
             continue
         i = snap.names.index(act.object)

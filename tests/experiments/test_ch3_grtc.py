@@ -26,6 +26,7 @@ def _load():
     (["--backend", "gpu"], "--backend"),
     (["--low-level", "prm"], "--low-level"),
     (["--try-reach", "-2"], "--try-reach"),
+    (["--reach-limit", "20"], "--reach-limit"),
     (["--first-scene", "-1"], "--first-scene"),
     (["--operator-give-up", "-1"], "--operator-give-up"),
 ])

@@ -149,3 +149,22 @@ def test_simulated_operator_that_gives_up_drops_an_object_after_failed_pushes():
         with pytest.raises(ValueError, match="give_up"):
             SimulatedOperator({0: bm}, give_up=bad)
     assert SimulatedOperator({0: bm}, give_up=0).give_up is None   # 0, as `--operator-give-up 0`: never
+
+
+def test_simulated_operator_that_gives_up_pushes_after_failed_reaches_while_a_push_is_left():
+    bm = make_batch_model(BLOCKED)
+    from rtcjax.human.operator import HelpRequest
+
+    op = SimulatedOperator({0: bm}, seed=4, give_up=2)
+    op.score = lambda bm, scene, x0, acts: np.array([0.0 if a.is_reach(scene) else 1.0 for a in acts])  # reach first
+    ask = lambda: op.choose(HelpRequest(0, BLOCKED))
+    reach = ask()
+    assert reach.is_reach(BLOCKED)
+    op.report(0, reach, "failed: could not plan the reach to the goal within the reach limit (20 s)")
+    assert ask().is_reach(BLOCKED)                        # one failure is not enough
+    op.report(0, reach, "failed: could not plan the reach to the goal within the reach limit (20 s)")
+    push = ask()
+    assert not push.is_reach(BLOCKED) and push.object == "a"
+    for _ in range(2):
+        op.report(0, push, "failed: could not plan the push of a")
+    assert ask().is_reach(BLOCKED)                        # no push left: at worst the reach

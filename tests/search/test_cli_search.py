@@ -45,11 +45,12 @@ def test_grtc_hitl_with_the_simulated_operator(scene_file, tmp_path):
 
 
 def test_grtc_hitl_tries_the_reach_before_asking(scene_file, tmp_path):
-    r = rtc("solve", scene_file, "--planner", "grtc-hitl", "--try-reach", "30", "--time-limit", "60", "--seed", "0",
-            "--json", tmp_path / "t.json", cwd=tmp_path)
+    r = rtc("solve", scene_file, "--planner", "grtc-hitl", "--try-reach", "30", "--reach-limit", "20", "--time-limit", "60",
+            "--seed", "0", "--json", tmp_path / "t.json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr + r.stdout
     d = json.loads((tmp_path / "t.json").read_text())
     assert d["success"] is True and d["human_inputs"] == 0 and d["human_time_s"] == 0 and d["try_reach_s"] == 30.0
+    assert d["reach_s"] == 20.0
     assert d["operator_give_up"] == 3
 
 
@@ -57,6 +58,9 @@ def test_grtc_hitl_tries_the_reach_before_asking(scene_file, tmp_path):
                                        (("--planner", "kpiece", "--low-level", "prm"), "--low-level"),
                                        (("--planner", "grtc-hitl", "--try-reach", "-1"), "--try-reach"),
                                        (("--planner", "rrt", "--try-reach", "5"), "--try-reach"),
+                                       (("--planner", "grtc-hitl", "--reach-limit", "20"), "--reach-limit"),
+                                       (("--planner", "grtc-hitl", "--try-reach", "5", "--reach-limit", "-1"),
+                                        "--reach-limit"),
                                        (("--planner", "grtc-hitl", "--operator-give-up", "-1"), "--operator-give-up"),
                                        (("--planner", "rrt", "--operator-give-up", "2"), "--operator-give-up"),
                                        (("--planner", "autonomous", "--operator-give-up", "2"), "--operator-give-up"),

@@ -108,6 +108,21 @@ def test_with_try_reach_a_full_reach_tree_asks_again_and_without_it_ends_the_run
     assert out.failure == "optimisation" and "max_actions" in out.log[-1]   # said so, not called a timeout
 
 
+def test_a_reach_limit_sends_a_reach_that_has_not_come_back_for_the_next_action():
+    # the goal is walled off and the reach tree is large: without a limit the reach would search until T_overall
+    cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "t_overall": 60.0, "max_actions": 2, "try_reach_s": 0.5, "reach_s": 2.0,
+                             "reach": rrt.RRTConfig(batch=16, m=4, capacity=65536, goal_bias=0.1)})
+    src = Scripted([HighLevelAction("goal")] * 2)
+    out = grtc.solve_grtc(WALLED, src, cfg, jax.random.key(0))
+    assert not out.success and out.actions == 2 and out.failed_actions == 2 and out.searches == 3, out.log
+    assert src.outcomes == ["failed: could not plan the reach to the goal within the reach limit (2 s)"] * 2, src.outcomes
+    assert out.planning_time_s < 20.0                     # 0.5 + 2 × 2 s of search, not T_overall
+    assert out.failure == "optimisation" and "max_actions" in out.log[-1]
+    with pytest.raises(ValueError, match="reach_s"):
+        from rtcjax.fleet.search_solve import search_config
+        search_config("grtc-hitl", 60.0, reach_s=-1.0)
+
+
 def test_the_heuristic_and_namo_propose_no_push_that_grtc_would_refuse_unplanned():
     from rtcjax.dynamics import make_batch_model
     from rtcjax.optim.heuristic import straight_line_action
