@@ -49,14 +49,11 @@ def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = No
     ``reach_s`` None keep ``cfg``'s (default 0: the thesis's Algorithm 1)."""
     base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
             "force_limit": force_limit}
-    if try_reach_s is not None:
-        if not (try_reach_s >= 0 and try_reach_s < float("inf")):
-            raise ValueError(f"try_reach_s must be a non-negative number of seconds, got {try_reach_s}")
-        base["try_reach_s"] = float(try_reach_s)
-    if reach_s is not None:
-        if not (reach_s >= 0 and reach_s < float("inf")):
-            raise ValueError(f"reach_s must be a non-negative number of seconds, got {reach_s}")
-        base["reach_s"] = float(reach_s)
+    for name, value in (("try_reach_s", try_reach_s), ("reach_s", reach_s)):
+        if value is not None:
+            if not (value >= 0 and value < float("inf")):
+                raise ValueError(f"{name} must be a non-negative number of seconds, got {value}")
+            base[name] = float(value)
     cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
     return G.scaled(cfg, batch) if batch is not None else cfg
 

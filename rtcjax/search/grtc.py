@@ -319,10 +319,10 @@ class Runner:
         g = P.ReachGoal(int(bm.goal_slot[0]))
         return bool(g.satisfied(bm.robot_pose(self.x)[None], bm.object_poses(self.x)[None])[0])
 
-    def reach(self, retry: bool = False, limit_s: float = 0.0) -> Outcome | None:
+    def reach(self, retry: bool = False, limit_s: float = 0.0) -> Outcome | str:
         """Plan the reach until the overall limit, execute it, judge it in the World. ``retry``: a search
-        that ended unsolved before the overall limit (a full tree, or ``limit_s`` s > 0 passed) returns None
-        (the caller asks again) instead of failing the run."""
+        that ended unsolved before the overall limit (a full tree, or ``limit_s`` s > 0 passed) returns its
+        failure ("time": the limit passed; else the tree's) and the caller asks again, instead of failing the run."""
         o = self.out
         if self.left() <= 0:
             o.failure = "timeout"
@@ -331,7 +331,7 @@ class Runner:
         res = self.plan(P.reach_problem(self.prop, self.x), limit_s if capped else self.left(), "reach")
         if not res.solved:
             if retry and (res.failure != "time" or capped) and self.left() > 0:
-                return None
+                return str(res.failure)
             o.failure = "timeout" if res.failure == "time" else "optimisation"
             return o
         if not self.execute(res.controls):
@@ -417,14 +417,12 @@ def grtc_steps(run: Runner, report: Callable[[HighLevelAction, str], None] | Non
             continue
         if act.is_reach(snap):
             run.note(f"action {o.actions}: reach the goal")
-            t_reach = run.spent()
             done = run.reach(retry=cfg.try_reach_s > 0, limit_s=cfg.reach_s)
-            if done is not None:
+            if isinstance(done, Outcome):
                 return done
             o.failed_actions += 1
-            message = ("could not plan the reach to the goal "
-                       + (f"within the reach limit ({cfg.reach_s:g} s)" if cfg.reach_s > 0 and run.spent() - t_reach >= cfg.reach_s
-                          else "(the search tree filled)"))
+            message = "could not plan the reach to the goal " + (
+                f"within the reach limit ({cfg.reach_s:g} s)" if done == "time" else "(the search tree filled)")
             tell(act, f"failed: {message}")
             continue
         i = snap.names.index(act.object)
