@@ -37,7 +37,8 @@ import numpy as np
 
 FIELDS = ["planner", "noise", "seed", "scene", "run", "success", "failure", "planning_time_s", "guidance_time_s",
           "execution_time_s", "actions", "successful_actions", "failed_actions", "tree_nodes", "propagations", "searches",
-          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s", "operator_give_up", "reach_limit_s"]
+          "t_overall", "t_pushing", "backend", "low_level", "try_reach_s", "operator_give_up", "reach_limit_s",
+          "restart"]
 PLANNERS = ("rrt", "kpiece", "grtc-heuristic", "grtc-hitl", "namo")
 # Thesis ch. 3 (Fig. 3.6 text, Table 3.1): overall success; planning time read from Fig. 3.6 (approximate).
 THESIS_RATE = {"grtc-hitl": 0.72, "kpiece": 0.28, "grtc-heuristic": 0.14, "rrt": 0.11, "namo": 0.0}
@@ -70,7 +71,8 @@ def solve_one(planner: str, scene, scene_id: int, run: int, args):
     return solve_search(scene, planner, time_limit=args.t_overall, seed=seed, backend=args.backend, operator=op,
                         world_noise=args.world_noise, cfg=GRTCConfig(t_pushing=args.t_pushing),
                         low_level=args.low_level, try_reach_s=args.try_reach if planner in GUIDED_PLANNERS else None,
-                        reach_s=getattr(args, "reach_limit", 0.0) if planner in GUIDED_PLANNERS else None)
+                        reach_s=getattr(args, "reach_limit", 0.0) if planner in GUIDED_PLANNERS else None,
+                        restart=getattr(args, "restart", 0))
 
 
 def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict:
@@ -80,6 +82,7 @@ def row_of(planner: str, scene_id: int, run: int, noise: float, r, args) -> dict
             "low_level": args.low_level, "try_reach_s": args.try_reach if planner in GUIDED_PLANNERS else 0.0,
             "operator_give_up": getattr(args, "operator_give_up", 0) if planner == "grtc-hitl" else 0,
             "reach_limit_s": getattr(args, "reach_limit", 0.0) if planner in GUIDED_PLANNERS else 0.0,
+            "restart": getattr(args, "restart", 0),
             "planner": planner, "noise": noise, "seed": run_seed(scene_id, run), "scene": scene_id, "run": run,
             "success": bool(r.success), "failure": r.failure or "", "planning_time_s": f"{r.planning_time_s:.3f}",
             "guidance_time_s": f"{r.guidance_time_s:.3f}", "execution_time_s": f"{r.execution_time_s:.3f}",
@@ -122,6 +125,8 @@ def summarise(rows: list[dict], planners: list[str], args, hw: str, missing: lis
         + (f"**a reach the action source names is planned for at most {args.reach_limit:g} s**, then the next "
            "action is asked for (`--reach-limit`; the thesis plans it until T_overall), "
            if getattr(args, "reach_limit", 0.0) > 0 else "")
+        + (f"**the reach search restarts its tree on Luby's schedule of {args.restart} iterations** (`--restart`; "
+           "OMPL and the thesis grow one tree), " if getattr(args, "restart", 0) > 0 else "")
         + f"batched planners on `{args.backend}` (`rtcjax.search`, "
         f"`GRTCConfig` batch sizes), world noise {args.world_noise:g}, plans executed in the World. "
         + ("**Reduced run** (thesis: 10 scenes × 10 runs, T_overall 300 s): " + args.reduced + ". "
@@ -259,6 +264,9 @@ def main(argv=None) -> int:
                          "the next action is asked for (0: until T_overall, the thesis)")
     ap.add_argument("--operator-give-up", type=int, default=0,
                     help="GRTC-HITL's simulated operator drops an object after this many failed pushes of it (0: never)")
+    ap.add_argument("--restart", type=int, default=0,
+                    help="iterations: the reach search (RRT, KPIECE) starts a fresh tree on Luby's schedule of this "
+                         "unit (0: one tree, as OMPL and the thesis; `rtc solve`'s default is 24 for RRT)")
     ap.add_argument("--reduced", default="", help="say how this run is reduced from the thesis's (printed in the report)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default="ch3_grtc")
@@ -289,6 +297,8 @@ def main(argv=None) -> int:
         return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
     if args.low_level not in ("rrt", "kpiece"):
         return bad(f"--low-level: choose rrt or kpiece, got {args.low_level!r}")
+    if args.restart < 0:
+        return bad(f"--restart must be a whole number of iterations ≥ 0 (0: one tree), got {args.restart}")
     if args.operator_give_up < 0:
         return bad(f"--operator-give-up must be ≥ 0 (0: never), got {args.operator_give_up}")
     if not (args.world_noise >= 0 and np.isfinite(args.world_noise)):
@@ -303,7 +313,7 @@ def main(argv=None) -> int:
     todo = [p for p in planners if p not in missing]
     path = args.out / f"{args.name}.csv"
     # a CSV from before --low-level / --try-reach / --operator-give-up: RRT, ask first, an operator that never gives up
-    added = {"low_level": "rrt", "try_reach_s": "0.0", "operator_give_up": "0", "reach_limit_s": "0.0"}
+    added = {"low_level": "rrt", "try_reach_s": "0.0", "operator_give_up": "0", "reach_limit_s": "0.0", "restart": "0"}
     if path.exists():   # a resumed sweep must keep its settings
         old = read_rows(path, added)
         r0 = old[0] if old else None
@@ -315,11 +325,13 @@ def main(argv=None) -> int:
                                or any(int(r["operator_give_up"]) != args.operator_give_up
                                       for r in old if r["planner"] == "grtc-hitl")
                                or any(float(r["reach_limit_s"]) != args.reach_limit
-                                      for r in old if r["planner"] in GUIDED_PLANNERS)):
+                                      for r in old if r["planner"] in GUIDED_PLANNERS)
+                               or any(int(r["restart"] or 0) != args.restart for r in old)):
             return bad(f"{path} holds runs of other settings (T_overall {r0.get('t_overall')}, T_pushing "
                        f"{r0.get('t_pushing')}, backend {r0.get('backend')}, low level {r0.get('low_level')}, "
                        f"try-reach of its guided runs not {args.try_reach:g} s, or GRTC-HITL's operator-give-up "
-                       f"not {args.operator_give_up}, or reach limit not {args.reach_limit:g} s); "
+                       f"not {args.operator_give_up}, or reach limit not {args.reach_limit:g} s, or restart not "
+                       f"{args.restart}); "
                        "choose another --name or --out")
     sweep = Sweep(path, FIELDS, added)
     with sweep:

@@ -91,6 +91,9 @@ def solve_cmd(
                                     "(0: the thesis's Algorithm 1)"),
     reach_limit: float = typer.Option(0.0, help="with --try-reach: a reach the action source names is planned for at "
                                       "most this many seconds, then the next action is asked for (0: until the time limit)"),
+    restart: Optional[int] = typer.Option(None, help="tree search: the reach search starts a fresh tree after this many "
+                                          "iterations, on Luby's schedule (×1, 1, 2, 1, 1, 2, 4, …); 0: one tree, as "
+                                          "OMPL; default 24 for rrt, 0 for kpiece"),
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
@@ -171,6 +174,9 @@ def solve_cmd(
         _fail("--reach-limit works with --try-reach (Algorithm 1 as the thesis wrote it plans the reach until the time limit)")
     if force_limit is not None and planner not in SEARCH_PLANNERS:
         _fail(f"--force-limit is for the tree-search planners ({', '.join(SEARCH_PLANNERS)})")
+    if restart is not None and (restart < 0 or planner not in SEARCH_PLANNERS):
+        _fail(f"--restart must be a whole number of iterations ≥ 0 (0: one tree) for a tree-search planner, "
+              f"got {restart} for {planner}")
     mm = parse_mismatch(mismatch)
     _writable_file(json_out, "--json")
     _writable_file(render, "--render")
@@ -184,7 +190,7 @@ def solve_cmd(
     if planner in SEARCH_PLANNERS:
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
                              json_out, out, render, force_limit, batch, operator, port, try_reach,
-                             GRTC_GIVE_UP if operator_give_up is None else operator_give_up, reach_limit)
+                             GRTC_GIVE_UP if operator_give_up is None else operator_give_up, reach_limit, restart)
     cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
@@ -249,7 +255,7 @@ def solve_cmd(
 
 def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
                   json_out, out, render, force_limit=None, batch=None, operator="simulated", port=8000,
-                  try_reach=0.0, give_up: int = 0, reach_limit: float = 0.0) -> None:
+                  try_reach=0.0, give_up: int = 0, reach_limit: float = 0.0, restart: int | None = None) -> None:
     """The tree-search planners (``rtcjax.fleet.search_solve``): scenes one after the other, same outputs.
 
     ``grtc-hitl`` asks the simulated operator, or with ``operator="console"`` a person in the browser
@@ -266,7 +272,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
         typer.echo(f"operator: a person at the console, {op.url}")
     try:
         results = _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level,
-                               quiet, force_limit, batch, try_reach, reach_limit)
+                               quiet, force_limit, batch, try_reach, reach_limit, restart)
     finally:
         if op is not None and not op.simulated:
             op.stop()
@@ -274,7 +280,7 @@ def _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world
 
 
 def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_noise, world, mm, low_level, quiet,
-                 force_limit, batch, try_reach=0.0, reach_limit=0.0) -> tuple[list, float]:
+                 force_limit, batch, try_reach=0.0, reach_limit=0.0, restart=None) -> tuple[list, float]:
     """Solve the scenes one after the other; (results, wall s)."""
     import time
 
@@ -290,7 +296,7 @@ def _search_each(paths, scenes, planner, time_limit, seed, backend, op, world_no
             op.update(0, "planning", sc)
         res = solve_search(sc, planner, time_limit, seed, backend, op, world_noise, low_level=low_level, log=log,
                            world_real=world, mismatch=mm, force_limit=force_limit, batch=batch, try_reach_s=try_reach,
-                           reach_s=reach_limit)
+                           reach_s=reach_limit, restart=restart)
         if op is not None and not op.simulated:
             op.update(0, "done" if res.success else "failed", sc)
         results.append(res)

@@ -40,13 +40,16 @@ class SearchSolveResult(SolveResult):
     try_reach_s: float = 0.0
     reach_s: float = 0.0
     operator_give_up: int | None = None
+    restart: int = 0          # iterations: the reach search's Luby restart unit (0: one tree, as OMPL)
 
 
 def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
                   force_limit: float | None = None, batch: int | None = None,
-                  try_reach_s: float | None = None, reach_s: float | None = None) -> G.GRTCConfig:
+                  try_reach_s: float | None = None, reach_s: float | None = None,
+                  restart: int | None = None) -> G.GRTCConfig:
     """The `GRTCConfig` ``rtc solve --planner planner`` runs with (see `solve_search`); ``try_reach_s`` and
-    ``reach_s`` None keep ``cfg``'s (default 0: the thesis's Algorithm 1)."""
+    ``reach_s`` None keep ``cfg``'s (default 0: the thesis's Algorithm 1); ``restart`` (iterations) sets the reach
+    search's restart unit, RRT's and KPIECE's (None: ``cfg``'s, RRT 24 and KPIECE 0; 0: one tree, as OMPL)."""
     base = {"t_overall": time_limit, "planner": {"kpiece": "kpiece", "rrt": "rrt"}.get(planner, low_level),
             "force_limit": force_limit}
     for name, value in (("try_reach_s", try_reach_s), ("reach_s", reach_s)):
@@ -54,7 +57,13 @@ def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = No
             if not (value >= 0 and value < float("inf")):
                 raise ValueError(f"{name} must be a non-negative number of seconds, got {value}")
             base[name] = float(value)
-    cfg = G.GRTCConfig(**{**(cfg or G.GRTCConfig()).__dict__, **base})
+    cfg = cfg or G.GRTCConfig()
+    if restart is not None:
+        if isinstance(restart, bool) or not isinstance(restart, int) or restart < 0:
+            raise ValueError(f"restart must be a whole number of iterations ≥ 0 (0: never), got {restart!r}")
+        base["reach"] = G.rrt.RRTConfig(**{**cfg.reach.__dict__, "restart": restart})
+        base["kpiece"] = G.kpiece.KPIECEConfig(**{**cfg.kpiece.__dict__, "restart": restart})
+    cfg = G.GRTCConfig(**{**cfg.__dict__, **base})
     return G.scaled(cfg, batch) if batch is not None else cfg
 
 
@@ -87,6 +96,7 @@ def search_result(out: G.Outcome, planner: str, cfg: G.GRTCConfig, backend: str,
         control_duration_s=float(out.control_duration_s), force_limit=force_limit,
         try_reach_s=cfg.try_reach_s if planner in GUIDED_PLANNERS else 0.0,
         reach_s=cfg.reach_s if planner in GUIDED_PLANNERS and cfg.try_reach_s > 0 else 0.0, operator_give_up=operator_give_up,
+        restart=cfg.kpiece.restart if cfg.planner == "kpiece" else cfg.reach.restart,
     )
 
 
@@ -94,7 +104,8 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
                  operator=None, world_noise: float = 0.0, cfg: G.GRTCConfig | None = None, low_level: str = "rrt",
                  log: Callable[[str], None] | None = None, world_real: str = "planar", mismatch=None,
                  force_limit: float | None = None, batch: int | None = None,
-                 try_reach_s: float | None = None, reach_s: float | None = None) -> SearchSolveResult:
+                 try_reach_s: float | None = None, reach_s: float | None = None,
+                 restart: int | None = None) -> SearchSolveResult:
     """Plan and execute ``scene`` with the tree-search ``planner`` (see `SEARCH_PLANNERS`).
 
     ``operator`` answers ``grtc-hitl`` (a `SimulatedOperator` or a person's `Operator`);
@@ -104,7 +115,8 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
     ``try_reach_s``: the GRTC planners first plan the reach alone for this long whenever the state is
     new and ask only when it fails (`GRTCConfig.try_reach_s`; None: ``cfg``'s, 0 by default); ``reach_s``:
     with it, a reach the source names is planned for at most this long before the next action is asked for
-    (`GRTCConfig.reach_s`; None: ``cfg``'s, 0 by default: until the time limit).
+    (`GRTCConfig.reach_s`; None: ``cfg``'s, 0 by default: until the time limit); ``restart``: the reach
+    search's restart unit in iterations (`search_config`; None: ``cfg``'s).
     """
     from ..dynamics.rollout import default_backend
 
@@ -114,7 +126,7 @@ def solve_search(scene: Scene, planner: str, time_limit: float = 300.0, seed: in
         raise ValueError("planner grtc-hitl needs an operator")
     backend = default_backend() if backend == "auto" else backend
     order = order_id(scene)
-    cfg = search_config(planner, time_limit, cfg, low_level, force_limit, batch, try_reach_s, reach_s)
+    cfg = search_config(planner, time_limit, cfg, low_level, force_limit, batch, try_reach_s, reach_s, restart)
     run = search_runner(scene, cfg, seed, backend, world_noise, log, world_real, mismatch)
     source = None
     if planner in ("rrt", "kpiece"):

@@ -39,11 +39,12 @@ class SearchResult:
     goal_distance: float
     planner: str = ""
     tree: T.Tree | None = field(default=None, repr=False)
+    restarts: int = 0          # fresh trees started after the first (``restart``); tree_size is the last one's
 
     def summary(self) -> dict:
         return {"solved": self.solved, "failure": self.failure, "tree_size": self.tree_size, "propagations": self.propagations,
                 "iterations": self.iterations, "planning_time_s": self.planning_time_s, "goal_distance": self.goal_distance,
-                "solution_length": int(len(self.controls))}
+                "solution_length": int(len(self.controls)), "restarts": self.restarts}
 
 
 class Expansion:
@@ -75,6 +76,13 @@ def expand(problem: Problem, tree: T.Tree, key, parents, targets=None, m: int = 
     if targets is not None and m > 1:
         d = np.asarray(problem.metric.distance(feats, np.asarray(targets)[:, None, :], np))
         best = DirectedControlSampler.pick(d, valid)
+        # a candidate that lands in the goal region wins its row, whatever its target: the goal test has the
+        # outcomes of all B·m propagations at hand (OMPL's directed sampler tests only the one it keeps)
+        goal_hit = problem.goal.satisfied(out.robot, out.objects).reshape(B, m) & valid
+        hit_rows = goal_hit.any(axis=1)
+        if hit_rows.any():
+            gd_all = np.where(goal_hit, problem.goal.distance(out.robot, out.objects).reshape(B, m), np.inf)
+            best = np.where(hit_rows, np.argmin(gd_all, axis=1), best)
     else:
         best = np.zeros(B, np.int64)
     rows = np.arange(B)
@@ -88,17 +96,42 @@ def expand(problem: Problem, tree: T.Tree, key, parents, targets=None, m: int = 
     return tree, Expansion(ids, progress, solved_node, overflow)
 
 
+def luby(i: int) -> int:
+    """The ``i``-th term (i ≥ 1) of Luby, Sinclair and Zuckerman's universal restart sequence
+    1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8, … (within a log factor of the best fixed restart
+    length for any run-time distribution, unknown in advance)."""
+    if i < 1:
+        raise ValueError(f"luby: i must be at least 1, got {i}")
+    while True:
+        k = 1
+        while (1 << k) - 1 < i:
+            k += 1
+        if i == (1 << k) - 1:
+            return 1 << (k - 1)
+        i -= (1 << (k - 1)) - 1
+
+
 def search(problem: Problem, select: Callable, capacity: int, key, term: Termination, m: int = 1, planner: str = "",
-           on_expand: Callable | None = None, warm_up: bool = True) -> SearchResult:
+           on_expand: Callable | None = None, warm_up: bool = True, restart: int = 0,
+           on_restart: Callable | None = None) -> SearchResult:
     """Run a batched tree search until ``term`` or a solution; see the module doc for ``select``.
 
     ``on_expand(tree, parents, expansion)`` lets a planner keep its own statistics (KPIECE's cells).
     ``warm_up``: run one uncounted iteration on a scratch tree first (compiles; its propagations
     are not counted and its time is not planning time).
+    ``restart`` > 0: the j-th tree grows for at most ``restart`` · luby(j) iterations (or until it is full),
+    then the search starts a fresh tree from the start state (``on_restart()`` resets a planner's own
+    statistics); ``term`` reads the whole search's time and iterations. A kinodynamic tree that has not
+    found the goal in its first few dozen iterations seldom does: of 100 RRT reaches (B 16, m 4) from the
+    start of ch3 scenes 0–9, 80 were solved within 19 iterations (median 12) and 5 not in 400, so restarts
+    cut the long tail (resampled from those runs, Luby ×24 needs 24 iterations on average against 175).
+    0: one tree (OMPL), whose filling ends the search ("tree-full").
     """
     prop = problem.propagator
     r0, o0 = problem.robot_objects(problem.start)
     root_gd = float(problem.goal.distance(r0[None], o0[None])[0])
+    if restart < 0:
+        raise ValueError(f"restart must be ≥ 0 iterations (0: never), got {restart}")
 
     def fresh():
         return T.empty(capacity, problem.start, problem.metric.features(problem.bm, problem.start), root_gd)
@@ -116,21 +149,30 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
         return _result(problem, tree, -1, "start-invalid", 0, t0, n0, planner)
     if problem.goal.satisfied(r0[None], o0[None])[0]:
         return _result(problem, tree, 0, None, 0, t0, n0, planner)
-    it = 0
+    it, j, tree_it, best = 0, 1, 0, None   # best: (goal distance, controls, states) of the trees dropped so far
     while True:
         st = Status(problem.clock() - t0, False, it)
         if term(st):
             failure = "iterations" if _iter_only(term, st) else "time"
-            return _result(problem, tree, -1, failure, it, t0, n0, planner)
+            return _result(problem, tree, -1, failure, it, t0, n0, planner, best, j - 1)
         key, k_sel, k_exp = jax.random.split(key, 3)
-        parents, targets, directed = select(k_sel, tree, it)
+        parents, targets, directed = select(k_sel, tree, tree_it)
         tree, ex = expand(problem, tree, k_exp, parents, targets if directed else None, m)
         it += 1
+        tree_it += 1
         if on_expand is not None:
             on_expand(tree, np.asarray(parents), ex)
         if ex.solved_node >= 0:
-            return _result(problem, tree, ex.solved_node, None, it, t0, n0, planner)
-        if ex.overflow or tree.full:
+            return _result(problem, tree, ex.solved_node, None, it, t0, n0, planner, restarts=j - 1)
+        full = ex.overflow or tree.full
+        if restart and (full or tree_it >= restart * luby(j)):
+            node = int(np.argmin(tree.goal_dist[: tree.size]))
+            if best is None or tree.goal_dist[node] < best[0]:
+                best = (float(tree.goal_dist[node]), *T.path(tree, node))
+            tree, tree_it, j = fresh(), 0, j + 1
+            if on_restart is not None:
+                on_restart()
+        elif full:
             return _result(problem, tree, -1, "tree-full", it, t0, n0, planner)
 
 
@@ -139,13 +181,18 @@ def _iter_only(term: Termination, st: Status) -> bool:
     return term(st._replace(elapsed_s=0.0))
 
 
-def _result(problem: Problem, tree: T.Tree, node: int, failure, it: int, t0: float, n0: int, planner: str) -> SearchResult:
+def _result(problem: Problem, tree: T.Tree, node: int, failure, it: int, t0: float, n0: int, planner: str,
+            best=None, restarts: int = 0) -> SearchResult:
+    """The solution (or, unsolved, the path nearest the goal of this tree and the dropped ones ``best``)."""
     solved = node >= 0 and failure is None
     if not solved:
         node = int(np.argmin(tree.goal_dist[: tree.size]))
     controls, states = T.path(tree, node)
+    gd = float(tree.goal_dist[node])
+    if not solved and best is not None and best[0] < gd:
+        gd, controls, states = best
     return SearchResult(solved, failure, controls, states, tree.size, problem.propagator.count - n0, it,
-                        problem.clock() - t0, float(tree.goal_dist[node]), planner, tree)
+                        problem.clock() - t0, gd, planner, tree, restarts)
 
 
-__all__ = ["FAILURES", "SearchResult", "Expansion", "expand", "search"]
+__all__ = ["FAILURES", "SearchResult", "Expansion", "expand", "luby", "search"]

@@ -182,7 +182,8 @@ class GRTCConfig:
     approach_tol_yaw: float = 0.2      # rad
     planner: str = "rrt"               # low-level planner: rrt | kpiece
     # the reach tree holds what 300 s of a 2-core CPU grows (16 384 filled after 130–210 s: session 26)
-    reach: rrt.RRTConfig = rrt.RRTConfig(batch=16, m=4, capacity=65536, goal_bias=0.1)
+    # the reach restarts its tree on Luby's schedule of 24 iterations (`expand.search`; beyond the thesis)
+    reach: rrt.RRTConfig = rrt.RRTConfig(batch=16, m=4, capacity=65536, goal_bias=0.1, restart=24)
     push: rrt.RRTConfig = rrt.RRTConfig(batch=8, m=4, capacity=4096, goal_bias=0.5)
     kpiece: kpiece.KPIECEConfig = kpiece.KPIECEConfig(batch=64, capacity=16384)
     max_actions: int = 1000            # proposed actions before giving up
@@ -205,7 +206,7 @@ def scaled(cfg: GRTCConfig, batch: int) -> GRTCConfig:
         raise ValueError(f"batch must be at least 1, got {batch}")
 
     def r(c: rrt.RRTConfig) -> rrt.RRTConfig:
-        return rrt.RRTConfig(batch=batch, m=c.m, capacity=max(c.capacity, 16 * batch * c.m), goal_bias=c.goal_bias)
+        return rrt.RRTConfig(**{**c.__dict__, "batch": batch, "capacity": max(c.capacity, 16 * batch * c.m)})
 
     k = kpiece.KPIECEConfig(**{**cfg.kpiece.__dict__, "batch": 4 * batch, "capacity": max(cfg.kpiece.capacity, 64 * batch)})
     return GRTCConfig(**{**cfg.__dict__, "reach": r(cfg.reach), "push": r(cfg.push), "kpiece": k})

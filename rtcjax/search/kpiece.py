@@ -41,6 +41,7 @@ class KPIECEConfig:
     goal_bias: float = 0.05        # share of the B expansions from the nodes nearest the goal
     good: float = 0.9              # cell score factor after progress
     bad: float = 0.45              # … after none
+    restart: int = 0               # iterations: the j-th tree grows restart·luby(j) iterations, then a fresh one (0: one tree)
 
     def __post_init__(self):
         if self.batch < 1 or self.capacity < self.batch + 1:
@@ -50,6 +51,8 @@ class KPIECEConfig:
         for name in ("border_fraction", "goal_bias", "good", "bad"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"KPIECE: {name} must be in [0, 1], got {getattr(self, name)}")
+        if isinstance(self.restart, bool) or not isinstance(self.restart, int) or self.restart < 0:
+            raise ValueError(f"KPIECE: restart must be a whole number of iterations ≥ 0 (0: never), got {self.restart!r}")
 
 
 def cell_keys(proj, cell, xp=jnp):
@@ -109,6 +112,11 @@ class Cells:
         p = np.asarray(p, np.float64)
         return p / p.sum(), np.asarray(ext), np.asarray(keys)
 
+    def reset(self) -> None:
+        """Forget every node's statistics (a fresh tree)."""
+        self.sel[:] = 0.0
+        self.logscore[:] = 0.0
+
     def update(self, tree: T.Tree, parents, ex) -> None:
         np.add.at(self.sel, parents, 1.0)
         np.add.at(self.logscore, parents, np.where(ex.progress, math.log(self.cfg.good), math.log(self.cfg.bad)))
@@ -133,7 +141,8 @@ def selector(problem: Problem, cfg: KPIECEConfig, cells: Cells):
 def plan(problem: Problem, cfg: KPIECEConfig, key, term: Termination) -> SearchResult:
     """Search until ``term`` or a solution; identical keys give identical trees."""
     cells = Cells(cfg)
-    return search(problem, selector(problem, cfg, cells), cfg.capacity, key, term, 1, "kpiece", on_expand=cells.update)
+    return search(problem, selector(problem, cfg, cells), cfg.capacity, key, term, 1, "kpiece", on_expand=cells.update,
+                  restart=cfg.restart, on_restart=cells.reset)
 
 
 __all__ = ["KPIECEConfig", "Cells", "cell_keys", "selector", "plan"]

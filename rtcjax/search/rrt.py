@@ -23,6 +23,7 @@ class RRTConfig:
     m: int = 4               # random controls tried per node (directed control sampler); B·m per call
     capacity: int = 4096     # tree slots (C); a full tree is a failure
     goal_bias: float = 0.1   # share of targets drawn from the goal region
+    restart: int = 0         # iterations: the j-th tree grows restart·luby(j) iterations, then a fresh one (0: one tree)
 
     def __post_init__(self):
         if self.batch < 1 or self.m < 1:
@@ -31,6 +32,8 @@ class RRTConfig:
             raise ValueError(f"RRT: capacity {self.capacity} must exceed the batch {self.batch}")
         if not 0.0 <= self.goal_bias <= 1.0:
             raise ValueError(f"RRT: goal_bias must be in [0, 1], got {self.goal_bias}")
+        if isinstance(self.restart, bool) or not isinstance(self.restart, int) or self.restart < 0:
+            raise ValueError(f"RRT: restart must be a whole number of iterations ≥ 0 (0: never), got {self.restart!r}")
 
 
 def selector(problem: Problem, cfg: RRTConfig):
@@ -51,7 +54,7 @@ def selector(problem: Problem, cfg: RRTConfig):
 
 def plan(problem: Problem, cfg: RRTConfig, key, term: Termination) -> SearchResult:
     """Search until ``term`` or a solution; identical keys give identical trees."""
-    return search(problem, selector(problem, cfg), cfg.capacity, key, term, cfg.m, "rrt")
+    return search(problem, selector(problem, cfg), cfg.capacity, key, term, cfg.m, "rrt", restart=cfg.restart)
 
 
 __all__ = ["RRTConfig", "selector", "plan"]

@@ -29,6 +29,7 @@ def _load():
     (["--reach-limit", "20"], "--reach-limit"),
     (["--first-scene", "-1"], "--first-scene"),
     (["--operator-give-up", "-1"], "--operator-give-up"),
+    (["--restart", "-1"], "--restart"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
     assert _load().main(argv + ["--out", str(tmp_path)]) == 2
@@ -126,6 +127,7 @@ def test_the_experiment_asks_the_operator_of_rtc_solve(monkeypatch):
     assert seen["planner"] == "grtc-hitl" and seen["low_level"] == "kpiece" and seen["try_reach_s"] == 3.0
     mod.solve_one("rrt", random_scene("ch3", 0), 0, 1, args)
     assert seen["planner"] == "rrt" and seen["try_reach_s"] is None          # the unguided planners ignore it
+    assert seen["restart"] == 0                        # --restart 0 (the default): one tree, as OMPL and the thesis
     assert op.simulated and op.accept is approachable and op.seed == mod.run_seed(0, 1)
     assert op.give_up is None                          # --operator-give-up 0 (the default): it ignores reports
     mod.solve_one("grtc-hitl", random_scene("ch3", 0), 0, 1, mod.argparse.Namespace(**vars(args), operator_give_up=3))

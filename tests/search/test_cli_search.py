@@ -62,6 +62,8 @@ def test_grtc_hitl_tries_the_reach_before_asking(scene_file, tmp_path):
                                        (("--planner", "grtc-hitl", "--try-reach", "5", "--reach-limit", "-1"),
                                         "--reach-limit"),
                                        (("--planner", "grtc-hitl", "--operator-give-up", "-1"), "--operator-give-up"),
+                                       (("--planner", "rrt", "--restart", "-1"), "--restart"),
+                                       (("--planner", "autonomous", "--restart", "24"), "--restart"),
                                        (("--planner", "rrt", "--operator-give-up", "2"), "--operator-give-up"),
                                        (("--planner", "autonomous", "--operator-give-up", "2"), "--operator-give-up"),
                                        (("--planner", "grtc-hitl", "--operator", "console", "--operator-give-up", "2"),

@@ -17,6 +17,7 @@ from rtcjax.scene import from_dict
 from rtcjax.search import kpiece, rrt
 from rtcjax.search import problem as P
 from rtcjax.search import tree as T
+from rtcjax.search.expand import luby
 from rtcjax.search.space import Propagator, Validity, full_state, read_state, search_model, write_state
 
 SHELF = {"x_min": 1.19, "x_max": 1.78, "y_min": -0.29, "y_max": 0.29, "wall_thickness": 0.01, "wall_height": 0.31}
@@ -177,6 +178,53 @@ def test_identical_seeds_give_identical_trees(open_bm, prop, planner):
     assert a.size == b.size and np.array_equal(a.states, b.states) and np.array_equal(a.parent, b.parent)
     assert np.array_equal(a.control, b.control)
     assert not np.array_equal(a.control[: a.size], c.control[: c.size])
+
+
+def test_luby_sequence():
+    assert [luby(i) for i in range(1, 16)] == [1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8]
+    with pytest.raises(ValueError, match="at least 1"):
+        luby(0)
+
+
+@pytest.mark.parametrize("planner", ["rrt", "kpiece"])
+def test_restarts_grow_fresh_trees_on_luby_s_schedule(open_bm, prop, planner):
+    """restart = 2: trees of 2, 2, 4, 2 iterations (Luby ×2), so 10 iterations make 4 restarts and leave a fresh
+    tree; a tree that fills restarts too instead of ending the search; same seeds, same search."""
+    pr = P.reach_problem(prop, open_bm.initial_state()[0], cost=P.C.CostConfig(reach_tol=1e-6))  # a goal it cannot meet
+    mod, cfg = (rrt, RRT) if planner == "rrt" else (kpiece, KP)
+    cfg = type(cfg)(**{**cfg.__dict__, "restart": 2})
+    a, b = (mod.plan(pr, cfg, jax.random.key(4), P.iterations(10)) for _ in range(2))
+    assert not a.solved and a.failure == "iterations" and a.iterations == 10 and a.restarts == 4, a.summary()
+    assert a.tree_size == 1                                          # the fifth tree was just started
+    assert a.goal_distance < pr.goal.distance(*map(lambda v: v[None], pr.robot_objects(pr.start)))[0]   # best of the trees
+    assert len(a.controls) >= 1 and np.array_equal(a.controls, b.controls) and a.propagations == b.propagations
+    one = mod.plan(pr, type(cfg)(**{**cfg.__dict__, "restart": 0}), jax.random.key(4), P.iterations(10))
+    assert one.restarts == 0 and one.tree_size > 1 + 4 * (cfg.batch // 2)
+    small = type(cfg)(**{**cfg.__dict__, "capacity": 40, "restart": 100})
+    full = mod.plan(pr, small, jax.random.key(1), P.iterations(12))
+    assert full.failure == "iterations" and full.restarts >= 1 and full.iterations == 12   # not "tree-full"
+    with pytest.raises(ValueError, match="restart"):
+        type(cfg)(**{**cfg.__dict__, "restart": -1})
+
+
+def test_a_candidate_in_the_goal_region_wins_its_row(open_bm, prop):
+    """Of the m controls tried from a node, one that lands in the goal region is kept even when another is nearer
+    the node's target (OMPL's directed sampler keeps the nearest and tests only that one)."""
+    from rtcjax.search.expand import expand
+
+    x0 = open_bm.initial_state()[0]
+    g = P.ReachGoal(int(open_bm.goal_slot[0]))
+    r, o = x0[open_bm.idx.robot_qpos], x0[open_bm.idx.obj_qpos]
+    pose = g.sample(jax.random.key(1), 1, r, o)[0, :3]
+    start = x0.copy()
+    start[open_bm.idx.robot_qpos] = pose - [0.06 * np.cos(pose[2]), 0.06 * np.sin(pose[2]), 0.0]   # 6 cm behind it
+    pr = P.reach_problem(prop, start)
+    assert not pr.goal.satisfied(*map(lambda v: v[None], pr.robot_objects(start)))[0]
+    tree = T.empty(64, start, pr.metric.features(open_bm, start), 1.0)
+    far = pr.metric.features(open_bm, start)[None].copy()
+    far[0, 0] -= 0.5                                                   # a target half a metre behind the gripper
+    tree, ex = expand(pr, tree, jax.random.key(2), np.zeros(1, np.int64), far, m=32)
+    assert ex.solved_node == 1 and pr.goal.satisfied(*map(lambda v: v[None], pr.robot_objects(tree.states[1])))[0]
 
 
 def test_nearest_neighbour_matches_brute_force():
