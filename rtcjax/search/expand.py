@@ -123,7 +123,7 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
     then the search starts a fresh tree from the start state (``on_restart()`` resets a planner's own
     statistics); ``term`` reads the whole search's time and iterations. A kinodynamic tree that has not
     found the goal in its first few dozen iterations seldom does: of 100 RRT reaches (B 16, m 4) from the
-    start of ch3 scenes 0–9, 80 were solved within 19 iterations (median 12) and 5 not in 400, so restarts
+    start of ch3 scenes 0–9, 73 were solved within 19 iterations (median 13) and 5 not in 400, so restarts
     cut the long tail (resampled from those runs, Luby ×24 needs 24 iterations on average against 175).
     0: one tree (OMPL), whose filling ends the search ("tree-full").
     """
