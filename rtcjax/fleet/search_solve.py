@@ -58,9 +58,7 @@ def search_config(planner: str, time_limit: float, cfg: G.GRTCConfig | None = No
                 raise ValueError(f"{name} must be a non-negative number of seconds, got {value}")
             base[name] = float(value)
     cfg = cfg or G.GRTCConfig()
-    if restart is not None:
-        if isinstance(restart, bool) or not isinstance(restart, int) or restart < 0:
-            raise ValueError(f"restart must be a whole number of iterations ≥ 0 (0: never), got {restart!r}")
+    if restart is not None:   # RRTConfig and KPIECEConfig refuse a bad value (`expand.check_restart`)
         base["reach"] = G.rrt.RRTConfig(**{**cfg.reach.__dict__, "restart": restart})
         base["kpiece"] = G.kpiece.KPIECEConfig(**{**cfg.kpiece.__dict__, "restart": restart})
     cfg = G.GRTCConfig(**{**cfg.__dict__, **base})

@@ -73,27 +73,34 @@ def expand(problem: Problem, tree: T.Tree, key, parents, targets=None, m: int = 
     out = problem.propagator(x, u.reshape(B * m, 4))
     feats = problem.metric.features(problem.bm, out.states).reshape(B, m, -1)
     valid = out.valid.reshape(B, m)
+    # the goal test and distance of every outcome, once: all B·m propagations are at hand
+    gd_all = np.asarray(problem.goal.distance(out.robot, out.objects)).reshape(B, m)
+    sat_all = np.asarray(problem.goal.satisfied(out.robot, out.objects)).reshape(B, m)
     if targets is not None and m > 1:
         d = np.asarray(problem.metric.distance(feats, np.asarray(targets)[:, None, :], np))
         best = DirectedControlSampler.pick(d, valid)
-        # a candidate that lands in the goal region wins its row, whatever its target: the goal test has the
-        # outcomes of all B·m propagations at hand (OMPL's directed sampler tests only the one it keeps)
-        goal_hit = problem.goal.satisfied(out.robot, out.objects).reshape(B, m) & valid
+        # a candidate that lands in the goal region wins its row, whatever its target (OMPL's directed
+        # sampler tests only the one it keeps)
+        goal_hit = sat_all & valid
         hit_rows = goal_hit.any(axis=1)
-        if hit_rows.any():
-            gd_all = np.where(goal_hit, problem.goal.distance(out.robot, out.objects).reshape(B, m), np.inf)
-            best = np.where(hit_rows, np.argmin(gd_all, axis=1), best)
+        best = np.where(hit_rows, np.argmin(np.where(goal_hit, gd_all, np.inf), axis=1), best)
     else:
         best = np.zeros(B, np.int64)
     rows = np.arange(B)
     pick = rows * m + best
     keep = valid[rows, best]
-    gd = problem.goal.distance(out.robot[pick], out.objects[pick])
+    gd = gd_all[rows, best]
     tree, ids, overflow = T.add(tree, out.states[pick], parents, u.reshape(B * m, 4)[pick], feats[rows, best], gd, keep)
-    sat = problem.goal.satisfied(out.robot[pick], out.objects[pick]) & (ids >= 0)
+    sat = sat_all[rows, best] & (ids >= 0)
     solved_node = int(ids[np.nonzero(sat)[0][np.argmin(gd[sat])]]) if sat.any() else -1
     progress = (ids >= 0) & (gd < tree.goal_dist[parents])
     return tree, Expansion(ids, progress, solved_node, overflow)
+
+
+def check_restart(restart, who: str = "search") -> None:
+    """Refuse a restart unit that is not a whole number of iterations ≥ 0 (0: one tree)."""
+    if isinstance(restart, bool) or not isinstance(restart, int) or restart < 0:
+        raise ValueError(f"{who}: restart must be a whole number of iterations ≥ 0 (0: never), got {restart!r}")
 
 
 def luby(i: int) -> int:
@@ -130,8 +137,7 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
     prop = problem.propagator
     r0, o0 = problem.robot_objects(problem.start)
     root_gd = float(problem.goal.distance(r0[None], o0[None])[0])
-    if restart < 0:
-        raise ValueError(f"restart must be ≥ 0 iterations (0: never), got {restart}")
+    check_restart(restart)
 
     def fresh():
         return T.empty(capacity, problem.start, problem.metric.features(problem.bm, problem.start), root_gd)
@@ -195,4 +201,4 @@ def _result(problem: Problem, tree: T.Tree, node: int, failure, it: int, t0: flo
                         problem.clock() - t0, gd, planner, tree, restarts)
 
 
-__all__ = ["FAILURES", "SearchResult", "Expansion", "expand", "luby", "search"]
+__all__ = ["FAILURES", "SearchResult", "Expansion", "expand", "check_restart", "luby", "search"]

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import tree as T
-from .expand import SearchResult, search
+from .expand import SearchResult, check_restart, search
 from .problem import Problem, Termination, projection
 
 _OFF = (512, 512, 64)           # cell index offsets: x, y in ±512 cells, yaw in ±64
@@ -51,8 +51,7 @@ class KPIECEConfig:
         for name in ("border_fraction", "goal_bias", "good", "bad"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"KPIECE: {name} must be in [0, 1], got {getattr(self, name)}")
-        if isinstance(self.restart, bool) or not isinstance(self.restart, int) or self.restart < 0:
-            raise ValueError(f"KPIECE: restart must be a whole number of iterations ≥ 0 (0: never), got {self.restart!r}")
+        check_restart(self.restart, "KPIECE")
 
 
 def cell_keys(proj, cell, xp=jnp):

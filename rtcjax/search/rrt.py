@@ -13,7 +13,7 @@ import jax
 import numpy as np
 
 from . import tree as T
-from .expand import SearchResult, search
+from .expand import SearchResult, check_restart, search
 from .problem import Problem, Termination
 
 
@@ -32,8 +32,7 @@ class RRTConfig:
             raise ValueError(f"RRT: capacity {self.capacity} must exceed the batch {self.batch}")
         if not 0.0 <= self.goal_bias <= 1.0:
             raise ValueError(f"RRT: goal_bias must be in [0, 1], got {self.goal_bias}")
-        if isinstance(self.restart, bool) or not isinstance(self.restart, int) or self.restart < 0:
-            raise ValueError(f"RRT: restart must be a whole number of iterations ≥ 0 (0: never), got {self.restart!r}")
+        check_restart(self.restart, "RRT")
 
 
 def selector(problem: Problem, cfg: RRTConfig):
