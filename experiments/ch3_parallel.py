@@ -28,7 +28,7 @@ Writes ``results/<name>.csv`` (one row per robot run, fsynced; a killed run resu
 and ``results/<name>.md``.
 
   python experiments/ch3_parallel.py [--scenes 4] [--group 4] [--runs 1] [--t-overall 60] [--t-pushing 10]
-      [--median-s 2.5] [--switch-s 0] [--try-reach 0] [--operator-give-up 0] [--backend native] [--thesis] [--out results] [--name ch3_parallel_cpu_reduced]
+      [--median-s 2.5] [--switch-s 0] [--try-reach 0] [--operator-give-up 0] [--restart 0] [--backend native] [--thesis] [--out results] [--name ch3_parallel_cpu_reduced]
 
 The defaults are a reduced run (one group of four, T_overall 60 s: a few minutes on a 2-core CPU);
 ``--thesis`` sets the thesis's 20 scenes and T_overall 300 s. Exit statuses: 0 when the run finished,
@@ -48,11 +48,11 @@ import numpy as np
 FIELDS = ["planner", "noise", "seed", "scene", "run", "group", "success", "failure", "planning_time_s", "guidance_time_s",
           "waiting_time_s", "execution_time_s", "overall_s", "total_time_s", "actions", "successful_actions",
           "failed_actions", "propagations", "t_overall", "t_pushing", "median_s", "switch_s", "backend", "try_reach_s",
-          "operator_give_up"]
+          "operator_give_up", "restart"]
 MODES = ("parallel", "individual")
 # columns added since the first CSVs, as such a CSV ran (before --try-reach: Algorithm 1; before --operator-give-up:
-# an operator that ignores failure reports)
-ADDED = {"try_reach_s": "0.0", "operator_give_up": "0"}
+# an operator that ignores failure reports; before --restart: one reach tree)
+ADDED = {"try_reach_s": "0.0", "operator_give_up": "0", "restart": "0"}
 # Thesis Table 3.2 (μ, σ) and the success rates of §3.5.4's text.
 THESIS = {
     "success": ("60 %", "70 %"),
@@ -81,7 +81,7 @@ def row_of(mode: str, scene_id: int, run: int, group: int, r, args) -> dict:
             "total_time_s": f"{r.total_time_s:.3f}", "actions": r.human_inputs, "successful_actions": r.successful_actions,
             "failed_actions": r.failed_inputs, "propagations": r.propagations, "t_overall": args.t_overall,
             "t_pushing": args.t_pushing, "median_s": args.median_s, "switch_s": args.switch_s, "backend": args.backend,
-            "try_reach_s": args.try_reach, "operator_give_up": args.operator_give_up}
+            "try_reach_s": args.try_reach, "operator_give_up": args.operator_give_up, "restart": r.restart}
 
 
 def _f(r, k) -> float:
@@ -126,6 +126,8 @@ def summarise(rows: list[dict], args, hw: str, groups: list[dict]) -> str:
            f"{len(scenes)} scenes × {args.runs} run(s), T_overall {args.t_overall:g} s. " if args.reduced else "")
         + (f"**Beyond the thesis, every robot tries the reach alone for {args.try_reach:g} s** whenever its state is "
            "new and asks only when that fails (`--try-reach`, `GRTCConfig.try_reach_s`). " if args.try_reach > 0 else "")
+        + (f"**Beyond the thesis, the reach search restarts its tree on Luby's schedule of {args.restart} iterations** "
+           "(`--restart`; the thesis grew one tree). " if args.restart > 0 else "The reach search grows one tree, as the thesis. ")
         + f"Hardware: {hw}.",
         "",
         "## Table 3.2: μ ± σ per robot",
@@ -193,6 +195,9 @@ def main(argv=None) -> int:
     ap.add_argument("--operator-give-up", type=int, default=0,
                     help="the simulated operator proposes no more pushes of an object after this many failed pushes of "
                          "it with no action done since (0: never, it ignores failure reports, as the committed runs)")
+    ap.add_argument("--restart", type=int, default=0,
+                    help="iterations: the reach search restarts its tree on Luby's schedule of this unit (beyond the "
+                         "thesis; `rtc solve`'s default is 24; 0: one tree, as the committed runs)")
     ap.add_argument("--thesis", action="store_true", help="the thesis's scale: 20 scenes, T_overall 300 s")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--name", default=None, help="file stem (default ch3_parallel_cpu_reduced; --thesis ch3_parallel)")
@@ -222,6 +227,8 @@ def main(argv=None) -> int:
         return bad(f"--try-reach must be a non-negative number of seconds, got {args.try_reach}")
     if args.operator_give_up < 0:
         return bad(f"--operator-give-up must be ≥ 0 (0: never), got {args.operator_give_up}")
+    if args.restart < 0:
+        return bad(f"--restart must be a whole number of iterations ≥ 0 (0: one tree), got {args.restart}")
     if args.backend not in ("native", "mjx", "mjx-warp"):
         return bad(f"--backend: choose native, mjx or mjx-warp, got {args.backend!r}")
 
@@ -232,7 +239,8 @@ def main(argv=None) -> int:
         rows = read_rows(path, ADDED)
         r0 = rows[0] if rows else None
         want = {"t_overall": args.t_overall, "t_pushing": args.t_pushing, "median_s": args.median_s,
-                "switch_s": args.switch_s, "try_reach_s": args.try_reach, "operator_give_up": args.operator_give_up}
+                "switch_s": args.switch_s, "try_reach_s": args.try_reach, "operator_give_up": args.operator_give_up,
+                "restart": args.restart}
         if r0 is not None and (any(r0.get(k) is None or float(r0[k]) != v for k, v in want.items())
                                or r0.get("backend") != args.backend):
             return bad(f"{path} holds runs of other settings ({', '.join(f'{k} {r0.get(k)}' for k in (*want, 'backend'))}); "
@@ -242,9 +250,11 @@ def main(argv=None) -> int:
     from rtcjax.fleet.search_solve import solve_search
     from rtcjax.scene.random import random_scene
     from rtcjax.search.grtc import GRTCConfig
+    from rtcjax.search.rrt import RRTConfig
     from rtcjax.sweep.results import Sweep, hardware_line, write_summary
 
     cfg = GRTCConfig(t_pushing=args.t_pushing, try_reach_s=args.try_reach)
+    cfg = GRTCConfig(**{**cfg.__dict__, "reach": RRTConfig(**{**cfg.reach.__dict__, "restart": args.restart})})
     groups = []
     sweep = Sweep(path, FIELDS, ADDED)
     with sweep:
