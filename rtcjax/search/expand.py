@@ -40,6 +40,7 @@ class SearchResult:
     planner: str = ""
     tree: T.Tree | None = field(default=None, repr=False)
     restarts: int = 0          # fresh trees started after the first (``restart``); tree_size is the last one's
+    last_tree: int = 1         # the schedule index j of the last tree (``first_tree`` + restarts)
 
     def summary(self) -> dict:
         return {"solved": self.solved, "failure": self.failure, "tree_size": self.tree_size, "propagations": self.propagations,
@@ -120,7 +121,7 @@ def luby(i: int) -> int:
 
 def search(problem: Problem, select: Callable, capacity: int, key, term: Termination, m: int = 1, planner: str = "",
            on_expand: Callable | None = None, warm_up: bool = True, restart: int = 0,
-           on_restart: Callable | None = None) -> SearchResult:
+           on_restart: Callable | None = None, first_tree: int = 1) -> SearchResult:
     """Run a batched tree search until ``term`` or a solution; see the module doc for ``select``.
 
     ``on_expand(tree, parents, expansion)`` lets a planner keep its own statistics (KPIECE's cells).
@@ -133,11 +134,17 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
     start of ch3 scenes 0–9, 73 were solved within 19 iterations (median 13) and 5 not in 400, so restarts
     cut the long tail (resampled from those runs, Luby ×24 needs 24 iterations on average against 175).
     0: one tree (OMPL), whose filling ends the search ("tree-full").
+    ``first_tree``: the schedule index j of the first tree (default 1). A search asked again for the same
+    problem after one that ended unsolved may pass that one's ``last_tree`` to go on with the schedule where it
+    stopped (a fresh tree of the interrupted tree's length), instead of from its short first trees again.
     """
     prop = problem.propagator
     r0, o0 = problem.robot_objects(problem.start)
     root_gd = float(problem.goal.distance(r0[None], o0[None])[0])
     check_restart(restart)
+    if isinstance(first_tree, bool) or not isinstance(first_tree, int) or first_tree < 1:
+        raise ValueError(f"search: first_tree must be a whole number ≥ 1, got {first_tree!r}")
+    j1 = first_tree
 
     def fresh():
         return T.empty(capacity, problem.start, problem.metric.features(problem.bm, problem.start), root_gd)
@@ -152,15 +159,15 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
     t0 = problem.clock()
     tree = fresh()
     if not prop.check(problem.start[None])[0]:
-        return _result(problem, tree, -1, "start-invalid", 0, t0, n0, planner)
+        return _result(problem, tree, -1, "start-invalid", 0, t0, n0, planner, j=j1, j1=j1)
     if problem.goal.satisfied(r0[None], o0[None])[0]:
-        return _result(problem, tree, 0, None, 0, t0, n0, planner)
-    it, j, tree_it, best = 0, 1, 0, None   # best: (goal distance, controls, states) of the trees dropped so far
+        return _result(problem, tree, 0, None, 0, t0, n0, planner, j=j1, j1=j1)
+    it, j, tree_it, best = 0, j1, 0, None   # best: (goal distance, controls, states) of the trees dropped so far
     while True:
         st = Status(problem.clock() - t0, False, it)
         if term(st):
             failure = "iterations" if _iter_only(term, st) else "time"
-            return _result(problem, tree, -1, failure, it, t0, n0, planner, best, j - 1)
+            return _result(problem, tree, -1, failure, it, t0, n0, planner, best, j, j1)
         key, k_sel, k_exp = jax.random.split(key, 3)
         parents, targets, directed = select(k_sel, tree, tree_it)
         tree, ex = expand(problem, tree, k_exp, parents, targets if directed else None, m)
@@ -169,7 +176,7 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
         if on_expand is not None:
             on_expand(tree, np.asarray(parents), ex)
         if ex.solved_node >= 0:
-            return _result(problem, tree, ex.solved_node, None, it, t0, n0, planner, restarts=j - 1)
+            return _result(problem, tree, ex.solved_node, None, it, t0, n0, planner, j=j, j1=j1)
         full = ex.overflow or tree.full
         if restart and (full or tree_it >= restart * luby(j)):
             node = int(np.argmin(tree.goal_dist[: tree.size]))
@@ -179,7 +186,7 @@ def search(problem: Problem, select: Callable, capacity: int, key, term: Termina
             if on_restart is not None:
                 on_restart()
         elif full:
-            return _result(problem, tree, -1, "tree-full", it, t0, n0, planner)
+            return _result(problem, tree, -1, "tree-full", it, t0, n0, planner, j=j, j1=j1)
 
 
 def _iter_only(term: Termination, st: Status) -> bool:
@@ -188,8 +195,9 @@ def _iter_only(term: Termination, st: Status) -> bool:
 
 
 def _result(problem: Problem, tree: T.Tree, node: int, failure, it: int, t0: float, n0: int, planner: str,
-            best=None, restarts: int = 0) -> SearchResult:
-    """The solution (or, unsolved, the path nearest the goal of this tree and the dropped ones ``best``)."""
+            best=None, j: int = 1, j1: int = 1) -> SearchResult:
+    """The solution (or, unsolved, the path nearest the goal of this tree and the dropped ones ``best``);
+    ``j``: the last tree's schedule index, ``j1``: the first's."""
     solved = node >= 0 and failure is None
     if not solved:
         node = int(np.argmin(tree.goal_dist[: tree.size]))
@@ -198,7 +206,7 @@ def _result(problem: Problem, tree: T.Tree, node: int, failure, it: int, t0: flo
     if not solved and best is not None and best[0] < gd:
         gd, controls, states = best
     return SearchResult(solved, failure, controls, states, tree.size, problem.propagator.count - n0, it,
-                        problem.clock() - t0, gd, planner, tree, restarts)
+                        problem.clock() - t0, gd, planner, tree, j - j1, j)
 
 
 __all__ = ["FAILURES", "SearchResult", "Expansion", "expand", "check_restart", "luby", "search"]

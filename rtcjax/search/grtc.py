@@ -192,7 +192,8 @@ class GRTCConfig:
                                        # plan the reach for this long and ask only if it fails; then a reach the
                                        # source names that ends unsolved early (a full tree) also goes back for
                                        # the next action (0: the thesis's Algorithm 1: ask first, that reach ends
-                                       # the run)
+                                       # the run). The try searches with the push settings (RRT: ``push``, goal
+                                       # bias 0.5, one tree; KPIECE: goal bias ≥ 0.5): greedy, for the easy reaches
     reach_s: float = 0.0               # s: with try_reach_s > 0, a reach the source names is planned for at most
                                        # this long; unsolved by then, it goes back for the next action as a full
                                        # tree does (0: until t_overall). Beyond the thesis: a reach that has not
@@ -252,6 +253,7 @@ class Runner:
         self.out = Outcome(control_duration_s=self.bm.knot_dt)
         self.x = self.world.observe()
         self._frame(self.x, 0.0)
+        self._resume: tuple[bytes, int] | None = None   # (start state, schedule index) of the last unsolved reach
 
     # -- bookkeeping ----------------------------------------------------------------------
     def _frame(self, x, opening: float) -> None:
@@ -278,16 +280,22 @@ class Runner:
 
     # -- planning and execution -----------------------------------------------------------
     def plan(self, problem: P.Problem, limit_s: float, kind: str) -> SearchResult:
-        """One search of at most ``limit_s`` s with the configured low-level planner."""
+        """One search of at most ``limit_s`` s with the configured low-level planner. A reach asked again from
+        the state where the last reach ended unsolved (nothing executed since) goes on with that search's
+        restart schedule (`expand.search`'s ``first_tree``): one interrupted search, not a new one."""
         self.key, k = jax.random.split(self.key)
         term = P.any_of(P.time_limit(max(limit_s, 1e-3)), P.solved())
+        start = np.asarray(problem.start).tobytes()
+        j = self._resume[1] if kind == "reach" and self._resume is not None and self._resume[0] == start else 1
         if self.cfg.planner == "kpiece":
             cfg = self.cfg.kpiece
             if kind != "reach":
                 cfg = kpiece.KPIECEConfig(**{**cfg.__dict__, "goal_bias": max(cfg.goal_bias, 0.5)})
-            res = kpiece.plan(problem, cfg, k, term)
+            res = kpiece.plan(problem, cfg, k, term, first_tree=j)
         else:
-            res = rrt.plan(problem, self.cfg.reach if kind == "reach" else self.cfg.push, k, term)
+            res = rrt.plan(problem, self.cfg.reach if kind == "reach" else self.cfg.push, k, term, first_tree=j)
+        if kind == "reach":
+            self._resume = None if res.solved else (start, res.last_tree)
         o = self.out
         o.planning_time_s += res.planning_time_s
         o.tree_nodes += res.tree_size

@@ -137,11 +137,11 @@ def selector(problem: Problem, cfg: KPIECEConfig, cells: Cells):
     return select
 
 
-def plan(problem: Problem, cfg: KPIECEConfig, key, term: Termination) -> SearchResult:
-    """Search until ``term`` or a solution; identical keys give identical trees."""
+def plan(problem: Problem, cfg: KPIECEConfig, key, term: Termination, first_tree: int = 1) -> SearchResult:
+    """Search until ``term`` or a solution; identical keys give identical trees (``first_tree``: `expand.search`)."""
     cells = Cells(cfg)
     return search(problem, selector(problem, cfg, cells), cfg.capacity, key, term, 1, "kpiece", on_expand=cells.update,
-                  restart=cfg.restart, on_restart=cells.reset)
+                  restart=cfg.restart, on_restart=cells.reset, first_tree=first_tree)
 
 
 __all__ = ["KPIECEConfig", "Cells", "cell_keys", "selector", "plan"]

@@ -51,9 +51,10 @@ def selector(problem: Problem, cfg: RRTConfig):
     return select
 
 
-def plan(problem: Problem, cfg: RRTConfig, key, term: Termination) -> SearchResult:
-    """Search until ``term`` or a solution; identical keys give identical trees."""
-    return search(problem, selector(problem, cfg), cfg.capacity, key, term, cfg.m, "rrt", restart=cfg.restart)
+def plan(problem: Problem, cfg: RRTConfig, key, term: Termination, first_tree: int = 1) -> SearchResult:
+    """Search until ``term`` or a solution; identical keys give identical trees (``first_tree``: `expand.search`)."""
+    return search(problem, selector(problem, cfg), cfg.capacity, key, term, cfg.m, "rrt", restart=cfg.restart,
+                  first_tree=first_tree)
 
 
 __all__ = ["RRTConfig", "selector", "plan"]

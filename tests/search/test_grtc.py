@@ -123,6 +123,23 @@ def test_a_reach_limit_sends_a_reach_that_has_not_come_back_for_the_next_action(
         search_config("grtc-hitl", 60.0, reach_s=-1.0)
 
 
+def test_a_reach_asked_again_from_the_same_state_goes_on_with_its_restart_schedule():
+    # the goal is walled off: every reach ends unsolved at its limit, after several trees of Luby's schedule (unit 2)
+    cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "reach": rrt.RRTConfig(batch=16, m=4, capacity=512, goal_bias=0.1,
+                                                                      restart=2)})
+    run = grtc.Runner(WALLED, cfg, jax.random.key(0))
+    first = run.plan(P.reach_problem(run.prop, run.x), 0.5, "reach")
+    assert not first.solved and first.restarts >= 2 and first.last_tree == 1 + first.restarts, first.summary()
+    again = run.plan(P.reach_problem(run.prop, run.x), 0.5, "reach")
+    assert again.last_tree - again.restarts == first.last_tree        # its first tree is the one the last search cut
+    run.plan(P.reach_problem(run.prop, run.x), 0.3, "try-reach")        # another kind of search neither goes on nor resets
+    third = run.plan(P.reach_problem(run.prop, run.x), 0.3, "reach")
+    assert third.last_tree - third.restarts == again.last_tree
+    run.execute(np.array([[0.02, 0.0, 0.0, 0.0]]))                       # the state changed: a new search, from j = 1
+    fresh = run.plan(P.reach_problem(run.prop, run.x), 0.3, "reach")
+    assert fresh.last_tree - fresh.restarts == 1
+
+
 def test_the_heuristic_and_namo_propose_no_push_that_grtc_would_refuse_unplanned():
     from rtcjax.dynamics import make_batch_model
     from rtcjax.optim.heuristic import straight_line_action

@@ -205,6 +205,12 @@ def test_restarts_grow_fresh_trees_on_luby_s_schedule(open_bm, prop, planner):
     assert full.failure == "iterations" and full.restarts >= 1 and full.iterations == 12   # not "tree-full"
     with pytest.raises(ValueError, match="restart"):
         type(cfg)(**{**cfg.__dict__, "restart": -1})
+    assert a.last_tree == 5
+    # going on with the schedule at j = 7 (luby 4, 4: a tree of 8 iterations, then 2): 2 restarts in 10, last j 9
+    c = mod.plan(pr, cfg, jax.random.key(4), P.iterations(10), first_tree=7)
+    assert c.iterations == 10 and c.restarts == 2 and c.last_tree == 9 and c.tree_size == 1, c.summary()
+    with pytest.raises(ValueError, match="first_tree"):
+        mod.plan(pr, cfg, jax.random.key(4), P.iterations(1), first_tree=0)
 
 
 def test_a_candidate_in_the_goal_region_wins_its_row(open_bm, prop):
