@@ -27,6 +27,7 @@ python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 -
   -d "$tmp" "warp-lang==$V"
 mkdir "$tmp/x" && (cd "$tmp/x" && unzip -q "$tmp"/warp_lang-*.whl && rm -rf warp/examples warp/tests warp/bin/warp-clang.so)
 (cd "$tmp/x" && tar cf - . | xz -T0 -9 > "$tmp/warp.tar.xz")
+mkdir -p .git/info   # a fresh checkout may lack it
 for d in .wp1 .wp2 .wp3; do grep -qx "/$d/" .git/info/exclude || echo "/$d/" >> .git/info/exclude; rm -rf "$d"; mkdir "$d"; done
 split -b 27000000 -d "$tmp/warp.tar.xz" "$tmp/part"
 mv "$tmp/part00" .wp1/part00 && mv "$tmp/part01" .wp2/part01 && mv "$tmp/part02" .wp3/part02
