@@ -247,14 +247,13 @@ def main(argv=None) -> int:
                        "choose another --name or --out")
 
     from rtcjax.fleet.search_parallel import solve_shared
-    from rtcjax.fleet.search_solve import solve_search
+    from rtcjax.fleet.search_solve import search_config, solve_search
     from rtcjax.scene.random import random_scene
     from rtcjax.search.grtc import GRTCConfig
-    from rtcjax.search.rrt import RRTConfig
     from rtcjax.sweep.results import Sweep, hardware_line, write_summary
 
-    cfg = GRTCConfig(t_pushing=args.t_pushing, try_reach_s=args.try_reach)
-    cfg = GRTCConfig(**{**cfg.__dict__, "reach": RRTConfig(**{**cfg.reach.__dict__, "restart": args.restart})})
+    cfg = search_config("grtc-hitl", args.t_overall, GRTCConfig(t_pushing=args.t_pushing, try_reach_s=args.try_reach),
+                        restart=args.restart)
     groups = []
     sweep = Sweep(path, FIELDS, ADDED)
     with sweep:
