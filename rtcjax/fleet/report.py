@@ -1,8 +1,9 @@
 """The warehouse report: ``report.md`` and the pictures people look at first.
 
-* ``timeline.png`` — every robot's phases over simulated time (planning,
+* ``timeline.png`` — the robots' phases over simulated time (planning,
   waiting for an operator, executing a knot), the operators' busy
-  stretches below them, order boundaries as thin lines;
+  stretches below them, order boundaries as thin lines (the first 40
+  robots and 10 operators of a larger fleet; the title says so);
 * ``successes.png`` — cumulative fulfilled and failed orders over simulated time;
 * ``times.png`` — histograms of each order's total, planning and human time.
 """
@@ -56,28 +57,45 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
     return {r: sorted(v, key=lambda s: (s[2] != "planning", s[0])) for r, v in spans.items()}
 
 
-def timeline(events: list[dict], path: Path, operators: int, who: str = "simulated") -> None:
+MAX_ROBOT_ROWS = 40      # timeline.png draws at most this many robots ...
+MAX_OPERATOR_ROWS = 10   # ... and operators (the lowest ids); its title says how many of how many
+
+
+def timeline(events: list[dict], path: Path, operators: int, who: str = "simulated") -> tuple[list[int], int]:
+    """Draw timeline.png; returns the robots it shows (ids) and how many operators (0 … n - 1)."""
     plt = _plt()
     spans = phase_spans(events)
-    robots = sorted(spans)
-    booked = [e for e in events if e["type"] == "operator"]
-    outs = [e for e in events if e["type"] == "outcome"]
-    rows = len(robots) + operators
-    fig, ax = plt.subplots(figsize=(10, 1.2 + 0.28 * min(rows, 60)))
-    for i, r in enumerate(robots):
-        for a, b, ph in spans[r]:
-            ax.barh(i, b - a, left=a, height=0.8, color=COLOURS[ph], linewidth=0)
-    for e in outs:
-        if e["robot"] in robots:
-            i = robots.index(e["robot"])
-            ax.plot([e["end_s"]] * 2, [i - 0.45, i + 0.45], color="k" if e["success"] else "#d62728", lw=0.8)
-    for e in booked:
-        ax.barh(len(robots) + e["operator"], e["end_s"] - e["start_s"], left=e["start_s"], height=0.8, color="#9467bd")
-    ax.set_yticks(range(rows), [f"robot {r}" for r in robots] + [f"operator {h}" for h in range(operators)],
+    robots = sorted(spans)[:MAX_ROBOT_ROWS]
+    n_robots = len(spans)
+    shown_ops = min(operators, MAX_OPERATOR_ROWS)
+    row = {r: i for i, r in enumerate(robots)}
+    booked = [e for e in events if e["type"] == "operator" and e["operator"] < shown_ops]
+    outs = [e for e in events if e["type"] == "outcome" and e["robot"] in row]
+    rows = len(robots) + shown_ops
+    fig, ax = plt.subplots(figsize=(10, 1.2 + 0.28 * rows))
+    for r in robots:   # one collection per robot and phase: a fleet of thousands of knots draws in seconds
+        for ph, colour in COLOURS.items():
+            xs = [(a, b - a) for a, b, p in spans[r] if p == ph]
+            if xs:
+                ax.broken_barh(xs, (row[r] - 0.4, 0.8), facecolors=colour, linewidth=0)
+    if outs:
+        ax.vlines([e["end_s"] for e in outs], [row[e["robot"]] - 0.45 for e in outs],
+                  [row[e["robot"]] + 0.45 for e in outs], colors=["k" if e["success"] else "#d62728" for e in outs],
+                  lw=0.8)
+    for h in range(shown_ops):
+        xs = [(e["start_s"], e["end_s"] - e["start_s"]) for e in booked if e["operator"] == h]
+        if xs:
+            ax.broken_barh(xs, (len(robots) + h - 0.4, 0.8), facecolors="#9467bd", linewidth=0)
+    ax.set_yticks(range(rows), [f"robot {r}" for r in robots] + [f"operator {h}" for h in range(shown_ops)],
                   fontsize=7 if rows > 20 else 9)
-    ax.invert_yaxis()
+    ax.set_ylim(rows - 0.5, -0.5)
+    ax.autoscale(axis="x")
     ax.set_xlabel("simulated time (s)")
-    ax.set_title(f"Warehouse timeline (operator {who}); order ends: black = fulfilled, red = failed")
+    shown = ("" if (len(robots), shown_ops) == (n_robots, operators) else
+             f"\nshowing robots {robots[0]}–{robots[-1]} of {n_robots}" if robots else "")
+    if shown_ops < operators:
+        shown += f"{', ' if shown else chr(10) + 'showing '}operators 0–{shown_ops - 1} of {operators}"
+    ax.set_title(f"Warehouse timeline (operator {who}); order ends: black = fulfilled, red = failed{shown}")
     from matplotlib.patches import Patch
 
     handles = [Patch(color=c, label=p) for p, c in COLOURS.items()] + [Patch(color="#9467bd", label="operator helping")]
@@ -85,6 +103,7 @@ def timeline(events: list[dict], path: Path, operators: int, who: str = "simulat
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return robots, shown_ops
 
 
 def successes(events: list[dict], path: Path, who: str = "simulated") -> None:

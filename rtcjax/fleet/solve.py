@@ -99,6 +99,14 @@ class _Pending:
         self.message = ask.message
 
 
+async def _cancel_all() -> None:
+    """Cancel every other task on the running loop and wait until each has ended."""
+    tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+    for t in tasks:
+        t.cancel()
+    await asyncio.gather(*tasks, return_exceptions=True)
+
+
 class HelpDesk:
     """Answers help requests: an `Operator` on its own event loop (robots keep planning meanwhile), or
     the straight-line heuristic at once. Validates answers, re-asks after a rejected one (20 tries),
@@ -141,6 +149,13 @@ class HelpDesk:
             if p.future is not None:
                 p.future.cancel()
         if self._loop is not None:
+            # cancel what is still queued and let it finish cancelling before the loop stops: a part that ends
+            # with requests in flight (rtc warehouse --part-s) left "Task was destroyed but it is pending" otherwise
+            drain = asyncio.run_coroutine_threadsafe(_cancel_all(), self._loop)
+            try:
+                drain.result(self.STOP_WAIT_S)
+            except (concurrent.futures.TimeoutError, concurrent.futures.CancelledError):
+                pass
             self._loop.call_soon_threadsafe(self._loop.stop)
             self._thread.join(self.STOP_WAIT_S)
             if not self._thread.is_alive():    # a busy loop (an operator scoring pushes on a loaded CPU) stops late:

@@ -20,3 +20,23 @@ def test_closing_a_busy_operator_loop_leaves_it_to_finish():
     desk._loop_()                 # a fresh loop serves the next requests
     desk.STOP_WAIT_S = 5.0
     desk.close()
+
+
+def test_closing_cancels_the_requests_still_in_flight_before_the_loop_stops():
+    """A --part-s part that ends with operators still answering: each task ends cancelled, none is left pending
+    on a stopped loop (asyncio's "Task was destroyed but it is pending" at exit)."""
+    import asyncio
+
+    desk = HelpDesk(None, None, "native", 0, [0], [0], time.perf_counter, None)
+    loop = desk._loop_()
+    started = threading.Event()
+
+    async def answering():
+        started.set()
+        await asyncio.sleep(30.0)
+
+    futures = [asyncio.run_coroutine_threadsafe(answering(), loop) for _ in range(3)]
+    started.wait(5)
+    desk.close()
+    assert all(f.cancelled() for f in futures)
+    assert loop.is_closed()

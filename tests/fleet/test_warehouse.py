@@ -332,3 +332,28 @@ def test_two_processes_cannot_run_one_warehouse_folder(tmp_path):
         held.kill()
         held.wait(10)
     _lock(out).close()      # free again
+
+
+def test_the_timeline_of_a_large_fleet_shows_its_first_robots_and_says_so(tmp_path):
+    """A 1 000-robot fleet's log (tens of thousands of knots) draws its first 40 robots and 10 operators;
+    before, every span was its own bar and a 7 000-order log kept the report from finishing in minutes."""
+    from rtcjax.fleet.report import MAX_OPERATOR_ROWS, MAX_ROBOT_ROWS, timeline
+
+    rng = np.random.default_rng(0)
+    events = []
+    for r in range(1000):
+        t = 0.0
+        for o in range(3):
+            n = int(rng.integers(5, 15))
+            for k in range(n):
+                events.append({"type": "knot", "robot": r, "t_s": t + 0.5 * k})
+            events.append({"type": "outcome", "robot": r, "order": 3 * r + o, "start_s": t, "end_s": t + 0.5 * n + 1,
+                           "success": bool(o)})
+            t += 0.5 * n + 1
+    for h in range(30):
+        events.append({"type": "operator", "operator": h, "robot": h, "start_s": 1.0 * h, "end_s": 1.0 * h + 2})
+    robots, ops = timeline(events, tmp_path / "t.png", 30)
+    assert robots == list(range(MAX_ROBOT_ROWS)) and ops == MAX_OPERATOR_ROWS
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    small = [e for e in events if e.get("robot", 99) < 3 and (e["type"] != "operator" or e["operator"] < 2)]
+    assert timeline(small, tmp_path / "s.png", 2) == ([0, 1, 2], 2)   # a small fleet: every row
