@@ -61,12 +61,12 @@ warehouse)
     be=$([ $b = warp ] && echo mjx-warp || echo native); cap=$([ $b = warp ] && echo "${WH_S:-330}" || echo "${NAT_WH_S:-150}")
     run=/root/runs/wh_$b; res=$([ -f "$run/config.json" ] && echo --resume || true)   # a later call resumes it
     mkdir -p /root/runs
-    stage "warehouse-$b" $((cap + 90)) python3 -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
+    stage "warehouse-$b" $((cap + 60)) python3 -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
       --planner or-hitl-adaptive --operator simulated --operators $(( R / 10 > 0 ? R / 10 : 1 )) --backend "$be" \
       --part-s "$cap" --out "$run" $res > "$OUT/wh_$b.log" 2>&1
     quiet "$OUT/wh_$b.log" 6
     mkdir -p "$OUT/wh_$b" && cp "$run"/summary.json "$run"/report.md "$run"/*.png "$OUT/wh_$b/" 2>/dev/null
-    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','complete')})" "$run/summary.json" || true
+    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','complete')})" "$run/summary.json" || true
   done;;
 parity)
   P=$OUT/parity; mkdir -p "$P"

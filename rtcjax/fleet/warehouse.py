@@ -382,6 +382,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()
     work = {"rollouts": 0, "steps": 0}
+    done_at: list[float] = []   # wall s (from t_wall) of the first and the latest order finished in this part
     failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
         R = min(cfg.robots, len(pending))
@@ -427,6 +428,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             elog.write("outcome", robot=int(r), order=int(run.orders[r]), start_s=start, end_s=start + res.total_time_s, **d)
             counts["orders"] += 1
             counts["successes"] += bool(res.success)
+            now = time.perf_counter() - t_wall
+            done_at[:] = [now, now] if not done_at else [done_at[0], now]
 
         def on_effect(run_, e):
             r = getattr(e, "robot", None)
@@ -493,6 +496,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     summary = summarise(cfg, events, wall, resumed=resume)
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"], devices_last_part=devices,
                    orders_last_part=summary["orders"] - len(finished),
+                   # warm-up (compiles, Warp's kernel build) and the rate after it, for throughput comparisons
+                   first_order_wall_s_last_part=done_at[0] if done_at else None,
+                   orders_per_wall_s_after_first_last_part=((summary["orders"] - len(finished) - 1) / (done_at[1] - done_at[0])
+                                                            if done_at and done_at[1] > done_at[0] else None),
                    complete=failed is None and summary["orders"] == cfg.orders)
     if failed is not None:
         first = (str(failed).strip().splitlines() or [""])[0]

@@ -120,6 +120,10 @@ def test_summary_report_and_event_log(run):
         assert k in d
     assert d["orders"] == CFG.orders and d["operator_kind"] == "simulated"
     assert d["rohe"] == pytest.approx(rohe(d["successes"], d["human_time_s"]))
+    # the part's warm-up and its rate after the first order: inside the part's wall time
+    assert 0 < d["first_order_wall_s_last_part"] < d["wall_s_last_part"]
+    rate = d["orders_per_wall_s_after_first_last_part"]
+    assert rate is None or rate >= (d["orders_last_part"] - 1) / d["wall_s_last_part"]
     report = (out / "report.md").read_text()
     assert "simulated" in report
     assert all(f"*{f}*" in report for f in FAILURES[1:]), "the report explains every failure kind"
