@@ -66,7 +66,7 @@ warehouse)
       --part-s "$cap" --out "$run" $res > "$OUT/wh_$b.log" 2>&1
     quiet "$OUT/wh_$b.log" 6
     mkdir -p "$OUT/wh_$b" && cp "$run"/summary.json "$run"/report.md "$run"/*.png "$OUT/wh_$b/" 2>/dev/null
-    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','complete')})" "$run/summary.json" || true
+    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','complete')})" "$run/summary.json" || true
   done;;
 parity)
   P=$OUT/parity; mkdir -p "$P"

@@ -124,6 +124,8 @@ def test_summary_report_and_event_log(run):
     assert 0 < d["first_order_wall_s_last_part"] < d["wall_s_last_part"]
     rate = d["orders_per_wall_s_after_first_last_part"]
     assert rate is None or rate >= (d["orders_last_part"] - 1) / d["wall_s_last_part"]
+    assert 0 < d["call_s_last_part"] < d["wall_s_last_part"] and d["calls_last_part"] >= d["fleet_steps_last_part"]
+    assert d["worlds_run_last_part"] >= d["rollouts_last_part"]   # padding to a bucket counts as stepped
     report = (out / "report.md").read_text()
     assert "simulated" in report
     assert all(f"*{f}*" in report for f in FAILURES[1:]), "the report explains every failure kind"
