@@ -23,7 +23,7 @@ if [ -z "${SKIP_INSTALL:-}" ]; then
 fi
 PY=${PY:-python3}
 export PYTHONPATH=$SRC:/tmp/site:$PWD PYTHONUNBUFFERED=1
-{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv; nproc; } > "$OUT/gpu.txt"
+{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv; nproc; grep -m1 "model name" /proc/cpuinfo; } > "$OUT/gpu.txt"
 $PY -c "import warp; warp.init(); print('warp', warp.__version__, warp.get_cuda_devices())" >> "$OUT/gpu.txt" 2>&1
 cat "$OUT/gpu.txt"
 quiet() { grep -v "^Module\|^Warp\|^   " "$@"; }
