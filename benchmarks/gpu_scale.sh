@@ -27,7 +27,8 @@
 #                     s; $OUT/train.log (its progress bars give the generation rate even when the cap stops it) and,
 #                     when it finished, $OUT/train/report.json and its plots
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
-# stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s).
+# stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s). SAVE_CACHE=1 brings
+# the compiled kernels back (cache.part*: copy them into .wc/, stash them with one more call; gpu_env.sh restores them).
 set -u
 # a later call on the warm machine finds the packages installed already (/tmp/site)
 [ -d /tmp/site/mujoco ] && export SKIP_INSTALL=1
@@ -88,3 +89,9 @@ train)
   tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
   mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null;;
 esac; done
+# SAVE_CACHE=1: Warp's kernel cache and the JAX cache back as $OUT/cache.part0, 1, … (15 MiB each; at most 8 files
+# come back from a call, so keep the stages' own files few); see benchmarks/gpu_env.sh for the way back in
+if [ -n "${SAVE_CACHE:-}" ]; then
+  tar cf - -C /root/.cache warp rtcjax 2> /dev/null | xz -T0 -6 | split -b 15m -d -a 1 - "$OUT/cache.part"
+  ls -l "$OUT"/cache.part*
+fi

@@ -18,6 +18,9 @@
 #   run(carry=[".whl", ".whl2"], "STAGES=plan bash benchmarks/gpu_scale.sh", timeout_s=600)
 # (gpu_warp.sh runs its stages under one 570 s deadline; caps TP_S, TPG_S, PARITY_S, PROF_S)
 # (/root/wst lies outside the tree: each call replaces the tree, ignored folders too.)
+# The compiled kernels can travel too: a call with SAVE_CACHE=1 returns cache.part0, 1, …; copy them into .wc/
+# (git-ignored) and, on the next fresh machine, stash them beside the parts with run(carry=[".wc"], "cp .wc/* /root/wst/")
+# before the run: gpu_env.sh restores Warp's kernel cache and the JAX cache, and Warp's kernel build is skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 V=${WARP_VERSION:-1.18.0}
