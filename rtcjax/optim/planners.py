@@ -99,8 +99,9 @@ class PlannerConfig:
             raise ValueError(f"sample_help must be a probability in [0, 1], got {self.sample_help}")
         if self.help_at < 1:
             raise ValueError(f"help_at must be an iteration ≥ 1, got {self.help_at}")
-        if self.n_knots < 1:
-            raise ValueError(f"n_knots must be at least 1, got {self.n_knots}")
+        if self.n_knots < 2:   # a push's first knots reach the pre-push pose, the rest push (initial.push)
+            raise ValueError(f"n_knots must be at least 2 (a push needs a knot to its pre-push pose and one to push), "
+                             f"got {self.n_knots}")
 
     @property
     def policy(self) -> Policy:

@@ -124,6 +124,8 @@ def test_bad_planner_config_is_rejected():
         PlannerConfig(planner="rrt")
     with pytest.raises(ValueError, match="time limit"):
         PlannerConfig(time_limit=-1)
+    with pytest.raises(ValueError, match="n_knots must be at least 2"):   # a 1-knot push divided by zero
+        PlannerConfig(n_knots=1)
 
 
 @pytest.mark.slow
