@@ -123,6 +123,7 @@ class HelpDesk:
         self.pending: dict[int, _Pending] = {}
         self.done: list = []
         self._loop = self._thread = None
+        self._closing = threading.Event()   # set by close(): requests still queued on the loop end unanswered
 
     @property
     def source(self) -> str | None:
@@ -139,12 +140,21 @@ class HelpDesk:
 
     def _loop_(self):
         if self._loop is None:
+            self._closing.clear()
             self._loop = asyncio.new_event_loop()
             self._thread = threading.Thread(target=self._loop.run_forever, daemon=True, name="rtc-help")
             self._thread.start()
         return self._loop
 
+    async def _ask(self, req: HelpRequest):
+        """The operator's answer to ``req``, unless the desk closed while it queued behind other answers (a
+        simulated operator answers synchronously, so a queued request cannot be cancelled once it runs)."""
+        if self._closing.is_set():
+            raise asyncio.CancelledError
+        return await self.operator.ask(req)
+
     def close(self) -> None:
+        self._closing.set()
         for p in self.pending.values():
             if p.future is not None:
                 p.future.cancel()
@@ -179,7 +189,7 @@ class HelpDesk:
             return
         req = HelpRequest(self.robot_ids[r], p.snapshot, p.ask.reason, tuple(map(tuple, p.ask.plan.tolist())), p.message,
                           order=self.orders[r], t_s=p.t_s, gain=float(p.ask.gain))
-        p.future = asyncio.run_coroutine_threadsafe(self.operator.ask(req), self._loop_())
+        p.future = asyncio.run_coroutine_threadsafe(self._ask(req), self._loop_())
 
     def _answered(self, p: _Pending, action, response_s: float) -> None:
         r = p.ask.robot

@@ -40,3 +40,25 @@ def test_closing_cancels_the_requests_still_in_flight_before_the_loop_stops():
     desk.close()
     assert all(f.cancelled() for f in futures)
     assert loop.is_closed()
+
+
+def test_closing_skips_the_answers_still_queued_behind_a_busy_operator():
+    """A simulated operator answers synchronously: four requests queue behind each other on the loop. Closing
+    waits for the one being answered, not for the three behind it (a part's end waited ~12 s for them)."""
+    import asyncio
+
+    class Slow:
+        simulated = True
+
+        async def ask(self, request):
+            time.sleep(1.0)
+            return request
+
+    desk = HelpDesk(None, Slow(), "native", 0, [0], [0], time.perf_counter, None)
+    loop = desk._loop_()
+    futures = [asyncio.run_coroutine_threadsafe(desk._ask(i), loop) for i in range(4)]
+    time.sleep(0.3)   # the first is being answered
+    t = time.perf_counter()
+    desk.close()
+    assert time.perf_counter() - t < 2.5
+    assert futures[0].result() == 0 and all(f.cancelled() for f in futures[1:])
