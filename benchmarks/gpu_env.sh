@@ -21,7 +21,7 @@ if [ -z "${SKIP_INSTALL:-}" ]; then
     $(ls .whl2/*.whl 2>/dev/null) || exit 1   # .whl2: trimesh, which MJX imports
   cat "$WST"/part* | xz -d | tar x -C /tmp/site || exit 1
 fi
-# compiled kernels of an earlier machine: Warp's kernel cache and rtcjax's JAX cache, brought back by SAVE_CACHE=1
+# compiled kernels of an earlier machine: Warp's kernel cache (and rtcjax's JAX cache), brought back by SAVE_CACHE
 # (benchmarks/gpu_scale.sh) as cache.part0, 1, … and stashed in $WST by one more call (`cp .wc/* /root/wst/`);
 # a fresh machine then skips Warp's ~100-150 s kernel build (same warp-lang, same GPU architecture)
 if ls "$WST"/cache.part* > /dev/null 2>&1 && [ ! -d /root/.cache/warp ]; then

@@ -17,7 +17,7 @@
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s (WH_BACKENDS="warp native" by default); run folders /root/runs/wh_{warp,native} (a later call on the
-#                     warm machine resumes them), their summaries, reports and logs copied to $OUT/wh_*
+#                     warm machine resumes them); each backend's summary, report, pictures and log in $OUT/wh_<b>.tar
 #   STAGES=parity     issue 10 §3: the same scenes (PAR_SETS, default ch4:10 ch4:20 ch5:10 ch5:20; PAR_SEEDS seeds
 #                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
 #                     bounded by --max-iterations PAR_ITERS (default 150) instead of wall time, so that the two
@@ -64,9 +64,10 @@ warehouse)
     mkdir -p /root/runs
     stage "warehouse-$b" $((cap + 60)) python3 -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
       --planner or-hitl-adaptive --operator simulated --operators $(( R / 10 > 0 ? R / 10 : 1 )) --backend "$be" \
-      --part-s "$cap" --out "$run" $res > "$OUT/wh_$b.log" 2>&1
-    quiet "$OUT/wh_$b.log" 6
-    mkdir -p "$OUT/wh_$b" && cp "$run"/summary.json "$run"/report.md "$run"/*.png "$OUT/wh_$b/" 2>/dev/null
+      --part-s "$cap" --out "$run" $res > "$run.log" 2>&1
+    quiet "$run.log" 6
+    # one file a backend (a call returns at most 8): the summary, the report, its pictures and the log
+    cp "$run.log" "$run/log.txt"; tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md *.png 2>/dev/null)
     python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','complete')})" "$run/summary.json" || true
   done;;
 parity)
@@ -89,9 +90,10 @@ train)
   tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
   mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null;;
 esac; done
-# SAVE_CACHE=1: Warp's kernel cache and the JAX cache back as $OUT/cache.part0, 1, … (15 MiB each; at most 8 files
-# come back from a call, so keep the stages' own files few); see benchmarks/gpu_env.sh for the way back in
+# SAVE_CACHE=1: Warp's kernel cache back as $OUT/cache.part0, 1, … (15 MiB each); SAVE_CACHE=all: the JAX cache
+# with it. At most 8 files come back from a call, so the stages keep their own files few (the warehouse: one tar a
+# backend); see benchmarks/gpu_env.sh for the way back in
 if [ -n "${SAVE_CACHE:-}" ]; then
-  tar cf - -C /root/.cache warp rtcjax 2> /dev/null | xz -T0 -6 | split -b 15m -d -a 1 - "$OUT/cache.part"
+  tar cf - -C /root/.cache warp $([ "$SAVE_CACHE" = all ] && echo rtcjax) 2> /dev/null | xz -T0 -6 | split -b 15m -d -a 1 - "$OUT/cache.part"
   ls -l "$OUT"/cache.part*
 fi
