@@ -100,7 +100,10 @@ def warehouse_cmd(
     typer.echo(f"{s['successes']}/{s['orders']} orders fulfilled; optimisation {s['optimisation_time_s']['mean']:.2f} s, "
                f"human {s['human_time_per_order_s']['mean']:.2f} s ({s['operator_kind']} operator), total "
                f"{s['mean_total_time_s']:.2f} s per order; {s['orders_per_sim_hour']:.0f} orders per simulated hour; "
-               f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s")
+               f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s"
+               + (f" ({s['orders_per_wall_s_after_first_last_part']:.2f} orders per wall s after "
+                  f"{s['first_order_wall_s_last_part']:.1f} s to the first)"
+                  if s.get("orders_per_wall_s_after_first_last_part") else ""))
     typer.echo(f"wrote {out}/summary.json, report.md, timeline.png, successes.png, times.png")
     if stopped is not None:
         typer.echo(f"rtc: error: the run stopped after {s['orders']}/{cfg.orders} orders: {stopped}; the finished "
