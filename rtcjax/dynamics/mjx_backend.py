@@ -440,6 +440,9 @@ class MjxRollout:
         if self.impl != "warp" or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
             return False
         self.warp_contacts *= 2
+        # each growth recompiles the calls and makes every later step costlier: say so, once per growth
+        print(f"rtcjax: a Warp call overflowed its contact pool; {self.warp_contacts} contacts per world from now on",
+              file=sys.stderr)
         return True
 
     def __call__(self, x0, controls) -> Rollout:
@@ -457,9 +460,8 @@ class MjxRollout:
 
         while True:
             q, v, f, st, ovf = rerun_warp_transient(run, self.impl == "warp", self.fall_back_graph)
-            if not ovf.any() or self.warp_contacts * 2 > WARP_CONTACTS_MAX:
+            if not ovf.any() or not self.grow_pool():
                 break
-            self.warp_contacts *= 2
         q, v = np.asarray(q, np.float64), np.asarray(v, np.float64)
         robot, objects = q[..., idx.robot_qpos], q[..., idx.obj_qpos]
         return Rollout(

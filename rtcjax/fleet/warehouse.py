@@ -381,7 +381,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     finished = {ev["order"]: ev for ev in events if ev["type"] == "outcome"}
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()
-    work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0}
+    work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0, "warp": None}
     done_at: list[float] = []   # wall s (from t_wall) of the first and the latest order finished in this part
     failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
@@ -489,7 +489,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         finally:
             elog.close()
             c = run.fleet.core
-            work.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run)
+            work.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
+                        warp=c.warp)
         if progress is not None:
             progress(dict(counts))
     wall = time.perf_counter() - t_wall
@@ -498,6 +499,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"], devices_last_part=devices,
                    # wall s inside the batched rollout calls (the rest: the host's execution, refills, bookkeeping)
                    call_s_last_part=work["call_s"], calls_last_part=work["calls"], worlds_run_last_part=work["worlds_run"],
+                   warp_last_part=work["warp"],   # mjx-warp: its contact pool and graph mode at the part's end
                    orders_last_part=summary["orders"] - len(finished),
                    # warm-up (compiles, Warp's kernel build) and the rate after it, for throughput comparisons
                    first_order_wall_s_last_part=done_at[0] if done_at else None,

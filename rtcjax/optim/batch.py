@@ -257,6 +257,14 @@ class Core:
         to the first read, native: the engine)."""
         self.rollouts, self.calls, self.worlds_run, self.call_s = 0, 0, 0, 0.0
 
+    @property
+    def warp(self) -> dict | None:
+        """On ``mjx-warp``: its contact pool now (contacts per world; it grows after an overflow) and its graph mode
+        (None: MJX's default; a capture error moves it on); None on the other backends."""
+        if self.backend != "mjx-warp":
+            return None
+        return {"contacts": int(self._mjx.warp_contacts), "graph": self._mjx.warp_graph}
+
     def _count(self, real: int, stepped: int) -> None:
         """One batched call of ``real`` trajectories, stepped as ``stepped`` worlds."""
         self.rollouts, self.calls, self.worlds_run = self.rollouts + real, self.calls + 1, self.worlds_run + stepped

@@ -122,16 +122,19 @@ def test_padded_slot_stays_parked(probe, probe_model):
     assert r.contact_force[1][ok][..., parked[0]].max() == 0.0
 
 
-def test_warp_contact_pool_overflow_grows_the_pool_and_loses_nothing(probe_model, probe_inputs_fx, mjx_warp_probe):
+def test_warp_contact_pool_overflow_grows_the_pool_and_loses_nothing(probe_model, probe_inputs_fx, mjx_warp_probe,
+                                                                      capsys):
     """A pool of one contact per world overflows on the probe's pushes; the call
-    must notice (Warp drops contacts silently otherwise), rerun with larger pools
-    and return what the default pool returns."""
+    must notice (Warp drops contacts silently otherwise), rerun with larger pools,
+    say so on stderr, and return what the default pool returns."""
     from rtcjax.dynamics.mjx_backend import MjxRollout
 
     x0, u = probe_inputs_fx
     small = MjxRollout(probe_model, impl="warp", warp_contacts=1)
+    capsys.readouterr()
     r = small(x0, u)
     assert small.warp_contacts > 1
+    assert f"{small.warp_contacts} contacts per world from now on" in capsys.readouterr().err
     np.testing.assert_array_equal(r.unstable, mjx_warp_probe.unstable)
     ok = ~r.unstable
     np.testing.assert_allclose(r.objects[ok], mjx_warp_probe.objects[ok], atol=1e-4)

@@ -87,3 +87,17 @@ def test_rtc_warp_graph_sets_the_process_default():
         e = {k: v for k, v in os.environ.items() if k != "RTC_WARP_GRAPH"} | ({} if env is None else {"RTC_WARP_GRAPH": env})
         out = subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, check=True).stdout
         assert out.strip() == want
+
+
+def test_the_core_reports_its_warp_pool_and_graph_mode(probe_model):
+    """What a warehouse summary records of Warp (`Core.warp`): the pool and graph mode in use; None off Warp."""
+    require_warp()
+    from rtcjax.dynamics.mjx_backend import WARP_CONTACTS
+    from rtcjax.optim.batch import Core
+    from rtcjax.optim.costs import CostConfig
+    from rtcjax.optim.trajopt import OptConfig
+
+    core = Core(probe_model, "mjx-warp", CostConfig(), OptConfig())
+    assert core.warp == {"contacts": core._mjx.warp_contacts, "graph": core._mjx.warp_graph}
+    assert core.warp["contacts"] >= WARP_CONTACTS
+    assert Core(probe_model, "native", CostConfig(), OptConfig()).warp is None

@@ -126,6 +126,7 @@ def test_summary_report_and_event_log(run):
     assert rate is None or rate >= (d["orders_last_part"] - 1) / d["wall_s_last_part"]
     assert 0 < d["call_s_last_part"] < d["wall_s_last_part"] and d["calls_last_part"] >= d["fleet_steps_last_part"]
     assert d["worlds_run_last_part"] >= d["rollouts_last_part"]   # padding to a bucket counts as stepped
+    assert d["warp_last_part"] is None   # native: no Warp pool
     report = (out / "report.md").read_text()
     assert "simulated" in report
     assert all(f"*{f}*" in report for f in FAILURES[1:]), "the report explains every failure kind"
