@@ -67,7 +67,7 @@ warehouse)
       --part-s "$cap" --out "$run" $res > "$run.log" 2>&1
     quiet "$run.log" 6
     # one file a backend (a call returns at most 8): the summary, the report, its pictures and the log
-    cp "$run.log" "$run/log.txt"; tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md *.png 2>/dev/null)
+    mkdir -p "$run"; cp "$run.log" "$run/log.txt"; tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md *.png 2>/dev/null)
     python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','warp_last_part','complete')})" "$run/summary.json" || true
   done;;
 parity)
