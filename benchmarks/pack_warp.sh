@@ -20,7 +20,8 @@
 # (/root/wst lies outside the tree: each call replaces the tree, ignored folders too.)
 # The compiled kernels can travel too: a call with SAVE_CACHE=1 returns cache.part0, 1, …; copy them into .wc/
 # (git-ignored) and, on the next fresh machine, stash them beside the parts with run(carry=[".wc"], "cp .wc/* /root/wst/")
-# before the run: gpu_env.sh restores Warp's kernel cache and the JAX cache, and Warp's kernel build is skipped.
+# before the run: gpu_env.sh restores Warp's kernel cache (SAVE_CACHE=all: the JAX cache too), and Warp's kernel
+# build is skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 V=${WARP_VERSION:-1.18.0}

@@ -91,10 +91,9 @@ def timeline(events: list[dict], path: Path, operators: int, who: str = "simulat
     ax.set_ylim(rows - 0.5, -0.5)
     ax.autoscale(axis="x")
     ax.set_xlabel("simulated time (s)")
-    shown = ("" if (len(robots), shown_ops) == (n_robots, operators) else
-             f"\nshowing robots {robots[0]}–{robots[-1]} of {n_robots}" if robots else "")
-    if shown_ops < operators:
-        shown += f"{', ' if shown else chr(10) + 'showing '}operators 0–{shown_ops - 1} of {operators}"
+    cut = ([f"robots {robots[0]}–{robots[-1]} of {n_robots}"] if len(robots) < n_robots else []) + (
+        [f"operators 0–{shown_ops - 1} of {operators}"] if shown_ops < operators else [])
+    shown = "\nshowing " + ", ".join(cut) if cut else ""
     ax.set_title(f"Warehouse timeline (operator {who}); order ends: black = fulfilled, red = failed{shown}")
     from matplotlib.patches import Patch
 

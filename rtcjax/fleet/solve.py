@@ -578,6 +578,13 @@ class FleetRun:
         self.fs, eff = S.initial_checks(self.fleet, self.fs)
         self._handle(eff)
 
+    def work(self) -> dict:
+        """What the fleet did so far: ``rollouts``, fleet ``steps``, batched ``calls``, ``worlds_run`` in them and
+        ``call_s`` (wall s inside them; `Core.reset_counts`), and ``warp`` (`Core.warp`)."""
+        c = self.fleet.core
+        return dict(rollouts=c.rollouts, steps=self.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
+                    warp=c.warp)
+
     def run(self, refill=None, stop: Callable[[], bool] | None = None) -> list:
         """Run until every robot is done (and ``refill`` gives no more orders), or until ``stop()`` says so
         (checked after each fleet step; robots then stop mid-order); returns the last results."""
@@ -641,7 +648,7 @@ def solve_fleet(
     result)`` hears each robot's result as it ends; ``stats`` (a dict) receives
     ``rollouts`` (trajectories simulated, warm-up excluded), ``steps``, ``call_s`` (wall seconds inside the batched
     rollout calls; the rest is the host's: worlds, bookkeeping, transfers), ``calls`` and ``worlds_run`` (worlds the calls
-    stepped, padding to the call's bucket included) and ``setup_s`` (wall seconds building the fleet before its
+    stepped, padding to the call's bucket included), ``warp`` (`Core.warp`) and ``setup_s`` (wall seconds building the fleet before its
     first step: models, their placement on the device, the worlds); ``on_progress`` hears every
     planner iteration (see `FleetRun`); ``devices`` ("all" or N, JAX backends): local devices the fleet's robot
     axis is split over (`rtcjax.dynamics.sharding`).
@@ -654,9 +661,7 @@ def solve_fleet(
         return run.run()
     finally:
         if stats is not None:
-            c = run.fleet.core
-            stats.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
-                         setup_s=setup_s)
+            stats.update(run.work(), setup_s=setup_s)
 
 
 def _result(fleet: S.Fleet, fs: S.FleetState, r: int, frames, backend: str, seed: int, world_noise: float,

@@ -488,9 +488,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             failed = e
         finally:
             elog.close()
-            c = run.fleet.core
-            work.update(rollouts=c.rollouts, steps=run.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
-                        warp=c.warp)
+            work.update(run.work())
         if progress is not None:
             progress(dict(counts))
     wall = time.perf_counter() - t_wall
