@@ -17,7 +17,9 @@
 #   STAGES=warehouse  rtc warehouse, 1000 robots (env WH_R) × 10 000 ch4 orders (WH_N), one simulated operator per
 #                     10 robots, on mjx-warp for at most WH_S s of wall (--part-s; a resumable part), then the same
 #                     warehouse on native for NAT_WH_S s (WH_BACKENDS="warp native" by default); run folders /root/runs/wh_{warp,native} (a later call on the
-#                     warm machine resumes them); each backend's summary, report, pictures and log in $OUT/wh_<b>.tar
+#                     warm machine resumes them); each backend's summary, report, pictures and log in $OUT/wh_<b>.tar;
+#                     WH_PROFILE="warp" (or "native", "all") runs that backend under cProfile (the main thread:
+#                     the host's share of a fleet step) and adds profile.txt (by own time, then cumulative)
 #   STAGES=parity     issue 10 §3: the same scenes (PAR_SETS, default ch4:10 ch4:20 ch5:10 ch5:20; PAR_SEEDS seeds
 #                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
 #                     bounded by --max-iterations PAR_ITERS (default 150) instead of wall time, so that the two
@@ -62,13 +64,16 @@ warehouse)
     be=$([ $b = warp ] && echo mjx-warp || echo native); cap=$([ $b = warp ] && echo "${WH_S:-330}" || echo "${NAT_WH_S:-150}")
     run=/root/runs/wh_$b; res=$([ -f "$run/config.json" ] && echo --resume || true)   # a later call resumes it
     mkdir -p /root/runs
-    stage "warehouse-$b" $((cap + 60)) python3 -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
+    prof=(); case " ${WH_PROFILE:-} " in *" $b "*|*" all "*) prof=(-m cProfile -o "$run.pstats");; esac   # cProfile's main thread
+    stage "warehouse-$b" $((cap + 60)) python3 "${prof[@]}" -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
       --planner or-hitl-adaptive --operator simulated --operators $(( R / 10 > 0 ? R / 10 : 1 )) --backend "$be" \
       --part-s "$cap" --out "$run" $res > "$run.log" 2>&1
     quiet "$run.log" 6
     # one file a backend (a call returns at most 8): the summary, the report, its pictures and the log
-    mkdir -p "$run"; cp "$run.log" "$run/log.txt"; tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md *.png 2>/dev/null)
-    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','warp_last_part','complete')})" "$run/summary.json" || true
+    mkdir -p "$run"; cp "$run.log" "$run/log.txt"
+    [ -f "$run.pstats" ] && python3 -c "import pstats,sys; s=pstats.Stats(sys.argv[1], stream=sys.stdout); s.sort_stats('tottime').print_stats(45); s.sort_stats('cumulative').print_stats(60)" "$run.pstats" > "$run/profile.txt" 2>&1
+    tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md profile.txt *.png 2>/dev/null)
+    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','warp_last_part','wall_s_by_part_last_part','complete')})" "$run/summary.json" || true
   done;;
 parity)
   P=$OUT/parity; mkdir -p "$P"

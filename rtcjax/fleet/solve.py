@@ -320,6 +320,13 @@ def highest_gain(requests: list[tuple]) -> list[int]:
     return [q[0] for q in sorted(requests, key=lambda q: (-q[2], q[1], q[0]))]
 
 
+# the driver's parts whose wall seconds `FleetRun.work` reports: "setup" (once), then per fleet step "refill" (new
+# orders: scenes, models, worlds; "models" counts its batch model's update again on its own), "step" (`rtcjax.optim.step.step`, its batched call included), "handle" (the effects:
+# the worlds' execution, which "execute" counts again on its own, the observations, the event log's writes),
+# "operators" (bidding windows, queues, answers) and "after" (the console's rows, the event log's fsync)
+WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "operators", "after")
+
+
 class FleetRun:
     """The driver loop over `rtcjax.optim.step` (see `solve_fleet`); ``refill`` lets robots take new orders.
 
@@ -364,6 +371,7 @@ class FleetRun:
         self.queue: dict[int, S.Ask] = {}               # plan_while_queued: requests whose robots plan on
         self._served: dict[int, tuple[int, float]] = {}  # ... taken by operator h at simulated time t: (h, t)
         self._asks: dict[int, S.Ask] = {}
+        t_setup = time.perf_counter()
         self.fleet = S.Fleet.make(self.bm, cfg, self.backend, gain, devices)
         self.worlds = [self._world(r) for r in range(R)]
         self._world_batch = WorldBatch()
@@ -371,6 +379,9 @@ class FleetRun:
         S.warm_up(self.fleet, self.fs)   # compile before the clock runs
         self.fleet.core.reset_counts()
         self.steps = 0
+        # wall s of the driver's parts (`work`): its set-up (the core, the worlds, the warm-up) and, per fleet step, ...
+        self.wall_s = dict.fromkeys(WALL_PARTS, 0.0)
+        self.wall_s["setup"] = time.perf_counter() - t_setup
         self.desk = HelpDesk(self.fleet, operator, self.backend, seed, self.orders, self.robot_ids, clock, log)
         self.frames = [self._frames0(r) for r in range(R)]
         self.results: list[SolveResult | None] = [None] * R
@@ -414,10 +425,16 @@ class FleetRun:
         call (the same reports either way, bit for bit: each world has its own noise generator, and the batch steps
         its state as `World.step` does; below ~8 worlds the batch's per-step dispatch costs more than it saves)."""
         todo = [e for e in effects if isinstance(e, S.Execute)]
+        if not todo:
+            return {}
+        t = time.perf_counter()
         if len(todo) < 8:
-            return {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
-        reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
-        return {e.robot: rep for e, rep in zip(todo, reps)}
+            out = {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
+        else:
+            reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
+            out = {e.robot: rep for e, rep in zip(todo, reps)}
+        self.wall_s["execute"] += time.perf_counter() - t
+        return out
 
     def _handle(self, effects) -> dict:
         reports, fs, bm = {}, self.fs, self.bm
@@ -559,8 +576,10 @@ class FleetRun:
             return
         for r in new:
             self.base_s[r] += self.fs.robots.elapsed()[r]
+        t = time.perf_counter()
         self.bm = self.bm.with_scenes({r: sc for r, (sc, _) in new.items()})
         self.fleet = self.fleet.with_model(self.bm)
+        self.wall_s["models"] += time.perf_counter() - t
         mask = np.zeros(self.bm.R, bool)
         for r, (_, oid) in new.items():
             self.orders[r] = oid
@@ -580,35 +599,52 @@ class FleetRun:
 
     def work(self) -> dict:
         """What the fleet did so far: ``rollouts``, fleet ``steps``, batched ``calls``, ``worlds_run`` in them and
-        ``call_s`` (wall s inside them; `Core.reset_counts`), and ``warp`` (`Core.warp`)."""
+        ``call_s`` (wall s inside them; `Core.reset_counts`), ``warp`` (`Core.warp`) and ``wall_s``: wall seconds
+        by `WALL_PARTS`, with "calls" (= ``call_s``) and "step_host" ("step" less the calls)."""
         c = self.fleet.core
+        wall = dict(self.wall_s)
+        wall["calls"] = c.call_s
+        wall["step_host"] = wall["step"] - c.call_s   # the step's own host work: the planner's bookkeeping, transfers
         return dict(rollouts=c.rollouts, steps=self.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
-                    warp=c.warp)
+                    warp=c.warp, wall_s={k: round(v, 3) for k, v in wall.items()})
 
     def run(self, refill=None, stop: Callable[[], bool] | None = None) -> list:
         """Run until every robot is done (and ``refill`` gives no more orders), or until ``stop()`` says so
         (checked after each fleet step; robots then stop mid-order); returns the last results."""
+        w, now = self.wall_s, time.perf_counter
+
+        def timed(part, t):   # book the wall since t to part; returns now
+            t1 = now()
+            w[part] += t1 - t
+            return t1
+
         try:
             self.fs, eff = S.initial_checks(self.fleet, self.fs)
             self._handle(eff)
             self._notify()
             while True:
+                t = now()
                 if refill is not None:
                     self._refill(refill)
+                t = timed("refill", t)
                 if not S.active(self.fs).any():
                     break
                 self.fs, eff = S.step(self.fleet, self.fs, self.clock)
                 self.steps += 1
+                t = timed("step", t)
                 reports = self._handle(eff)
                 self.fs, eff = S.observe(self.fleet, self.fs, reports)
                 self._handle(eff)
+                t = timed("handle", t)
                 self._close_windows()
                 self._serve_queue()
                 busy = np.isin(self.fs.robots.phase, (Phase.PLANNING, Phase.EXECUTING, Phase.BACKING_OFF)).any()
                 self._answers(0.0 if busy else 0.05)
+                t = timed("operators", t)
                 self._notify()
                 if self.after_step is not None:
                     self.after_step()
+                timed("after", t)
                 if stop is not None and stop():
                     break
         finally:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rtcjax.dynamics import make_batch_model, rollout
-from rtcjax.fleet.solve import FleetRun, OperatorPool, fcfs
+from rtcjax.fleet.solve import WALL_PARTS, FleetRun, OperatorPool, fcfs
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
 from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import initial
@@ -127,6 +127,12 @@ def test_summary_report_and_event_log(run):
     assert 0 < d["call_s_last_part"] < d["wall_s_last_part"] and d["calls_last_part"] >= d["fleet_steps_last_part"]
     assert d["worlds_run_last_part"] >= d["rollouts_last_part"]   # padding to a bucket counts as stepped
     assert d["warp_last_part"] is None   # native: no Warp pool
+    w = d["wall_s_by_part_last_part"]   # where the part's wall went: the loop's parts within it, the calls within the step
+    assert set(WALL_PARTS) <= set(w) and min(w.values()) >= 0 and w["step"] > 0 and w["execute"] > 0
+    assert w["calls"] == pytest.approx(d["call_s_last_part"], abs=1e-3) and w["calls"] <= w["step"] + 1e-3
+    assert w["execute"] <= w["handle"] + 1e-3 and w["models"] <= w["refill"] + 1e-3
+    loop = sum(w[k] for k in ("refill", "step", "handle", "operators", "after"))
+    assert loop <= d["wall_s_last_part"]
     report = (out / "report.md").read_text()
     assert "simulated" in report
     assert all(f"*{f}*" in report for f in FAILURES[1:]), "the report explains every failure kind"
