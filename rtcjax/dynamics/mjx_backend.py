@@ -205,6 +205,8 @@ class MjxRollout:
         of the shared fields (`replaced`) are read again when next needed."""
         self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in self.bm.models])
         self._key, self._shared_host = self._static_key(), None
+        # models known to match the stack's shared fields (`replaced` skips reading them back): the stacked ones
+        self._fits = {self._model_key(m) for m in self.bm.models}
 
     def _static_key(self) -> tuple:
         """What a compiled rollout depends on: the models' static structure and which fields are per robot."""
@@ -236,6 +238,14 @@ class MjxRollout:
 
         A fleet of 1 000 robots of one layout then costs a few puts (~70–160 ms each for Warp), not 1 000.
         """
+        key = self._model_key(m)
+        if key not in self._puts:
+            self._puts[key] = self._put(m)
+        return self._puts[key]
+
+    @staticmethod
+    def _model_key(m) -> bytes:
+        """A MuJoCo model's digest, its keyframes left out (`_put_cached`)."""
         import copy
         import hashlib
 
@@ -246,10 +256,7 @@ class MjxRollout:
             getattr(bare, name)[...] = 0
         buf = np.empty(mujoco.mj_sizeModel(bare), np.uint8)
         mujoco.mj_saveModel(bare, None, buf)
-        key = hashlib.blake2b(buf.tobytes(), digest_size=16).digest()
-        if key not in self._puts:
-            self._puts[key] = self._put(m)
-        return self._puts[key]
+        return hashlib.blake2b(buf.tobytes(), digest_size=16).digest()
 
     def replaced(self, bm: BatchModel, robots) -> "MjxRollout":
         """This rollout moved onto ``bm`` (same layout, ``robots``' scenes replaced).
@@ -267,6 +274,11 @@ class MjxRollout:
         if not rows:
             self.bm = bm
             return self
+        keys = [self._model_key(bm.models[r]) for r in rows]
+        batched = any(ax == 0 for ax in axes)
+        if not batched and all(k in self._fits for k in keys):   # e.g. a preset's next orders: nothing to read or set
+            self.bm = bm
+            return self
         new = [[np.asarray(v) for v in jax.tree_util.tree_leaves(_harmonize([self._put_cached(bm.models[r])])[0])] for r in rows]
         if self._shared_host is None:   # host copies of the shared fields, read back once
             self._shared_host = [None if ax == 0 else np.asarray(leaf) for leaf, ax in zip(leaves, axes)]
@@ -278,6 +290,10 @@ class MjxRollout:
                 self.bm = bm
                 self._put_all()
                 return self
+        self._fits.update(keys)
+        if not batched:
+            self.bm = bm
+            return self
         idx = np.asarray(rows)
         for i, (leaf, ax) in enumerate(zip(leaves, axes)):
             if ax == 0:

@@ -77,3 +77,48 @@ def test_robots_whose_models_differ_only_in_their_start_share_one_put_and_stack_
     assert any(a == 0 for a in jax.tree_util.tree_leaves(rt.mx_axes))      # the masses differ: a robot axis
     for a, b in zip(got, ref_l):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_replacing_robots_by_models_of_the_stack_reads_nothing_back_and_stacks_as_a_fresh_build():
+    """`MjxRollout.replaced` with models the stack already holds (a preset's next order: the same model but for
+    where things start) keeps the stacked model as it is; a model whose shared fields differ restacks; a robot
+    given another robot's model on a robot axis takes that model's rows. Each time every robot's model in the
+    stack equals, leaf for leaf, its model in a `MjxRollout` built afresh on the new batch model."""
+    import dataclasses
+
+    import jax
+    import numpy as np
+
+    from .conftest import SCENE_A, SCENE_B
+
+    def moved(scene, dx):
+        return dataclasses.replace(scene, objects=tuple(dataclasses.replace(o, x=o.x + dx) if o.name != "goal" else o
+                                                        for o in scene.objects))
+
+    def per_robot(rt, r):   # robot r's model as the stack holds it: its row of a robot axis, else the shared leaf
+        axes = jax.tree_util.tree_leaves(rt.mx_axes, is_leaf=lambda a: a is None)
+        return [np.asarray(leaf)[r] if ax == 0 else np.asarray(leaf) for leaf, ax in zip(jax.tree_util.tree_leaves(rt.mx), axes)]
+
+    def same_as_fresh(rt, bm):
+        fresh = MjxRollout(bm)
+        for r in range(bm.R):
+            for a, b in zip(per_robot(rt, r), per_robot(fresh, r)):
+                np.testing.assert_array_equal(a, b)
+
+    bm = make_batch_model([SCENE_A, SCENE_A])
+    rt = MjxRollout(bm)
+    mx0 = rt.mx
+    assert not any(a == 0 for a in jax.tree_util.tree_leaves(rt.mx_axes))   # one model: no robot axis
+    bm2 = bm.with_scenes({1: moved(SCENE_A, 0.03)})
+    assert rt.replaced(bm2, [1]).mx is mx0 and rt.bm is bm2     # the same model: nothing read back, nothing set
+    same_as_fresh(rt, bm2)
+    heavier = dataclasses.replace(SCENE_A, objects=tuple(dataclasses.replace(o, mass=o.mass * 2.0) for o in SCENE_A.objects))
+    bm3 = bm2.with_scenes({1: heavier})
+    rt.replaced(bm3, [1])
+    assert rt.mx is not mx0 and any(a == 0 for a in jax.tree_util.tree_leaves(rt.mx_axes))   # the masses: a robot axis
+    same_as_fresh(rt, bm3)
+    bm4 = make_batch_model([SCENE_A, SCENE_B])
+    rt4 = MjxRollout(bm4)
+    bm5 = bm4.with_scenes({0: moved(SCENE_B, -0.02)})   # robot 0 takes a model the stack holds (robot 1's)
+    rt4.replaced(bm5, [0])
+    same_as_fresh(rt4, bm5)
