@@ -231,14 +231,17 @@ class Fleet:
         return self.bm.knot_dt
 
 
-def init(fleet: Fleet, x0, order_ids, seed: int) -> FleetState:
+def init(fleet: Fleet, x0, order_ids, seed: int, rows=None) -> FleetState:
     """Every robot planning its straight reach from its observed state ``x0`` (R, nx).
 
-    ``order_ids`` (R,) int: each robot's order id; with ``seed`` they give its key.
+    ``order_ids`` (R,) int: each robot's order id; with ``seed`` they give its key. ``rows`` (R,) bool: only these
+    robots' reaches are built, the others' trajectories are zeros (`reset_robots` keeps their own).
     """
     bm, n, R = fleet.bm, fleet.n, fleet.bm.R
     x0 = np.asarray(x0, np.float64)
-    traj = np.stack([initial.reach(bm.robot_pose(x0[r]), bm.object_poses(x0[r])[bm.goal_slot[r], :2], n, fleet.dt) for r in range(R)])
+    traj = np.zeros((R, n, 4))
+    for r in range(R) if rows is None else np.nonzero(rows)[0]:
+        traj[r] = initial.reach(bm.robot_pose(x0[r]), bm.object_poses(x0[r])[bm.goal_slot[r], :2], n, fleet.dt)
     zi, zf = np.zeros(R, np.int64), np.zeros(R)
     robots = Robots(
         phase=np.full(R, int(Phase.PLANNING), np.int8), fresh=np.ones(R, bool), restart=np.zeros(R, bool), x=x0.copy(), traj=traj,
@@ -625,7 +628,7 @@ def reset_robots(fleet: Fleet, fs: FleetState, x0, order_ids, seed: int, robots)
     """
     robots = np.asarray(robots, bool)
     x = np.where(robots[:, None], np.asarray(x0, np.float64), fs.robots.x)
-    new = init(fleet, x, order_ids, seed)
+    new = init(fleet, x, order_ids, seed, robots)
     m = jnp.asarray(robots)
 
     def rows(a, b):
