@@ -91,26 +91,28 @@ class BatchModel:
             )
         return self._cache[key]
 
-    def with_scenes(self, new: dict) -> "BatchModel":
+    def with_scenes(self, new: dict, models: dict | None = None) -> "BatchModel":
         """This model with robot r's scene replaced by ``new[r]`` (same layout; e.g. a robot's next order).
 
-        Only the replaced robots' models are compiled; compiled rollouts in the
-        cache are updated in place (`replaced`), so nothing is traced again
-        while the model's static structure stays the same.
+        Only the replaced robots' models are compiled (``models[r]``, when given, is robot r's built already:
+        `build_model` (new[r], this layout, timestep and shapes), e.g. ahead on another thread); compiled
+        rollouts in the cache are updated in place (`replaced`), so nothing is traced again while the model's
+        static structure stays the same.
         """
-        scenes, models, slots = list(self.scenes), list(self.models), list(self.slots)
+        scenes, models_, slots = list(self.scenes), list(self.models), list(self.slots)
         mask, goal = self.mask.copy(), self.goal_slot.copy()
         ref = self.model
+        given = models or {}
         for r, scene in new.items():
-            m = build_model(scene, self.layout, self.timestep, shapes=self.shapes)
+            m = given[r] if r in given else build_model(scene, self.layout, self.timestep, shapes=self.shapes)
             if (m.nq, m.nv, m.nu, m.ngeom, m.nsensordata) != (ref.nq, ref.nv, ref.nu, ref.ngeom, ref.nsensordata):
                 raise ValueError(f"the new scene of robot {r} does not compile to the shared model shape")
             sl = self.layout.assign(scene)
-            scenes[r], models[r], slots[r] = scene, m, sl
+            scenes[r], models_[r], slots[r] = scene, m, sl
             mask[r] = False
             mask[r, sl] = True
             goal[r] = sl[scene.goal_index]
-        bm = BatchModel(scenes=tuple(scenes), layout=self.layout, models=tuple(models), idx=self.idx, slots=tuple(slots),
+        bm = BatchModel(scenes=tuple(scenes), layout=self.layout, models=tuple(models_), idx=self.idx, slots=tuple(slots),
                         mask=mask, goal_slot=goal, knot_dt=self.knot_dt, steps_per_knot=self.steps_per_knot, shapes=self.shapes)
         for key, backend in self._cache.items():
             if hasattr(backend, "replaced"):

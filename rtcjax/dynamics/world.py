@@ -91,7 +91,7 @@ class World:
         self.slots = bm.slots[robot]
         if real == "planar" and mm == Mismatch():   # the planner's own model (read only here; the data is ours)
             self.model = bm.models[robot]
-            self._pidx = indices(self.model, bm.N)
+            self._pidx = bm.idx   # one layout's indices, which the batch reads every robot's model by
         elif real == "planar":
             self.model = build_model(scene, bm.layout, bm.timestep, shapes=bm.shapes)
             self._pidx = indices(self.model, bm.N)

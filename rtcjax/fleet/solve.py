@@ -331,7 +331,8 @@ class FleetRun:
     """The driver loop over `rtcjax.optim.step` (see `solve_fleet`); ``refill`` lets robots take new orders.
 
     ``refill(robots) -> {robot: (scene, order_id)}`` is called with the robots that just
-    finished; each robot named gets the new scene (same layout) and starts afresh.
+    finished; each robot named gets the new scene (same layout) and starts afresh. A value
+    ``(scene, order_id, model)`` brings the scene's model built already (`BatchModel.with_scenes`).
     ``on_effect(run, effect)`` hears every effect (event logs); ``pool`` books simulated
     operators' time (their answers then also cost the robot the time it queued);
     ``base_s[r]``: where robot r's current order starts on its simulated timeline;
@@ -577,11 +578,11 @@ class FleetRun:
         for r in new:
             self.base_s[r] += self.fs.robots.elapsed()[r]
         t = time.perf_counter()
-        self.bm = self.bm.with_scenes({r: sc for r, (sc, _) in new.items()})
+        self.bm = self.bm.with_scenes({r: v[0] for r, v in new.items()}, {r: v[2] for r, v in new.items() if len(v) > 2})
         self.fleet = self.fleet.with_model(self.bm)
         self.wall_s["models"] += time.perf_counter() - t
         mask = np.zeros(self.bm.R, bool)
-        for r, (_, oid) in new.items():
+        for r, (_, oid, *_) in new.items():
             self.orders[r] = oid
             self.desk.set_order(r, oid)
             self.worlds[r] = self._world(r)

@@ -62,7 +62,9 @@ from ..optim import step as S
 from ..optim.phases import FAILURES
 from ..optim.planners import PLANNERS, load
 from ..optim.requests import request_endings
+from ..scene.build import build_model
 from ..scene.random import PRESETS, random_scene
+from .prefetch import Ahead
 from .solve import FleetRun, OperatorPool, fcfs, highest_gain
 
 SCHEMA = 1
@@ -455,7 +457,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             for r in done:
                 if queue:
                     i = queue.pop(0)
-                    new[r] = (order_scene(cfg.preset, cfg.seed, i), i)
+                    sc, m = ahead.take(i)
+                    new[r] = (sc, i, m)
+            ahead.want(queue[:ahead.limit])   # the next orders' scenes and models, built while the fleet steps
             elog.sync()
             if progress is not None and counts != last[0]:
                 progress(dict(counts))
@@ -468,6 +472,15 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                        on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
                        on_progress=person.progress if show_progress else None, devices=devices)
         run.base_s[:] = base
+        bm0 = run.bm
+
+        def scene_and_model(i):   # order i's scene and its model in the fleet's layout
+            sc = order_scene(cfg.preset, cfg.seed, i)
+            return sc, build_model(sc, bm0.layout, bm0.timestep, shapes=bm0.shapes)
+
+        # about two steps' worth of refills ahead (a step refills ~10 % of a ch4 fleet)
+        ahead = Ahead(scene_and_model, limit=max(8, R // 4))
+        ahead.want(queue[:ahead.limit])
 
         def on_window(w):   # PGF: a bidding window closed
             its = run.fs.robots.iterations
@@ -487,6 +500,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         except Exception as e:   # the finished orders are in the log: summarise them as a part, then stop
             failed = e
         finally:
+            ahead.close()
             elog.close()
             work.update(run.work())
         if progress is not None:

@@ -629,21 +629,26 @@ def reset_robots(fleet: Fleet, fs: FleetState, x0, order_ids, seed: int, robots)
     robots = np.asarray(robots, bool)
     x = np.where(robots[:, None], np.asarray(x0, np.float64), fs.robots.x)
     new = init(fleet, x, order_ids, seed, robots)
-    m = jnp.asarray(robots)
 
     def rows(a, b):
         return np.where(robots.reshape((-1,) + (1,) * (np.ndim(a) - 1)), a, b)
 
-    pick = lambda a, b: jnp.where(m.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+    opt, stall, keys = _pick_rows(jnp.asarray(robots), (new.opt, new.stall, new.keys), (fs.opt, fs.stall, fs.keys))
     return FleetState(
         robots=Robots(*(rows(a, b) for a, b in zip(new.robots, fs.robots))),
         task=C.Task(*(rows(a, b) for a, b in zip(new.task, fs.task))),
-        opt=jax.tree_util.tree_map(pick, new.opt, fs.opt),
-        stall=jax.tree_util.tree_map(pick, new.stall, fs.stall),
-        keys=pick(new.keys, fs.keys),
+        opt=opt,
+        stall=stall,
+        keys=keys,
         actions=tuple(None if robots[r] else a for r, a in enumerate(fs.actions)),
         messages=tuple(None if robots[r] else a for r, a in enumerate(fs.messages)),
     )
+
+
+@jax.jit
+def _pick_rows(m, new, old):
+    """Pytrees of (R, …) leaves: row r of ``new`` where m[r], else of ``old`` (one call, not one per leaf)."""
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(m.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
 
 
 def warm_up(fleet: Fleet, fs: FleetState) -> None:
@@ -661,6 +666,7 @@ def warm_up(fleet: Fleet, fs: FleetState) -> None:
     if fleet.policy.ask == "sampled":
         _draws(fs.keys)
     world_checks(fleet, fs, rb.x)
+    _pick_rows(jnp.asarray(none), (fs.opt, fs.stall, fs.keys), (fs.opt, fs.stall, fs.keys))   # a refill's
 
 
 def initial_checks(fleet: Fleet, fs: FleetState) -> tuple[FleetState, list]:

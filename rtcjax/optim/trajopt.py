@@ -82,8 +82,10 @@ def clamp(u):
 
 def robot_keys(seed: int, order_ids) -> jax.Array:
     """(R, 2) per-robot keys: the run seed's key folded with each robot's order id."""
-    base = jax.random.PRNGKey(seed)
-    return jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(order_ids, jnp.uint32))
+    return _fold_ids(jax.random.PRNGKey(seed), jnp.asarray(order_ids, jnp.uint32))
+
+
+_fold_ids = jax.jit(jax.vmap(jax.random.fold_in, in_axes=(None, 0)))   # one call, not a trace per fleet refill
 
 
 def split_keys(keys, active):

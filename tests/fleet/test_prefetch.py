@@ -1,0 +1,67 @@
+"""`rtcjax.fleet.prefetch.Ahead`: the next orders' scenes and models built on a worker thread."""
+
+import threading
+
+import numpy as np
+import pytest
+
+from rtcjax.dynamics import make_batch_model
+from rtcjax.fleet.prefetch import Ahead
+from rtcjax.fleet.warehouse import order_scene
+from rtcjax.scene.build import build_model
+
+
+def test_what_is_taken_is_what_make_returns_built_ahead_on_the_worker_or_on_the_spot():
+    where = {}
+
+    def make(k):
+        where[k] = threading.current_thread().name
+        return k * k
+
+    with Ahead(make, limit=3) as a:
+        a.want([1, 2, 3, 4, 5])              # the limit: 4 and 5 are not started
+        assert [a.take(k) for k in (2, 1, 3)] == [4, 1, 9]
+        assert all(where[k].startswith("rtc-ahead") for k in (1, 2, 3))
+        assert 4 not in where
+        assert a.take(4) == 16 and where[4] == threading.current_thread().name   # never asked ahead: built here
+        a.want([6])
+    assert 6 not in where or where[6].startswith("rtc-ahead")   # closed: the worker stopped, nothing left behind
+    assert a.take(7) == 49                   # after close, still correct (built on the spot)
+
+
+def test_an_error_in_a_build_ahead_raises_where_it_is_taken_and_spares_the_others():
+    def make(k):
+        if k == 2:
+            raise ValueError("no scene for order 2")
+        return k
+
+    with Ahead(make) as a:
+        a.want([1, 2, 3])
+        assert a.take(1) == 1
+        with pytest.raises(ValueError, match="order 2"):
+            a.take(2)
+        assert a.take(3) == 3
+    with pytest.raises(ValueError, match="positive"):
+        Ahead(make, limit=0)
+
+
+def test_a_model_built_ahead_is_the_model_built_in_the_refill_byte_for_byte():
+    """The warehouse builds order i's scene and model ahead; `BatchModel.with_scenes` given it equals one that
+    builds the model itself (the fleet's results cannot depend on which did)."""
+    import mujoco
+
+    bm = make_batch_model([order_scene("ch4", 0, i) for i in range(2)])
+    with Ahead(lambda i: (lambda sc: (sc, build_model(sc, bm.layout, bm.timestep, shapes=bm.shapes)))(order_scene("ch4", 0, i))) as a:
+        a.want([5])
+        sc, m = a.take(5)
+    given, built = bm.with_scenes({1: sc}, {1: m}), bm.with_scenes({1: sc})
+
+    def saved(model):
+        buf = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+        mujoco.mj_saveModel(model, None, buf)
+        return buf
+
+    assert given.models[1] is m
+    np.testing.assert_array_equal(saved(given.models[1]), saved(built.models[1]))
+    np.testing.assert_array_equal(given.mask, built.mask)
+    np.testing.assert_array_equal(given.goal_slot, built.goal_slot)
