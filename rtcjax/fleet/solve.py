@@ -99,12 +99,21 @@ class _Pending:
         self.message = ask.message
 
 
-async def _cancel_all() -> None:
-    """Cancel every other task on the running loop and wait until each has ended."""
+async def _cancel_all_and_stop() -> None:
+    """Cancel every other task on the running loop, wait until each has ended, then stop the loop."""
     tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
     for t in tasks:
         t.cancel()
     await asyncio.gather(*tasks, return_exceptions=True)
+    asyncio.get_running_loop().stop()
+
+
+def _serve_forever(loop: asyncio.AbstractEventLoop) -> None:
+    """The help desk's thread: run ``loop`` until it is stopped, then close it (here, where it ran)."""
+    try:
+        loop.run_forever()
+    finally:
+        loop.close()
 
 
 class HelpDesk:
@@ -142,7 +151,7 @@ class HelpDesk:
         if self._loop is None:
             self._closing.clear()
             self._loop = asyncio.new_event_loop()
-            self._thread = threading.Thread(target=self._loop.run_forever, daemon=True, name="rtc-help")
+            self._thread = threading.Thread(target=_serve_forever, args=(self._loop,), daemon=True, name="rtc-help")
             self._thread.start()
         return self._loop
 
@@ -159,17 +168,12 @@ class HelpDesk:
             if p.future is not None:
                 p.future.cancel()
         if self._loop is not None:
-            # cancel what is still queued and let it finish cancelling before the loop stops: a part that ends
-            # with requests in flight (rtc warehouse --part-s) left "Task was destroyed but it is pending" otherwise
-            drain = asyncio.run_coroutine_threadsafe(_cancel_all(), self._loop)
-            try:
-                drain.result(self.STOP_WAIT_S)
-            except (concurrent.futures.TimeoutError, concurrent.futures.CancelledError):
-                pass
-            self._loop.call_soon_threadsafe(self._loop.stop)
+            # cancel what is still queued and let it finish cancelling, then the loop stops and its thread closes
+            # it: a part that ends with requests in flight (rtc warehouse --part-s) left "Task was destroyed but it
+            # is pending" otherwise. A busy loop (an operator scoring pushes on a loaded CPU) does all this once it
+            # is free; we wait for it at most STOP_WAIT_S (its daemon thread ends with us at the latest)
+            asyncio.run_coroutine_threadsafe(_cancel_all_and_stop(), self._loop)
             self._thread.join(self.STOP_WAIT_S)
-            if not self._thread.is_alive():    # a busy loop (an operator scoring pushes on a loaded CPU) stops late:
-                self._loop.close()             # closing it while it runs raised; a daemon thread then ends with us
             self._loop = None
 
     def submit(self, ask: S.Ask, snapshot: Scene, x, remaining_s: float, t_s: float | None = None) -> None:
@@ -321,9 +325,10 @@ def highest_gain(requests: list[tuple]) -> list[int]:
 
 
 # the driver's parts whose wall seconds `FleetRun.work` reports: "setup" (once), then per fleet step "refill" (new
-# orders: scenes, models, worlds; "models" counts its batch model's update again on its own), "step" (`rtcjax.optim.step.step`, its batched call included), "handle" (the effects:
-# the worlds' execution, which "execute" counts again on its own, the observations, the event log's writes),
-# "operators" (bidding windows, queues, answers) and "after" (the console's rows, the event log's fsync)
+# orders: scenes, models, worlds; "models" counts its batch model's update again on its own), "step"
+# (`rtcjax.optim.step.step`, its batched call included), "handle" (the effects: the worlds' execution, which
+# "execute" counts again on its own, the observations, the event log's writes), "operators" (bidding windows,
+# queues, answers) and "after" (the console's rows, the event log's fsync)
 WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "operators", "after")
 
 

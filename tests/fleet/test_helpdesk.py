@@ -13,10 +13,13 @@ def test_closing_a_busy_operator_loop_leaves_it_to_finish():
     desk.STOP_WAIT_S = 0.05
     busy = threading.Event()
     loop = desk._loop_()
-    loop.call_soon_threadsafe(lambda: (busy.set(), time.sleep(6.0)))    # an operator computing synchronously (old wait: 5 s)
+    loop.call_soon_threadsafe(lambda: (busy.set(), time.sleep(1.0)))    # an operator computing synchronously
     busy.wait(5)
+    old = desk._thread
     desk.close()                  # raised "Cannot close a running event loop" when the loop outlived the wait
     assert desk._loop is None
+    old.join(10)                  # once free, the loop cancels what is left, stops and is closed by its own thread
+    assert not old.is_alive() and loop.is_closed()   # (it stayed open, with a pending task destroyed at exit, before)
     desk._loop_()                 # a fresh loop serves the next requests
     desk.STOP_WAIT_S = 5.0
     desk.close()
