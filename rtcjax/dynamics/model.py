@@ -91,6 +91,16 @@ class BatchModel:
             )
         return self._cache[key]
 
+    def one(self, scene: Scene, model: mujoco.MjModel) -> "BatchModel":
+        """A one-robot model of ``scene`` and its compiled ``model`` (`build_model` in this layout), sharing this
+        model's indices and touching no cache (safe on another thread: e.g. a World for an order built ahead)."""
+        sl = self.layout.assign(scene)
+        mask = np.zeros((1, self.N), bool)
+        mask[0, sl] = True
+        return BatchModel(scenes=(scene,), layout=self.layout, models=(model,), idx=self.idx, slots=(sl,), mask=mask,
+                          goal_slot=np.array([sl[scene.goal_index]], self.goal_slot.dtype), knot_dt=self.knot_dt,
+                          steps_per_knot=self.steps_per_knot, shapes=self.shapes)
+
     def with_scenes(self, new: dict, models: dict | None = None) -> "BatchModel":
         """This model with robot r's scene replaced by ``new[r]`` (same layout; e.g. a robot's next order).
 

@@ -337,7 +337,8 @@ class FleetRun:
 
     ``refill(robots) -> {robot: (scene, order_id)}`` is called with the robots that just
     finished; each robot named gets the new scene (same layout) and starts afresh. A value
-    ``(scene, order_id, model)`` brings the scene's model built already (`BatchModel.with_scenes`).
+    ``(scene, order_id, model)`` brings the scene's model built already (`BatchModel.with_scenes`),
+    ``(scene, order_id, model, world)`` its World too (`world_for`).
     ``on_effect(run, effect)`` hears every effect (event logs); ``pool`` books simulated
     operators' time (their answers then also cost the robot the time it queued);
     ``base_s[r]``: where robot r's current order starts on its simulated timeline;
@@ -404,6 +405,13 @@ class FleetRun:
     def _world(self, r: int) -> World:
         return World(self.bm, robot=r, noise_std=self.world_noise, seed=[self.seed, self.orders[r]], real=self.world_real,
                      mismatch=self.mismatch)
+
+    def world_for(self, scene: Scene, model, order_id: int) -> World:
+        """The World of a future order (``scene``, its ``model`` in this fleet's layout) before a robot takes it:
+        the one `_refill` would build, built ahead (safe on another thread; refill's ``(scene, order_id, model,
+        world)``)."""
+        return World(self.bm.one(scene, model), robot=0, noise_std=self.world_noise, seed=[self.seed, order_id],
+                     real=self.world_real, mismatch=self.mismatch)
 
     def _frames0(self, r: int):
         x = self.fs.robots.x[r]
@@ -587,10 +595,15 @@ class FleetRun:
         self.fleet = self.fleet.with_model(self.bm)
         self.wall_s["models"] += time.perf_counter() - t
         mask = np.zeros(self.bm.R, bool)
-        for r, (_, oid, *_) in new.items():
+        for r, (_, oid, *ahead) in new.items():
             self.orders[r] = oid
             self.desk.set_order(r, oid)
-            self.worlds[r] = self._world(r)
+            if len(ahead) > 1:   # built ahead (`world_for`): it becomes robot r's
+                w = ahead[1]
+                w.bm, w.robot = self.bm, r
+                self.worlds[r] = w
+            else:
+                self.worlds[r] = self._world(r)
             mask[r] = True
             self.results[r] = None
         for r in range(self.bm.R):   # worlds keep their own model; they read poses through the batch model

@@ -457,8 +457,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             for r in done:
                 if queue:
                     i = queue.pop(0)
-                    sc, m = ahead.take(i)
-                    new[r] = (sc, i, m)
+                    sc, m, w = ahead.take(i)
+                    new[r] = (sc, i, m, w)
             ahead.want(queue[:ahead.limit])   # the next orders' scenes and models, built while the fleet steps
             elog.sync()
             if progress is not None and counts != last[0]:
@@ -474,9 +474,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         run.base_s[:] = base
         bm0 = run.bm
 
-        def scene_and_model(i):   # order i's scene and its model in the fleet's layout
+        def scene_and_model(i):   # order i's scene, its model in the fleet's layout and its World
             sc = order_scene(cfg.preset, cfg.seed, i)
-            return sc, build_model(sc, bm0.layout, bm0.timestep, shapes=bm0.shapes)
+            m = build_model(sc, bm0.layout, bm0.timestep, shapes=bm0.shapes)
+            return sc, m, run.world_for(sc, m, i)
 
         # about two steps' worth of refills ahead (a step refills ~10 % of a ch4 fleet)
         ahead = Ahead(scene_and_model, limit=max(8, R // 4))

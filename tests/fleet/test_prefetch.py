@@ -65,3 +65,27 @@ def test_a_model_built_ahead_is_the_model_built_in_the_refill_byte_for_byte():
     np.testing.assert_array_equal(saved(given.models[1]), saved(built.models[1]))
     np.testing.assert_array_equal(given.mask, built.mask)
     np.testing.assert_array_equal(given.goal_slot, built.goal_slot)
+
+
+@pytest.mark.parametrize("real, mismatch", [("planar", None), ("planar", (1.3, 0.7)), ("3d", None)])
+def test_a_world_built_ahead_and_given_its_robot_steps_as_the_refill_s_own(real, mismatch):
+    """`FleetRun.world_for`'s World (built on a one-robot model, `BatchModel.one`, before a robot takes the order)
+    reports, knot by knot and bit for bit, what the World the refill builds for robot r does."""
+    import dataclasses
+
+    from rtcjax.dynamics.world import Mismatch, World
+
+    mm = Mismatch(*mismatch) if mismatch else None
+    bm = make_batch_model([order_scene("ch4", 0, i) for i in range(3)])
+    sc = order_scene("ch4", 0, 9)
+    m = build_model(sc, bm.layout, bm.timestep, shapes=bm.shapes)
+    ahead = World(bm.one(sc, m), robot=0, noise_std=0.02, seed=[4, 9], real=real, mismatch=mm)
+    bm2 = bm.with_scenes({1: sc}, {1: m})
+    own = World(bm2, robot=1, noise_std=0.02, seed=[4, 9], real=real, mismatch=mm)
+    ahead.bm, ahead.robot = bm2, 1
+    np.testing.assert_array_equal(ahead.observe(), own.observe())
+    for u in ([0.05, 0.0, 0.0, 0.0], [0.04, 0.02, 0.1, 1.0], [0.05, -0.01, 0.0, 1.0]):
+        a, b = ahead.step(np.array(u)), own.step(np.array(u))
+        for f in dataclasses.fields(a):
+            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
+    assert ahead.snapshot().to_dict() == own.snapshot().to_dict()
