@@ -203,10 +203,11 @@ class MjxRollout:
     def _put_all(self) -> None:
         """Put and stack every robot's model of ``self.bm``; the compiled programs' key follows, and the host copies
         of the shared fields (`replaced`) are read again when next needed."""
-        self.mx, self.mx_axes = stack_models([self._put_cached(m) for m in self.bm.models])
+        keys = [self._model_key(m) for m in self.bm.models]
+        self.mx, self.mx_axes = stack_models([self._put_cached(m, k) for m, k in zip(self.bm.models, keys)])
         self._key, self._shared_host = self._static_key(), None
         # models known to match the stack's shared fields (`replaced` skips reading them back): the stacked ones
-        self._fits = {self._model_key(m) for m in self.bm.models}
+        self._fits = set(keys)
 
     def _static_key(self) -> tuple:
         """What a compiled rollout depends on: the models' static structure and which fields are per robot."""
@@ -231,14 +232,14 @@ class MjxRollout:
         with where:
             return _warp_model(self.mjx, m, self.warp_graph) if self.impl == "warp" else self.mjx.put_model(m)
 
-    def _put_cached(self, m):
+    def _put_cached(self, m, key: bytes | None = None):
         """`_put` once per distinct model: robots whose MuJoCo models are byte for byte the same but for
         their keyframes (scenes that differ only in where things start: the state, which an mjx.Model does
         not hold) share one mjx.Model.
 
         A fleet of 1 000 robots of one layout then costs a few puts (~70–160 ms each for Warp), not 1 000.
         """
-        key = self._model_key(m)
+        key = self._model_key(m) if key is None else key   # ``key``: `_model_key(m)`, when known already
         if key not in self._puts:
             self._puts[key] = self._put(m)
         return self._puts[key]
@@ -279,7 +280,8 @@ class MjxRollout:
         if not batched and all(k in self._fits for k in keys):   # e.g. a preset's next orders: nothing to read or set
             self.bm = bm
             return self
-        new = [[np.asarray(v) for v in jax.tree_util.tree_leaves(_harmonize([self._put_cached(bm.models[r])])[0])] for r in rows]
+        new = [[np.asarray(v) for v in jax.tree_util.tree_leaves(_harmonize([self._put_cached(bm.models[r], k)])[0])]
+               for r, k in zip(rows, keys)]
         if self._shared_host is None:   # host copies of the shared fields, read back once
             self._shared_host = [None if ax == 0 else np.asarray(leaf) for leaf, ax in zip(leaves, axes)]
         for i, (leaf, ax) in enumerate(zip(leaves, axes)):

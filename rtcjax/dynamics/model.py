@@ -94,12 +94,17 @@ class BatchModel:
     def one(self, scene: Scene, model: mujoco.MjModel) -> "BatchModel":
         """A one-robot model of ``scene`` and its compiled ``model`` (`build_model` in this layout), sharing this
         model's indices and touching no cache (safe on another thread: e.g. a World for an order built ahead)."""
-        sl = self.layout.assign(scene)
-        mask = np.zeros((1, self.N), bool)
-        mask[0, sl] = True
-        return BatchModel(scenes=(scene,), layout=self.layout, models=(model,), idx=self.idx, slots=(sl,), mask=mask,
-                          goal_slot=np.array([sl[scene.goal_index]], self.goal_slot.dtype), knot_dt=self.knot_dt,
+        sl, row, goal = self._place(scene)
+        return BatchModel(scenes=(scene,), layout=self.layout, models=(model,), idx=self.idx, slots=(sl,), mask=row[None],
+                          goal_slot=np.array([goal], self.goal_slot.dtype), knot_dt=self.knot_dt,
                           steps_per_knot=self.steps_per_knot, shapes=self.shapes)
+
+    def _place(self, scene: Scene) -> tuple[np.ndarray, np.ndarray, int]:
+        """Where ``scene``'s objects go in this layout: their slots, the (N,) bool mask of real objects, the goal's slot."""
+        sl = self.layout.assign(scene)
+        row = np.zeros(self.N, bool)
+        row[sl] = True
+        return sl, row, int(sl[scene.goal_index])
 
     def with_scenes(self, new: dict, models: dict | None = None) -> "BatchModel":
         """This model with robot r's scene replaced by ``new[r]`` (same layout; e.g. a robot's next order).
@@ -117,11 +122,8 @@ class BatchModel:
             m = given[r] if r in given else build_model(scene, self.layout, self.timestep, shapes=self.shapes)
             if (m.nq, m.nv, m.nu, m.ngeom, m.nsensordata) != (ref.nq, ref.nv, ref.nu, ref.ngeom, ref.nsensordata):
                 raise ValueError(f"the new scene of robot {r} does not compile to the shared model shape")
-            sl = self.layout.assign(scene)
+            sl, mask[r], goal[r] = self._place(scene)
             scenes[r], models_[r], slots[r] = scene, m, sl
-            mask[r] = False
-            mask[r, sl] = True
-            goal[r] = sl[scene.goal_index]
         bm = BatchModel(scenes=tuple(scenes), layout=self.layout, models=tuple(models_), idx=self.idx, slots=tuple(slots),
                         mask=mask, goal_slot=goal, knot_dt=self.knot_dt, steps_per_knot=self.steps_per_knot, shapes=self.shapes)
         for key, backend in self._cache.items():

@@ -1,8 +1,8 @@
-"""Work done ahead on one worker thread: the next orders' scenes and models while the fleet steps.
+"""Work done ahead on one worker thread: the next orders' scenes, models and Worlds while the fleet steps.
 
 A fleet's main thread spends most of a step inside calls that release Python's GIL (the engine's threads,
-a GPU call), and between them builds the scenes and MuJoCo models of the orders its finished robots take
-next (~2 ms an order on one core; ~90 orders a step at 1 000 robots). `Ahead` builds them on a worker
+a GPU call), and between them builds the scenes, MuJoCo models and Worlds of the orders its finished robots
+take next (~2.4 ms an order on one core; ~90 orders a step at 1 000 robots). `Ahead` builds them on a worker
 thread in those pauses. What it returns is what the function returns for that key, computed ahead or,
 when asked for before it was, on the spot: the same value either way, so a run's results do not depend
 on it.
@@ -45,8 +45,6 @@ class Ahead:
     def close(self) -> None:
         """Drop what was not taken and stop the worker (waits for the one build under way)."""
         if self._pool is not None:
-            for f in self._futs.values():
-                f.cancel()
             self._futs.clear()
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None

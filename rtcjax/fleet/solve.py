@@ -29,7 +29,7 @@ import threading
 import time
 import zlib
 from dataclasses import asdict, dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -44,7 +44,7 @@ from ..optim.subgoal import ActionError, validate_action
 from ..scene.spec import Scene
 from .bidding import Bidding
 
-__all__ = ["PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "FleetRun", "OperatorPool", "fcfs", "highest_gain", "solve",
+__all__ = ["Order", "PLANNERS", "FAILURES", "PlannerConfig", "SolveResult", "FleetRun", "OperatorPool", "fcfs", "highest_gain", "solve",
            "solve_fleet",
            "load", "order_id"]
 
@@ -324,6 +324,16 @@ def highest_gain(requests: list[tuple]) -> list[int]:
     return [q[0] for q in sorted(requests, key=lambda q: (-q[2], q[1], q[0]))]
 
 
+class Order(NamedTuple):
+    """A robot's next order, as ``refill`` gives it: its scene and id, and what was built for it ahead, if anything:
+    its ``model`` (`build_model` in the fleet's layout; `BatchModel.with_scenes`) and its ``world`` (`FleetRun.world_for`)."""
+
+    scene: Scene
+    order_id: int
+    model: object = None
+    world: World | None = None
+
+
 # the driver's parts whose wall seconds `FleetRun.work` reports: "setup" (once), then per fleet step "refill" (new
 # orders: scenes, models, worlds; "models" counts its batch model's update again on its own), "step"
 # (`rtcjax.optim.step.step`, its batched call included), "handle" (the effects: the worlds' execution, which
@@ -335,10 +345,9 @@ WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "operato
 class FleetRun:
     """The driver loop over `rtcjax.optim.step` (see `solve_fleet`); ``refill`` lets robots take new orders.
 
-    ``refill(robots) -> {robot: (scene, order_id)}`` is called with the robots that just
-    finished; each robot named gets the new scene (same layout) and starts afresh. A value
-    ``(scene, order_id, model)`` brings the scene's model built already (`BatchModel.with_scenes`),
-    ``(scene, order_id, model, world)`` its World too (`world_for`).
+    ``refill(robots) -> {robot: Order}`` (or ``(scene, order_id)`` pairs) is called with the robots that
+    just finished; each robot named gets the new scene (same layout) and starts afresh, on the model and
+    World the `Order` brings when they were built ahead.
     ``on_effect(run, effect)`` hears every effect (event logs); ``pool`` books simulated
     operators' time (their answers then also cost the robot the time it queued);
     ``base_s[r]``: where robot r's current order starts on its simulated timeline;
@@ -402,16 +411,16 @@ class FleetRun:
         self._shown = np.full(R, -1)
         self._prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {self.robot_ids[r]}: ")
 
-    def _world(self, r: int) -> World:
-        return World(self.bm, robot=r, noise_std=self.world_noise, seed=[self.seed, self.orders[r]], real=self.world_real,
+    def _world(self, r: int, bm=None, order_id: int | None = None) -> World:
+        """Robot r's World for its order (of ``bm``'s robot r and ``order_id``: by default this fleet's)."""
+        return World(self.bm if bm is None else bm, robot=r, noise_std=self.world_noise,
+                     seed=[self.seed, self.orders[r] if order_id is None else order_id], real=self.world_real,
                      mismatch=self.mismatch)
 
     def world_for(self, scene: Scene, model, order_id: int) -> World:
         """The World of a future order (``scene``, its ``model`` in this fleet's layout) before a robot takes it:
-        the one `_refill` would build, built ahead (safe on another thread; refill's ``(scene, order_id, model,
-        world)``)."""
-        return World(self.bm.one(scene, model), robot=0, noise_std=self.world_noise, seed=[self.seed, order_id],
-                     real=self.world_real, mismatch=self.mismatch)
+        the one `_refill` would build, built ahead on a one-robot model (safe on another thread; `Order.world`)."""
+        return self._world(0, self.bm.one(scene, model), order_id)
 
     def _frames0(self, r: int):
         x = self.fs.robots.x[r]
@@ -588,22 +597,21 @@ class FleetRun:
         new = refill(done)
         if not new:
             return
+        new = {r: Order(*o) for r, o in new.items()}
         for r in new:
             self.base_s[r] += self.fs.robots.elapsed()[r]
         t = time.perf_counter()
-        self.bm = self.bm.with_scenes({r: v[0] for r, v in new.items()}, {r: v[2] for r, v in new.items() if len(v) > 2})
+        self.bm = self.bm.with_scenes({r: o.scene for r, o in new.items()},
+                                      {r: o.model for r, o in new.items() if o.model is not None})
         self.fleet = self.fleet.with_model(self.bm)
         self.wall_s["models"] += time.perf_counter() - t
         mask = np.zeros(self.bm.R, bool)
-        for r, (_, oid, *ahead) in new.items():
-            self.orders[r] = oid
-            self.desk.set_order(r, oid)
-            if len(ahead) > 1:   # built ahead (`world_for`): it becomes robot r's
-                w = ahead[1]
-                w.bm, w.robot = self.bm, r
-                self.worlds[r] = w
-            else:
-                self.worlds[r] = self._world(r)
+        for r, o in new.items():
+            self.orders[r] = o.order_id
+            self.desk.set_order(r, o.order_id)
+            if o.world is not None:   # built ahead (`world_for`): it becomes robot r's (its bm is set below)
+                o.world.robot = r
+            self.worlds[r] = o.world if o.world is not None else self._world(r)
             mask[r] = True
             self.results[r] = None
         for r in range(self.bm.R):   # worlds keep their own model; they read poses through the batch model

@@ -65,7 +65,7 @@ from ..optim.requests import request_endings
 from ..scene.build import build_model
 from ..scene.random import PRESETS, random_scene
 from .prefetch import Ahead
-from .solve import FleetRun, OperatorPool, fcfs, highest_gain
+from .solve import FleetRun, OperatorPool, Order, fcfs, highest_gain
 
 SCHEMA = 1
 ALLOCATORS = {"fcfs": fcfs, "pgf": highest_gain}
@@ -457,9 +457,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             for r in done:
                 if queue:
                     i = queue.pop(0)
-                    sc, m, w = ahead.take(i)
-                    new[r] = (sc, i, m, w)
-            ahead.want(queue[:ahead.limit])   # the next orders' scenes and models, built while the fleet steps
+                    new[r] = ahead.take(i)
+            ahead.want(queue[:ahead.limit])   # the next orders' scenes, models and Worlds, built while the fleet steps
             elog.sync()
             if progress is not None and counts != last[0]:
                 progress(dict(counts))
@@ -474,13 +473,13 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         run.base_s[:] = base
         bm0 = run.bm
 
-        def scene_and_model(i):   # order i's scene, its model in the fleet's layout and its World
+        def order_ahead(i):   # order i: its scene, its model in the fleet's layout and its World
             sc = order_scene(cfg.preset, cfg.seed, i)
             m = build_model(sc, bm0.layout, bm0.timestep, shapes=bm0.shapes)
-            return sc, m, run.world_for(sc, m, i)
+            return Order(sc, i, m, run.world_for(sc, m, i))
 
         # about two steps' worth of refills ahead (a step refills ~10 % of a ch4 fleet)
-        ahead = Ahead(scene_and_model, limit=max(8, R // 4))
+        ahead = Ahead(order_ahead, limit=max(8, R // 4))
         ahead.want(queue[:ahead.limit])
 
         def on_window(w):   # PGF: a bidding window closed
