@@ -20,6 +20,10 @@
 #                     warm machine resumes them); each backend's summary, report, pictures and log in $OUT/wh_<b>.tar;
 #                     WH_PROFILE="warp" (or "native", "all") runs that backend under cProfile (the main thread:
 #                     the host's share of a fleet step) and adds profile.txt (by own time, then cumulative)
+#   STAGES=batching   benchmarks/model_batching.py: one rollout call of MB_R (1024) robots × MB_K (4) samples on one
+#                     shared model, on each robot's own `ch4` model and with Warp's contact pool ×2 and ×4, on mjx-warp
+#                     beside native, for at most MB_S (240) s: batching.json/.log (does the fleet's call cost more than
+#                     `rtc bench rollout`'s worlds, and why)
 #   STAGES=parity     issue 10 §3: the same scenes (PAR_SETS, default ch4:10 ch4:20 ch5:10 ch5:20; PAR_SEEDS seeds
 #                     each, default 10) planned by `rtc solve … --out` as one fleet per set on mjx-warp and on native,
 #                     bounded by --max-iterations PAR_ITERS (default 150) instead of wall time, so that the two
@@ -75,6 +79,12 @@ warehouse)
     tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md profile.txt *.png 2>/dev/null)
     python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','warp_last_part','wall_s_by_part_last_part','complete')})" "$run/summary.json" || true
   done;;
+batching)
+  # benchmarks/model_batching.py: one call's wall on one shared model, on each robot's own, and with Warp's contact
+  # pool grown (×2, ×4), on mjx-warp beside native (all host cores), MB_R robots × MB_K samples
+  stage batching "${MB_S:-240}" python3 benchmarks/model_batching.py --robots "${MB_R:-1024}" --samples "${MB_K:-4}" \
+    --out "$OUT/batching.json" > "$OUT/batching.log" 2>&1
+  grep -v "^{" "$OUT/batching.log" | quiet /dev/stdin 14;;
 parity)
   P=$OUT/parity; mkdir -p "$P"
   for set in ${PAR_SETS:-ch4:10 ch4:20 ch5:10 ch5:20}; do
