@@ -406,8 +406,10 @@ class FleetRun:
         self.asked_gain: dict[int, float] = {}
         self.asked_iteration: dict[int, int] = {}
         # more hooks: on_answer(robot, action, human_s, queued_s, inputs, failed), on_phase(robot, phase, t_s),
-        # after_step() (the event log syncs there), on_window(outcome) (PGF: a bidding window closed)
-        self.on_answer = self.on_phase = self.after_step = self.on_window = None
+        # after_step() (the event log syncs there), on_window(outcome) (PGF: a bidding window closed),
+        # on_step(True) just before the planner's step and on_step(False) just after it (the step is mostly its
+        # batched calls, in which the main thread waits with the GIL released: a worker's time, `Ahead.resume`)
+        self.on_answer = self.on_phase = self.after_step = self.on_window = self.on_step = None
         self._shown = np.full(R, -1)
         self._prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {self.robot_ids[r]}: ")
 
@@ -656,7 +658,11 @@ class FleetRun:
                 t = timed("refill", t)
                 if not S.active(self.fs).any():
                     break
+                if self.on_step is not None:
+                    self.on_step(True)
                 self.fs, eff = S.step(self.fleet, self.fs, self.clock)
+                if self.on_step is not None:
+                    self.on_step(False)
                 self.steps += 1
                 t = timed("step", t)
                 reports = self._handle(eff)

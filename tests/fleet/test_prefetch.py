@@ -20,6 +20,7 @@ def test_what_is_taken_is_what_make_returns_built_ahead_on_the_worker_or_on_the_
 
     with Ahead(make, limit=3) as a:
         a.want([1, 2, 3, 4, 5])              # the limit: 4 and 5 are not started
+        _until(lambda: len(where) == 3)
         assert [a.take(k) for k in (2, 1, 3)] == [4, 1, 9]
         assert all(where[k].startswith("rtc-ahead") for k in (1, 2, 3))
         assert 4 not in where
@@ -27,6 +28,42 @@ def test_what_is_taken_is_what_make_returns_built_ahead_on_the_worker_or_on_the_
         a.want([6])
     assert 6 not in where or where[6].startswith("rtc-ahead")   # closed: the worker stopped, nothing left behind
     assert a.take(7) == 49                   # after close, still correct (built on the spot)
+
+
+def _until(cond, timeout_s=10.0):
+    import time
+
+    t = time.monotonic()
+    while not cond():
+        assert time.monotonic() - t < timeout_s, "the worker did not get there"
+        time.sleep(0.001)
+
+
+def test_a_paused_worker_builds_nothing_and_never_blocks_a_take():
+    where, gate = {}, threading.Event()
+
+    def make(k):
+        where[k] = threading.current_thread().name
+        if k == 1:
+            gate.wait(10)                    # the build under way when the pause comes
+        return -k
+
+    a = Ahead(make, limit=8)
+    a.want([1, 2, 3])
+    _until(lambda: 1 in where)
+    a.pause()
+    gate.set()                               # the build under way finishes; the worker then holds
+    assert a.take(1) == -1 and where[1].startswith("rtc-ahead")
+    assert a.take(3) == -3 and where[3] == threading.current_thread().name   # waiting, not started: built here
+    assert 2 not in where                    # paused: nothing more was started
+    a.want([4])
+    a.resume()
+    _until(lambda: 2 in where and 4 in where)
+    assert where[2].startswith("rtc-ahead") and (a.take(2), a.take(4)) == (-2, -4)
+    a.pause()
+    a.want([5])
+    a.close()                                # closing a paused worker neither hangs nor builds what waits
+    assert 5 not in where
 
 
 def test_an_error_in_a_build_ahead_raises_where_it_is_taken_and_spares_the_others():
