@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from .types import sensed_force, sensed_static, to_ctrl
+from .types import diverged, in_hand, sensed_force, sensed_static, to_ctrl
 from .world import KnotReport, World, check_control
 
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -56,9 +56,7 @@ class WorldBatch:
     def _batch_for(self, worlds: Sequence[World]) -> mjbatch.Batch:
         """A batch of at least len(worlds) simulations of their layout, running each world's own model."""
         m0 = worlds[0].model
-        key = _sizes(m0)
-        if any(_sizes(w.model) != key for w in worlds):
-            raise ValueError("WorldBatch.step: the worlds of one call must share one layout (their models' sizes)")
+        key = _sizes(m0)   # `step` checked that the worlds share it
         if self._batch is None or self._key != key or self._batch.nsim < len(worlds):
             n = max(len(worlds), 2 * self._batch.nsim if self._batch is not None and self._key == key else 1)
             self._batch, self._key, self._fields = mjbatch.Batch(m0, nsim=n, nthread=self.nthread), key, _state_fields(m0)
@@ -81,18 +79,56 @@ class WorldBatch:
         for i, w in enumerate(worlds):
             if w.real != "planar":
                 reports[i] = w.step(controls[i])
-        if planar:
-            for i, rep in zip(planar, self._step_planar([worlds[i] for i in planar], [controls[i] for i in planar])):
-                reports[i] = rep
+        if planar and any(_sizes(worlds[i].model) != _sizes(worlds[planar[0]].model) for i in planar):
+            raise ValueError("WorldBatch.step: the worlds of one call must share one layout (their models' sizes)")
+        # noiseless worlds run their knot in one engine call; noisy ones step by step (the noise goes in between)
+        quiet = [i for i in planar if worlds[i].noise_std_step == 0]
+        noisy = [i for i in planar if worlds[i].noise_std_step > 0]
+        for group, step in ((quiet, self._step_quiet), (noisy, self._step_planar)):
+            if group:
+                for i, rep in zip(group, step([worlds[i] for i in group], [controls[i] for i in group])):
+                    reports[i] = rep
         return reports  # type: ignore[return-value]
 
-    def _step_planar(self, ws: list[World], us: list[np.ndarray]) -> list[KnotReport]:
+    def _load(self, ws: list[World], us: list[np.ndarray]) -> mjbatch.Batch:
+        """A batch whose first len(ws) simulations hold the worlds' models, states and controls."""
         b = self._batch_for(ws)
-        n, N, S = len(ws), ws[0].bm.N, ws[0].bm.steps_per_knot
+        n = len(ws)
         for f in self._fields:
             rows = b.bind(f)
             rows[:n] = np.stack([np.asarray(getattr(w.data, f), np.float64).reshape(-1) for w in ws]).reshape(rows[:n].shape)
         b.bind("ctrl")[:n] = np.stack([to_ctrl(u) for u in us])
+        return b
+
+    def _step_quiet(self, ws: list[World], us: list[np.ndarray]) -> list[KnotReport]:
+        """Noiseless worlds: the knot's engine steps in one `Batch.rollout` (one call into the engine's threads, not
+        one a step), the sensor maxima from its records. A simulation whose warning counters rise stops there, as
+        `World.step` stops at a bad acceleration; a world where another warning rose or a velocity went non-finite
+        (where the two could part) runs its knot again through `World.step`, from its state before the knot."""
+        b = self._load(ws, us)
+        n, S = len(ws), ws[0].bm.steps_per_knot
+        fs, ss = ws[0]._pidx.sens_force, ws[0]._pidx.sens_static
+        warn0 = b.warning[:n, :, 1].copy()
+        rec = b.rollout(nstep=S, record=("sensordata", "qvel"), ids=np.arange(n, dtype=np.int32))
+        sd, qv = rec["sensordata"], rec["qvel"]
+        force = sensed_force(sd, fs).max(axis=1)
+        static = (sensed_static(sd, ss) > 0.5).any(axis=1)
+        rose = b.warning[:n, :, 1] > warn0
+        bad = rose[:, _BADQACC]
+        again = (rose.sum(axis=1) > bad) | ~np.isfinite(qv).all(axis=(1, 2))
+        done = [i for i in range(n) if not again[i]]
+        for i in done:
+            b.get_data(i, ws[i].data)
+        reports: list = [None] * n
+        for i, rep in zip(done, _reports([ws[i] for i in done], force[done], static[done], bad[done])):
+            reports[i] = rep
+        for i in np.nonzero(again)[0]:
+            reports[i] = ws[i].step(us[i])
+        return reports
+
+    def _step_planar(self, ws: list[World], us: list[np.ndarray]) -> list[KnotReport]:
+        b = self._load(ws, us)
+        n, N, S = len(ws), ws[0].bm.N, ws[0].bm.steps_per_knot
         qvel, sd = b.bind("qvel"), b.bind("sensordata")
         fs, ss = ws[0]._pidx.sens_force, ws[0]._pidx.sens_static
         warn0 = b.warning[:n, _BADQACC, 1].copy()
@@ -119,8 +155,25 @@ class WorldBatch:
                 ids = ids[~broke]
                 if len(ids) == 0:
                     break
-        reports = []
         for i, w in enumerate(ws):
             b.get_data(i, w.data)
-            reports.append(w._knot_done(force[i], bool(static[i]), bool(bad[i])))
-        return reports
+        return _reports(ws, force, static, bad)
+
+
+def _reports(ws: list[World], force, static, bad) -> list[KnotReport]:
+    """`World._knot_done` of planar worlds whose knot has run, its checks over all of them at once when they
+    read one batch model (the same numbers: elementwise, row by row)."""
+    if not ws:
+        return []
+    bm = ws[0].bm
+    if any(w.bm is not bm for w in ws):
+        return [w._knot_done(force[i], bool(static[i]), bool(bad[i])) for i, w in enumerate(ws)]
+    x = np.stack([w.observe() for w in ws])
+    unstable = np.asarray(bad, bool) | diverged(x[:, : bm.nq], x[:, bm.nq :])
+    hand = in_hand(bm.robot_pose(x), bm.object_poses(x))
+    reports = []
+    for i, w in enumerate(ws):
+        w.time += bm.knot_dt
+        reports.append(KnotReport(x=x[i].copy(), contact_force=force[i], robot_static_contact=bool(static[i]),
+                                  in_hand=hand[i], unstable=bool(unstable[i]), time=w.time))
+    return reports

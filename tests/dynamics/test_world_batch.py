@@ -79,6 +79,51 @@ def test_an_unstable_world_stops_its_knot_alone_and_the_others_go_on(bm):
     assert not batched[0].unstable and not batched[2].unstable
 
 
+def _quiet_worlds(bm):
+    """Noiseless worlds (their knot is one engine call): every robot's, one mismatched."""
+    return [World(bm, robot=r) for r in range(R)] + [World(bm, robot=3, mismatch=Mismatch(mass_scale=0.5, friction_scale=1.4))]
+
+
+def test_noiseless_worlds_step_their_knot_in_one_call_bit_for_bit_as_alone(bm):
+    alone, together = _quiet_worlds(bm), _quiet_worlds(bm)
+    u = _controls(10, len(alone), seed=2)
+    wb, pushed, static = WorldBatch(), 0.0, False
+    for k in range(len(u)):
+        solo = [w.step(u[k, i]) for i, w in enumerate(alone)]
+        for a, b in zip(solo, wb.step(together, u[k])):
+            _same(a, b)
+        pushed = max(pushed, max(r.contact_force.max() for r in solo))
+        static |= any(r.robot_static_contact for r in solo)
+    for a, b in zip(alone, together):
+        np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+        np.testing.assert_array_equal(a.data.qacc_warmstart, b.data.qacc_warmstart)
+    assert pushed > 1.0, "the pushes must make contact, or the contact maxima go untested"
+
+
+@pytest.mark.parametrize("fault", ["nan-velocity", "bad-acceleration"])
+def test_a_noiseless_world_that_goes_unstable_reports_as_alone(bm, fault):
+    """A bad acceleration stops the knot where `World.step` stops it; a NaN velocity (the engine warns of it and
+    resets, where `World.step` steps on) makes that world run its knot again alone: either way, the same report."""
+    alone, together = _quiet_worlds(bm)[:3], _quiet_worlds(bm)[:3]
+    for w in (alone[1], together[1]):
+        if fault == "nan-velocity":
+            w.data.qvel[0] = np.nan
+        else:
+            w.data.qfrc_applied[0] = 1e15
+    u = _controls(1, 3, seed=4)[0]
+    solo = [w.step(u[i]) for i, w in enumerate(alone)]
+    for a, b in zip(solo, WorldBatch().step(together, u)):
+        _same(a, b)
+    for a, b in zip(alone, together):
+        np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+    warned = together[1].data.warning
+    if fault == "bad-acceleration":
+        assert solo[1].unstable and warned[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+    else:
+        assert warned[mujoco.mjtWarning.mjWARN_BADQVEL].number > 0
+    assert not solo[0].unstable and not solo[2].unstable
+
+
 def test_bad_calls_raise(bm):
     ws = _worlds(bm)[:2]
     wb = WorldBatch()
