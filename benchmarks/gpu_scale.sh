@@ -69,7 +69,10 @@ warehouse)
     run=/root/runs/wh_$b; res=$([ -f "$run/config.json" ] && echo --resume || true)   # a later call resumes it
     mkdir -p /root/runs
     prof=(); case " ${WH_PROFILE:-} " in *" $b "*|*" all "*) prof=(-m cProfile -o "$run.pstats");; esac   # cProfile's main thread
-    stage "warehouse-$b" $((cap + 60)) python3 "${prof[@]}" -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
+    # on a fresh machine (no Warp kernel cache) much of the ~180 s before the first fleet step falls outside the
+    # part's clock (Session 33: a 290 s part was still running at a cap of 350 s): more margin then
+    margin=60; [ $b = warp ] && [ -z "$(ls -A /root/.cache/warp 2>/dev/null)" ] && margin=200
+    stage "warehouse-$b" $((cap + margin)) python3 "${prof[@]}" -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
       --planner or-hitl-adaptive --operator simulated --operators $(( R / 10 > 0 ? R / 10 : 1 )) --backend "$be" \
       --part-s "$cap" --out "$run" $res > "$run.log" 2>&1
     quiet "$run.log" 6
