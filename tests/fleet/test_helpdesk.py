@@ -47,21 +47,37 @@ def test_closing_cancels_the_requests_still_in_flight_before_the_loop_stops():
 
 def test_closing_skips_the_answers_still_queued_behind_a_busy_operator():
     """A simulated operator answers synchronously: four requests queue behind each other on the loop. Closing
-    waits for the one being answered, not for the three behind it (a part's end waited ~12 s for them)."""
+    waits for the one being answered, not for the three behind it (a part's end waited ~12 s for them): they
+    never reach the operator and end cancelled."""
     import asyncio
+
+    started, release = threading.Event(), threading.Event()
 
     class Slow:
         simulated = True
+        calls = 0
 
         async def ask(self, request):
-            time.sleep(1.0)
+            Slow.calls += 1
+            if Slow.calls == 1:   # the one being answered when the desk closes
+                started.set()
+                release.wait(10)
+            else:
+                time.sleep(1.0)
             return request
 
     desk = HelpDesk(None, Slow(), "native", 0, [0], [0], time.perf_counter, None)
     loop = desk._loop_()
     futures = [asyncio.run_coroutine_threadsafe(desk._ask(i), loop) for i in range(4)]
-    time.sleep(0.3)   # the first is being answered
-    t = time.perf_counter()
-    desk.close()
-    assert time.perf_counter() - t < 2.5
+    assert started.wait(10)
+    closer = threading.Thread(target=desk.close)
+    closer.start()
+    t = time.monotonic()
+    while not desk._closing.is_set():   # close() has begun before the first answer is done
+        assert time.monotonic() - t < 10
+        time.sleep(0.001)
+    release.set()
+    closer.join(30)
+    assert not closer.is_alive() and loop.is_closed()
     assert futures[0].result() == 0 and all(f.cancelled() for f in futures[1:])
+    assert Slow.calls == 1
