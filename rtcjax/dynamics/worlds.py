@@ -5,7 +5,9 @@ between them (the thesis's velocity noise and the contact sensors); in Python, o
 ~3.5 ms a knot, and threads do not help, since the numpy holds the GIL. Here each engine step is one
 `Batch.step` call for all the worlds (the engine's threads, no GIL), and the noise, the sensor maxima and the
 stability checks are numpy over all of them, so the host's share per engine step no longer grows with the
-number of worlds in Python.
+number of worlds in Python. Noiseless worlds need nothing between their engine steps: their whole knot is one
+`Batch.rollout` (one call into the engine's threads and one GIL release a knot, not 50), the sensor maxima read
+from its records.
 
 The result is bit for bit `World.step`'s, world by world: each world's state is loaded into the batch, the same
 noise is drawn from the same generator in the same order, the engine steps the same states, and the state is
