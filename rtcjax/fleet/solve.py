@@ -77,8 +77,10 @@ class SolveResult:
     openings: list = field(default_factory=list)         # (T,)
 
     def to_json(self) -> dict:
-        d = asdict(self)
-        for k in ("robot_poses", "object_poses", "openings"):
+        """Every field but the executed poses and openings (JSON types; `asdict` of the rest)."""
+        heavy = ("robot_poses", "object_poses", "openings")
+        d = asdict(replace(self, **dict.fromkeys(heavy, [])))   # not deep-copying (T, n, 3) poses to drop them
+        for k in heavy:
             d.pop(k)
         return d
 
