@@ -107,6 +107,9 @@ async def _cancel_all_and_stop() -> None:
     for t in tasks:
         t.cancel()
     await asyncio.gather(*tasks, return_exceptions=True)
+    # tasks that ended in this loop iteration have their done callbacks (which resolve the callers' futures)
+    # scheduled for the next: let them run before stopping, or those futures stay pending forever
+    await asyncio.sleep(0)
     asyncio.get_running_loop().stop()
 
 

@@ -79,8 +79,7 @@ def test_closing_skips_the_answers_still_queued_behind_a_busy_operator():
     release.set()
     closer.join(30)
     assert not closer.is_alive() and loop.is_closed()
-    # the three behind never reached the operator and none of them returned an answer (a request the desk tracks
-    # is cancelled by close(); these untracked ones end cancelled, or pending when the loop stopped before it
-    # had created their tasks, seen once in ~15 runs on one loaded core)
+    # the three behind never reached the operator and end cancelled (on one loaded core their tasks could end in the
+    # loop's last iteration, whose done callbacks never ran: the futures stayed pending)
     assert futures[0].result() == 0 and Slow.calls == 1
-    assert all(f.cancelled() or not f.done() for f in futures[1:]), futures
+    assert all(f.cancelled() for f in futures[1:]), futures
