@@ -33,15 +33,6 @@ import time
 import numpy as np
 
 
-def _controls(rng, R, K, n):
-    u = np.zeros((R, K, n, 4))
-    u[..., 0] = 0.12 + rng.normal(0, 0.04, (R, K, n))
-    u[..., 1] = rng.normal(0, 0.04, (R, K, n))
-    u[..., 2] = rng.normal(0, 0.04, (R, K, n))
-    u[..., 3] = (np.arange(n) >= n // 2)
-    return u
-
-
 def _batched_leaves(roll) -> tuple[int, int]:
     """(leaves stacked per robot, all leaves) of an MjxRollout's model."""
     import jax
@@ -90,7 +81,7 @@ def main(argv=None) -> int:
         print("model_batching: --robots, --samples ≥ 1, --knots ≥ 2, --repeats ≥ 1, backends of native, mjx, mjx-warp",
               file=sys.stderr)
         return 2
-    from rtcjax.bench.rollout import hardware
+    from rtcjax.bench.rollout import _controls, hardware
     from rtcjax.dynamics import make_batch_model
     from rtcjax.dynamics.mjx_backend import WARP_CONTACTS
     from rtcjax.scene.random import random_scene
@@ -99,7 +90,7 @@ def main(argv=None) -> int:
     scenes = [random_scene(a.preset, s) for s in range(R)]
     variants = {"shared": make_batch_model([scenes[0]] * R), "own": make_batch_model(scenes)}
     rng = np.random.default_rng(0)
-    u = _controls(rng, R, K, n)
+    u = _controls(rng, R * K, n).reshape(R, K, n, 4)   # the throughput benchmark's pushes, one row a world
     hw = hardware()
     print(f"# {R} robots × {K} samples = {R * K} worlds, {n} knots; {hw}", flush=True)
     rows = []

@@ -215,18 +215,27 @@ class World:
 
     def _knot_done(self, force: np.ndarray, static: bool, bad: bool) -> KnotReport:
         """Advance the world's clock by one knot and report the state it is in now."""
-        self.time += self.bm.knot_dt
-        x = self.observe()
-        bm = self.bm
-        unstable = bad or bool(diverged(x[: bm.nq], x[bm.nq :]))
-        return KnotReport(
-            x=x,
-            contact_force=force,
-            robot_static_contact=bool(static),
-            in_hand=in_hand(bm.robot_pose(x), bm.object_poses(x)),
-            unstable=unstable,
-            time=self.time,
-        )
+        return knots_done([self], force[None], [static], [bad])[0]
+
+
+def knots_done(worlds, force, static, bad) -> list[KnotReport]:
+    """`World._knot_done` of worlds whose knot has run: ``force`` (n, N), ``static``, ``bad`` (n,); the checks run over
+    all of them at once where they read one batch model (the same numbers: elementwise, row by row)."""
+    worlds = list(worlds)
+    if not worlds:
+        return []
+    bm = worlds[0].bm
+    if any(w.bm is not bm for w in worlds):
+        return [knots_done([w], force[i : i + 1], static[i : i + 1], bad[i : i + 1])[0] for i, w in enumerate(worlds)]
+    x = np.stack([w.observe() for w in worlds])
+    unstable = np.asarray(bad, bool) | diverged(x[:, : bm.nq], x[:, bm.nq :])
+    hand = in_hand(bm.robot_pose(x), bm.object_poses(x))
+    reports = []
+    for i, w in enumerate(worlds):
+        w.time += bm.knot_dt
+        reports.append(KnotReport(x=x[i].copy(), contact_force=force[i], robot_static_contact=bool(static[i]),
+                                  in_hand=hand[i], unstable=bool(unstable[i]), time=w.time))
+    return reports
 
 
 def check_control(control) -> np.ndarray:

@@ -23,8 +23,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from .types import diverged, in_hand, sensed_force, sensed_static, to_ctrl
-from .world import KnotReport, World, check_control
+from .types import sensed_force, sensed_static, to_ctrl
+from .world import KnotReport, World, check_control, knots_done
 
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
@@ -81,7 +81,7 @@ class WorldBatch:
         for i, w in enumerate(worlds):
             if w.real != "planar":
                 reports[i] = w.step(controls[i])
-        if planar and any(_sizes(worlds[i].model) != _sizes(worlds[planar[0]].model) for i in planar):
+        if planar and len({_sizes(worlds[i].model) for i in planar}) > 1:
             raise ValueError("WorldBatch.step: the worlds of one call must share one layout (their models' sizes)")
         # noiseless worlds run their knot in one engine call; noisy ones step by step (the noise goes in between)
         quiet = [i for i in planar if worlds[i].noise_std_step == 0]
@@ -122,7 +122,7 @@ class WorldBatch:
         for i in done:
             b.get_data(i, ws[i].data)
         reports: list = [None] * n
-        for i, rep in zip(done, _reports([ws[i] for i in done], force[done], static[done], bad[done])):
+        for i, rep in zip(done, knots_done([ws[i] for i in done], force[done], static[done], bad[done])):
             reports[i] = rep
         for i in np.nonzero(again)[0]:
             reports[i] = ws[i].step(us[i])
@@ -159,23 +159,5 @@ class WorldBatch:
                     break
         for i, w in enumerate(ws):
             b.get_data(i, w.data)
-        return _reports(ws, force, static, bad)
+        return knots_done(ws, force, static, bad)
 
-
-def _reports(ws: list[World], force, static, bad) -> list[KnotReport]:
-    """`World._knot_done` of planar worlds whose knot has run, its checks over all of them at once when they
-    read one batch model (the same numbers: elementwise, row by row)."""
-    if not ws:
-        return []
-    bm = ws[0].bm
-    if any(w.bm is not bm for w in ws):
-        return [w._knot_done(force[i], bool(static[i]), bool(bad[i])) for i, w in enumerate(ws)]
-    x = np.stack([w.observe() for w in ws])
-    unstable = np.asarray(bad, bool) | diverged(x[:, : bm.nq], x[:, bm.nq :])
-    hand = in_hand(bm.robot_pose(x), bm.object_poses(x))
-    reports = []
-    for i, w in enumerate(ws):
-        w.time += bm.knot_dt
-        reports.append(KnotReport(x=x[i].copy(), contact_force=force[i], robot_static_contact=bool(static[i]),
-                                  in_hand=hand[i], unstable=bool(unstable[i]), time=w.time))
-    return reports
