@@ -514,30 +514,8 @@ def warp_transient(e: BaseException) -> bool:
     return any(m in str(e) for m in WARP_TRANSIENT)
 
 
-class no_collection:
-    """No cyclic garbage collection, on any thread, while a Warp call is in flight (a context manager).
-
-    Session 34 (H200): a 1 000-robot warehouse failed Warp's capture ("capturing stream has unjoined work") in
-    two graph modes in a row after 11 fleet steps, with `rtcjax.fleet.prefetch.Ahead`'s worker allocating
-    beside every call, so the collections its allocations set off fell inside the captures. A collection
-    there frees JAX buffers and Warp stream wrappers left in reference cycles by earlier steps, and their
-    release can touch the stream being captured (the likely cause, not proven; the "unknown stream" error of
-    `WARP_TRANSIENT` is one such release). Nesting is safe; the collector runs again on exit if it ran before.
-    """
-
-    def __enter__(self):
-        self._was = gc.isenabled()
-        gc.disable()
-        return self
-
-    def __exit__(self, *exc):
-        if self._was:
-            gc.enable()
-
-
 def rerun_warp_transient(call, warp: bool = True, fall_back=None):
-    """``call()``, run once more after ``gc.collect()`` if it raised a `warp_transient` error; with
-    ``warp`` each attempt runs without cyclic collection (`no_collection`).
+    """``call()``, run once more after ``gc.collect()`` if it raised a `warp_transient` error.
 
     ``call`` must be pure (a jitted call with nothing donated) and must read what it
     needs from the device, since an error inside a dispatched call surfaces at the
@@ -546,27 +524,21 @@ def rerun_warp_transient(call, warp: bool = True, fall_back=None):
     `MjxRollout.fall_back_graph`) lets ``call`` run a third time. Any other error,
     or any error when ``warp`` is False, reaches the caller at once.
     """
-    def once():
-        if not warp:
-            return call()
-        with no_collection():   # each attempt without a collection mid-capture (`no_collection`)
-            return call()
-
     try:
-        return once()
+        return call()
     except Exception as e:
         if not warp or not warp_transient(e):
             raise
     gc.collect()
     try:
-        return once()
+        return call()
     except Exception as e:
         if not warp_transient(e) or fall_back is None or not fall_back():
             raise
         print(f"rtcjax: Warp's graph capture failed twice ({str(e).splitlines()[0][:160]}); "
               "running on with another graph mode", file=sys.stderr)
     gc.collect()
-    return once()
+    return call()
 
 
 def warp_data(mjx, m, contacts: int, nworld: int):
@@ -624,4 +596,4 @@ def device_summary() -> str:
     return f"{devs[0].platform}: {len(devs)} × {getattr(devs[0], 'device_kind', devs[0].platform)}"
 
 
-__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data", "warp_transient", "rerun_warp_transient", "no_collection"]
+__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data", "warp_transient", "rerun_warp_transient"]

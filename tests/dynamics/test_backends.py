@@ -224,52 +224,6 @@ def test_rerun_warp_transient_runs_a_capture_error_once_more_and_nothing_else():
     assert n[0] == 1
 
 
-def test_a_warp_call_runs_without_cyclic_collection_and_the_collector_comes_back():
-    """No collection mid-capture, on any thread (`no_collection`): inside each Warp attempt the collector is off
-    (a worker thread's allocations set none off), after it, error or not, it is on again; a call that is not
-    Warp's, and a collector someone else turned off, are left as they are."""
-    import gc
-    import threading
-
-    from rtcjax.dynamics.mjx_backend import rerun_warp_transient
-
-    seen = []
-
-    def call():
-        seen.append(gc.isenabled())
-        collected = []
-        gc.callbacks.append(lambda phase, info: collected.append(phase))
-        try:   # a worker allocating cycles beside the call: past gen-0's threshold many times over
-            def churn():
-                for _ in range(50_000):
-                    a = []
-                    a.append(a)
-            t = threading.Thread(target=churn)
-            t.start()
-            t.join()
-        finally:
-            gc.callbacks.pop()
-        seen.append(len(collected))
-        if len(seen) == 2:
-            raise RuntimeError("Warp CUDA error 904: capturing stream has unjoined work")
-        return "result"
-
-    assert gc.isenabled()
-    assert rerun_warp_transient(call) == "result"
-    assert seen == [False, 0, False, 0] and gc.isenabled()
-    seen.clear()
-    assert rerun_warp_transient(lambda: seen.append(gc.isenabled()), warp=False) is None and seen == [True]
-    gc.disable()
-    try:
-        rerun_warp_transient(lambda: None)
-        assert not gc.isenabled()
-    finally:
-        gc.enable()
-    with pytest.raises(ValueError):   # an error that is no capture error: still on again after it
-        rerun_warp_transient(lambda: (_ for _ in ()).throw(ValueError("bad input")))
-    assert gc.isenabled()
-
-
 def test_warp_refuses_what_it_cannot_run(probe_model):
     from rtcjax.dynamics.mjx_backend import MjxRollout, _check_warp_batchable
 
