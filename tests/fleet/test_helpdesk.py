@@ -83,3 +83,32 @@ def test_closing_skips_the_answers_still_queued_behind_a_busy_operator():
     # loop's last iteration, whose done callbacks never ran: the futures stayed pending)
     assert futures[0].result() == 0 and Slow.calls == 1
     assert all(f.cancelled() for f in futures[1:]), futures
+
+
+def test_the_operator_thread_runs_its_jax_work_on_the_host_cpu_device():
+    """A simulated operator prices its candidate pushes with JAX on the desk's thread. There it runs on the host's
+    CPU device, never on the fleet's GPU stream, which a Warp call of the main thread may be capturing (one op
+    queued there broke the H200 warehouse's capture); the main thread's default device is left as it was."""
+    import asyncio
+
+    import jax
+    import jax.numpy as jnp
+
+    seen = {}
+
+    class Pricing:
+        simulated = True
+
+        async def ask(self, request):
+            seen["default"] = jax.config.jax_default_device
+            seen["devices"] = {d.platform for d in jnp.zeros(3).devices()}
+            return request
+
+    before = jax.config.jax_default_device
+    desk = HelpDesk(None, Pricing(), "native", 0, [0], [0], time.perf_counter, None)
+    try:
+        asyncio.run_coroutine_threadsafe(desk.operator.ask(0), desk._loop_()).result(10)
+    finally:
+        desk.close()
+    assert seen["default"] == jax.devices("cpu")[0] and seen["devices"] == {"cpu"}
+    assert jax.config.jax_default_device == before   # the main thread's own calls stay where they were
