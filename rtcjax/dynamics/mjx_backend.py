@@ -190,7 +190,6 @@ class MjxRollout:
         self.dtype = dtype
         self.impl = impl
         self.warp_contacts = int(warp_contacts)  # grows when a call overflows the pool
-        self.graphs_dropped = 0   # Warp graphs `trim_warp_graphs` dropped after this rollout's calls
         # On a CPU, vmap buys nothing over a sequential map (XLA runs a batch on
         # one core either way) and the batched LAPACK Cholesky of the Newton
         # solver deadlocks jaxlib 0.10's intra-op pool once batch × nv³ passes
@@ -478,8 +477,7 @@ class MjxRollout:
             return q, v, f, st, np.asarray(ovf)
 
         while True:
-            (q, v, f, st, ovf), dropped = run_warp_call(run, self.impl == "warp", self.fall_back_graph)
-            self.graphs_dropped += dropped
+            q, v, f, st, ovf = rerun_warp_transient(run, self.impl == "warp", self.fall_back_graph)
             if not ovf.any() or not self.grow_pool():
                 break
         q, v = np.asarray(q, np.float64), np.asarray(v, np.float64)
@@ -516,32 +514,6 @@ def warp_transient(e: BaseException) -> bool:
     return any(m in str(e) for m in WARP_TRANSIENT)
 
 
-# Graphs a Warp callable keeps of its own captures (graph mode "warp": one per set of buffer addresses JAX hands it),
-# trimmed between calls by `trim_warp_graphs`. Warp's own limit (32, `wp.jax_callable(graph_cache_max=...)`) evicts
-# the oldest graph inside a call, right after a capture, and the next capture in that call then fails: Sessions 33
-# and 34 (H200, a 1 000-robot `ch4` warehouse, seed 0) met "capturing stream has unjoined work" at the same fleet step
-# each time (12, order 876: the warm-up's 4 calls and 11 steps had made ~32 graphs), the first time after Warp's
-# "wp_free_device_async: failed to get allocation-dependent nodes", a free inside a capture.
-WARP_GRAPHS_KEPT = 24
-
-
-def trim_warp_graphs(keep: int = WARP_GRAPHS_KEPT) -> int:
-    """Between calls (none running), drop every Warp callable's captured graphs once it holds more than ``keep``,
-    and stop Warp evicting any inside a call (its limit set to none). Returns the graphs dropped (0 where Warp is
-    not loaded). The graphs are captured again as the calls need them; what is held stays bounded by ``keep``
-    plus one call's new captures."""
-    ffi = sys.modules.get("warp._src.jax.ffi")
-    if ffi is None:
-        return 0
-    dropped = 0
-    for c in list(getattr(ffi, "_FFI_CALLABLE_REGISTRY", {}).values()):
-        c.graph_cache_max = None   # Warp never evicts mid-call now; this function bounds the cache instead
-        if len(c.captures) > keep:
-            dropped += len(c.captures)
-            c.captures.clear()
-    return dropped
-
-
 def rerun_warp_transient(call, warp: bool = True, fall_back=None):
     """``call()``, run once more after ``gc.collect()`` if it raised a `warp_transient` error.
 
@@ -567,13 +539,6 @@ def rerun_warp_transient(call, warp: bool = True, fall_back=None):
               "running on with another graph mode", file=sys.stderr)
     gc.collect()
     return call()
-
-
-def run_warp_call(call, warp: bool = True, fall_back=None):
-    """`rerun_warp_transient`, then (a Warp call, finished: ``call`` read its outputs) `trim_warp_graphs`;
-    returns ``(call's value, graphs dropped)``."""
-    out = rerun_warp_transient(call, warp, fall_back)
-    return out, (trim_warp_graphs() if warp else 0)
 
 
 def warp_data(mjx, m, contacts: int, nworld: int):
@@ -631,5 +596,4 @@ def device_summary() -> str:
     return f"{devs[0].platform}: {len(devs)} × {getattr(devs[0], 'device_kind', devs[0].platform)}"
 
 
-__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data", "warp_transient",
-           "rerun_warp_transient", "run_warp_call", "trim_warp_graphs", "WARP_GRAPHS_KEPT"]
+__all__ = ["IMPLS", "MjxRollout", "stack_models", "device_summary", "warp_available", "warp_data", "warp_transient", "rerun_warp_transient"]

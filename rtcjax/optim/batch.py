@@ -259,13 +259,11 @@ class Core:
 
     @property
     def warp(self) -> dict | None:
-        """On ``mjx-warp``: its contact pool now (contacts per world; it grows after an overflow), its graph mode
-        (None: MJX's default; a capture error moves it on) and the captured graphs dropped between calls so far
-        (`rtcjax.dynamics.mjx_backend.trim_warp_graphs`); None on the other backends."""
+        """On ``mjx-warp``: its contact pool now (contacts per world; it grows after an overflow) and its graph mode
+        (None: MJX's default; a capture error moves it on); None on the other backends."""
         if self.backend != "mjx-warp":
             return None
-        return {"contacts": int(self._mjx.warp_contacts), "graph": self._mjx.warp_graph,
-                "graphs_dropped": int(self._mjx.graphs_dropped)}
+        return {"contacts": int(self._mjx.warp_contacts), "graph": self._mjx.warp_graph}
 
     def _count(self, real: int, stepped: int) -> None:
         """One batched call of ``real`` trajectories, stepped as ``stepped`` worlds."""
@@ -282,9 +280,8 @@ class Core:
 
     def _run_jax(self, kind: str, *args):
         """Run the compiled ``kind`` call; again with larger Warp pools while its overflow flag is set,
-        and once more after a Warp graph-capture error (`warp_transient`): the call is pure, nothing is donated.
-        Warp's captured graphs are trimmed after it (`run_warp_call`)."""
-        from ..dynamics.mjx_backend import run_warp_call
+        and once more after a Warp graph-capture error (`warp_transient`): the call is pure, nothing is donated."""
+        from ..dynamics.mjx_backend import rerun_warp_transient
 
         R = self.bm.R
         if self.mesh is not None:
@@ -296,8 +293,7 @@ class Core:
 
         while True:
             t = time.perf_counter()
-            (out, overflow), dropped = run_warp_call(run, self._mjx.impl == "warp", self._mjx.fall_back_graph)
-            self._mjx.graphs_dropped += dropped
+            out, overflow = rerun_warp_transient(run, self._mjx.impl == "warp", self._mjx.fall_back_graph)
             self.call_s += time.perf_counter() - t
             if not overflow or not self._mjx.grow_pool():
                 out = out[:-1]

@@ -98,36 +98,6 @@ def test_the_core_reports_its_warp_pool_and_graph_mode(probe_model):
     from rtcjax.optim.trajopt import OptConfig
 
     core = Core(probe_model, "mjx-warp", CostConfig(), OptConfig())
-    assert core.warp == {"contacts": core._mjx.warp_contacts, "graph": core._mjx.warp_graph, "graphs_dropped": 0}
+    assert core.warp == {"contacts": core._mjx.warp_contacts, "graph": core._mjx.warp_graph}
     assert core.warp["contacts"] >= WARP_CONTACTS
     assert Core(probe_model, "native", CostConfig(), OptConfig()).warp is None
-
-
-def test_warp_graphs_are_trimmed_between_calls_never_evicted_inside_one(probe_model, probe_inputs_fx, mjx_warp_probe):
-    """Warp's own limit evicts a captured graph inside a call, and the next capture of that call then fails (the
-    904 of Sessions 33-34, `WARP_GRAPHS_KEPT`); after a real mjx-warp call every Warp callable has no limit of its
-    own, and `trim_warp_graphs` drops a callable's graphs only once it holds more than it keeps (on a CPU Warp
-    captures none: placeholders stand in for them)."""
-    require_warp()
-    import sys
-
-    from rtcjax.dynamics.mjx_backend import WARP_GRAPHS_KEPT, MjxRollout, trim_warp_graphs
-
-    x0, u = probe_inputs_fx
-    f = MjxRollout.cached(probe_model, impl="warp")
-    f(x0, u)
-    registry = sys.modules["warp._src.jax.ffi"]._FFI_CALLABLE_REGISTRY
-    assert registry and all(c.graph_cache_max is None for c in registry.values())
-    c = next(iter(registry.values()))
-    saved = dict(c.captures)
-    try:
-        c.captures.clear()
-        c.captures.update({i: object() for i in range(WARP_GRAPHS_KEPT)})
-        assert trim_warp_graphs() == 0 and len(c.captures) == WARP_GRAPHS_KEPT    # at the bound: kept
-        c.captures[-1] = object()
-        assert trim_warp_graphs() == WARP_GRAPHS_KEPT + 1 and not c.captures     # past it: all dropped
-        c.captures.update({i: object() for i in range(3)})
-        assert trim_warp_graphs(keep=2) == 3 and trim_warp_graphs(keep=2) == 0
-    finally:
-        c.captures.clear()
-        c.captures.update(saved)
