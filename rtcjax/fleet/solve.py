@@ -366,6 +366,14 @@ class Order(NamedTuple):
 # queues, answers) and "after" (the console's rows, the event log's fsync)
 WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "operators", "after")
 
+# Backends whose batched calls run Python while the main thread waits in them: mjx-warp's Warp FFI callbacks, one
+# per engine step on a GPU (400 a `ch4` plan call; one per kernel launch on a CPU), each needing the GIL. A worker
+# busy in Python beside such a call delays each callback up to Python's switch interval (5 ms;
+# `benchmarks/gil_waits.py`), and on the H200 the warehouse's call grew from 1.26 s (Session 33, worker
+# unconstrained) to 1.80 s (Session 34, worker resumed in the calls), both `warp_staged`. So `FleetRun.on_wait`
+# is not called around their step.
+STEP_RUNS_PYTHON = frozenset({"mjx-warp"})
+
 
 class FleetRun:
     """The driver loop over `rtcjax.optim.step` (see `solve_fleet`); ``refill`` lets robots take new orders.
@@ -432,9 +440,10 @@ class FleetRun:
         self.asked_iteration: dict[int, int] = {}
         # more hooks: on_answer(robot, action, human_s, queued_s, inputs, failed), on_phase(robot, phase, t_s),
         # after_step() (the event log syncs there), on_window(outcome) (PGF: a bidding window closed),
-        # on_step(True) just before the planner's step and on_step(False) just after it (the step is mostly its
-        # batched calls, in which the main thread waits with the GIL released: a worker's time, `Ahead.resume`)
-        self.on_answer = self.on_phase = self.after_step = self.on_window = self.on_step = None
+        # on_wait(True) just before the main thread waits in a call that needs no Python (a worker's time, `Ahead.resume`)
+        # and on_wait(False) just after it: the worlds' knots in the engine's threads, and the planner's step, mostly
+        # its batched calls, unless they run Python callbacks (`STEP_RUNS_PYTHON`)
+        self.on_answer = self.on_phase = self.after_step = self.on_window = self.on_wait = None
         self._shown = np.full(R, -1)
         self._prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {self.robot_ids[r]}: ")
 
@@ -481,7 +490,13 @@ class FleetRun:
         if len(todo) < 8:
             out = {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
         else:
-            reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
+            if self.on_wait is not None:   # mostly one call into the engine's threads, the GIL released
+                self.on_wait(True)
+            try:
+                reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
+            finally:
+                if self.on_wait is not None:
+                    self.on_wait(False)
             out = {e.robot: rep for e, rep in zip(todo, reps)}
         self.wall_s["execute"] += time.perf_counter() - t
         return out
@@ -683,11 +698,14 @@ class FleetRun:
                 t = timed("refill", t)
                 if not S.active(self.fs).any():
                     break
-                if self.on_step is not None:
-                    self.on_step(True)
-                self.fs, eff = S.step(self.fleet, self.fs, self.clock)
-                if self.on_step is not None:
-                    self.on_step(False)
+                wait = self.on_wait is not None and self.backend not in STEP_RUNS_PYTHON
+                if wait:
+                    self.on_wait(True)
+                try:
+                    self.fs, eff = S.step(self.fleet, self.fs, self.clock)
+                finally:
+                    if wait:
+                        self.on_wait(False)
                 self.steps += 1
                 t = timed("step", t)
                 reports = self._handle(eff)

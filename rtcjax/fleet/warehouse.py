@@ -492,8 +492,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                        waited_s=w.waits[w.winner], close_s=w.close_s, bidders=len(w.waits))
 
         run.on_answer, run.after_step, run.on_window = on_answer, elog.sync, on_window
-        # the worker builds while the main thread waits in the step's calls, not beside its host work (`Ahead`)
-        run.on_step = lambda running: ahead.resume() if running else ahead.pause()
+        # the worker builds while the main thread waits in calls that need no Python, not beside its host work nor
+        # beside Warp's callbacks (`Ahead`, `FleetRun.on_wait`)
+        ahead.pause()
+        run.on_wait = lambda waiting: ahead.resume() if waiting else ahead.pause()
         stop = None if part_s is None else (lambda: time.perf_counter() - t_wall >= part_s)
         try:
             run.run(refill, stop)

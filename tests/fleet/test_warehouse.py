@@ -370,3 +370,31 @@ def test_the_timeline_of_a_large_fleet_shows_its_first_robots_and_says_so(tmp_pa
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     small = [e for e in events if e.get("robot", 99) < 3 and (e["type"] != "operator" or e["operator"] < 2)]
     assert timeline(small, tmp_path / "s.png", 2) == ([0, 1, 2], 2)   # a small fleet: every row
+
+
+@pytest.mark.parametrize("backend_rule", ["native", "mjx-warp"])
+def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backend_rule):
+    """`FleetRun.on_wait`: True before and False after each wait of the main thread in a call that runs no Python,
+    strictly alternating, the robots' batched knots (the engine's threads) always, the planner's step only where its
+    calls run no Python callbacks (not mjx-warp's Warp FFI: `STEP_RUNS_PYTHON`). The fleet here is native; the
+    rule for an mjx-warp fleet is checked by naming its backend to the driver."""
+    from tests.optim.test_planner import FREE
+
+    run = FleetRun([FREE] * 9, load("autonomous", {"time_limit": 30}), "native", seed=0, clock=ticking(0.01))
+    run.backend = backend_rule
+    calls, where = [], []
+    batched = run._world_batch.step
+
+    def counted(worlds, controls):
+        where.append(("execute", calls[-1] if calls else None))
+        return batched(worlds, controls)
+
+    run._world_batch.step = counted
+    run.on_wait = calls.append
+    results = run.run()
+    assert all(r.success for r in results)
+    assert calls[::2] == [True] * (len(calls) // 2) and calls[1::2] == [False] * (len(calls) // 2)
+    executes = len(where)
+    assert executes >= 8 and all(w == ("execute", True) for w in where)   # inside a wait each time
+    steps = run.steps
+    assert len(calls) // 2 == executes + (steps if backend_rule == "native" else 0)

@@ -1,0 +1,115 @@
+"""What a thread busy in Python costs a call the main thread waits in: an mjx-warp rollout beside the raw engine.
+
+A fleet's worker (`rtcjax.fleet.prefetch.Ahead`) builds the next orders in Python while the main thread waits in a
+call. Each time the waiting call needs the GIL back it may wait up to Python's switch interval (5 ms). The raw
+engine (`NativeRollout`: `mujoco.rollout`'s threads, numpy between its chunks) needs it a few times a call. mjx-warp
+needs it at every Python callback: Warp's FFI calls back into Python for each engine step, and on a CPU for each
+kernel launch. This is why `rtcjax.fleet.solve.FleetRun.on_wait` is not called around an mjx-warp fleet's step
+(`STEP_RUNS_PYTHON`). On a machine with few cores the spinning thread also takes a core from the engine's threads.
+
+Prints, per engine, the median wall seconds of one call of R robots × K samples × n knots alone and beside one
+thread spinning in Python, their ratio, and the extra milliseconds per engine step.
+
+    python benchmarks/gil_waits.py [--robots 1] [--samples 4] [--knots 3] [--repeats 5] [--engines mjx-warp,native]
+        [--json out.json]
+
+Exit status: 0 done, 2 bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+
+import numpy as np
+
+from rtcjax.bench.rollout import hardware
+from rtcjax.dynamics import make_batch_model
+from rtcjax.scene.random import random_scene
+
+ENGINES = ("mjx-warp", "native")
+
+
+def _rollout(engine: str, bm):
+    if engine == "mjx-warp":
+        from rtcjax.dynamics.mjx_backend import MjxRollout
+
+        return MjxRollout(bm, impl="warp")
+    from rtcjax.dynamics.native import NativeRollout
+
+    return NativeRollout(bm)
+
+
+def _spin(stop: threading.Event) -> None:
+    while not stop.is_set():
+        sum(i * i for i in range(1000))   # pure Python: holds the GIL but for the switch interval
+
+
+def measure(engine: str, robots: int, samples: int, knots: int, repeats: int) -> dict:
+    """Median seconds of one call alone and beside a spinning Python thread (the first, compiling call not timed)."""
+    bm = make_batch_model([random_scene("ch4", s) for s in range(robots)])
+    f = _rollout(engine, bm)
+    x0 = np.repeat(bm.initial_state()[:, None], samples, axis=1)
+    u = np.zeros((robots, samples, knots, 4))
+    u[..., 0] = 0.05   # forward, into the clutter
+    f(x0, u)
+
+    def timed() -> float:
+        ts = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            f(x0, u)
+            ts.append(time.perf_counter() - t)
+        return float(np.median(ts))
+
+    alone = timed()
+    stop = threading.Event()
+    spinner = threading.Thread(target=_spin, args=(stop,), daemon=True)
+    spinner.start()
+    try:
+        beside = timed()
+    finally:
+        stop.set()
+        spinner.join()
+    return {"engine": engine, "steps": knots * bm.steps_per_knot, "alone_s": alone, "beside_s": beside,
+            "ratio": beside / alone}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robots", type=int, default=1)
+    ap.add_argument("--samples", type=int, default=4)
+    ap.add_argument("--knots", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--engines", default=",".join(ENGINES))
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    engines = [e for e in a.engines.split(",") if e]
+    bad = [e for e in engines if e not in ENGINES]
+    if bad or not engines or min(a.robots, a.samples, a.knots, a.repeats) < 1:
+        print(f"gil_waits: engines must be among {', '.join(ENGINES)} and every count ≥ 1", file=sys.stderr)
+        return 2
+    hw = hardware()
+    print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw.get('jax_device', '?')}; "
+          f"{a.robots} robot(s) × {a.samples} samples × {a.knots} knots of ch4, median of {a.repeats}; "
+          f"switch interval {sys.getswitchinterval() * 1e3:.0f} ms\n")
+    print("| engine | engine steps a call | alone, s | beside a Python-busy thread, s | × | extra ms / engine step |")
+    print("|---|---:|---:|---:|---:|---:|")
+    rows = []
+    for e in engines:
+        r = measure(e, a.robots, a.samples, a.knots, a.repeats)
+        rows.append(r)
+        extra = 1e3 * (r["beside_s"] - r["alone_s"]) / r["steps"]
+        print(f"| {e} | {r['steps']} | {r['alone_s']:.3f} | {r['beside_s']:.3f} | {r['ratio']:.2f} | {extra:.2f} |",
+              flush=True)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"hardware": hw, "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
