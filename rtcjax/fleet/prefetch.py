@@ -8,11 +8,12 @@ when asked for before it was, on the spot: the same value either way, so a run's
 on it.
 
 The worker should run only while the main thread waits in such a call, one that runs no Python meanwhile
-(`pause`, `resume`; `rtcjax.fleet.solve.FleetRun.on_wait`): a worker busy in Python while the main thread does its
+(`pause`, `resume`; `rtcjax.fleet.solve.FleetRun.on_wait`). A worker busy in Python while the main thread does its
 own host work makes every GIL-releasing call of the main thread (each engine step of the worlds' execution, a hash,
-a transfer) wait up to Python's switch interval (5 ms) to get the GIL back, and beside a call that runs Python
-callbacks (mjx-warp's, one per engine step) each callback waits as long. On a 16-core GPU host (Session 33) that convoy made a 1 000-robot warehouse's refills
-cost 8.4 ms an order on the main thread, 2.8 ms on native, where the same code runs beside the engine's calls.
+a transfer) wait up to Python's switch interval (5 ms) to get the GIL back; beside a call that runs Python
+callbacks (mjx-warp's, one per engine step) each callback waits as long. On a 16-core GPU host (Session 33) that
+convoy made a 1 000-robot warehouse's refills cost 8.4 ms an order on the main thread, 2.8 ms on native, where the
+same code runs beside the engine's calls.
 """
 
 from __future__ import annotations
