@@ -1,7 +1,8 @@
 """The warehouse report: ``report.md`` and the pictures people look at first.
 
 * ``timeline.png`` — the robots' phases over simulated time (planning,
-  waiting for an operator, executing a knot), the operators' busy
+  waiting for an operator, executing a knot; an order still running when
+  the run stopped in a lighter colour), the operators' busy
   stretches below them, order boundaries as thin lines (the first 40
   robots and 10 operators of a larger fleet; the title says so);
 * ``successes.png`` — cumulative fulfilled and failed orders over simulated time;
@@ -18,7 +19,9 @@ import numpy as np
 from ..optim.phases import FAILURE_MEANINGS, FAILURES
 from ..scene.controls import KNOT_DT
 
-COLOURS = {"planning": "#1f77b4", "waiting": "#ff7f0e", "executing": "#2ca02c"}
+COLOURS = {"planning": "#1f77b4", "unfinished": "#aec7e8", "waiting": "#ff7f0e", "executing": "#2ca02c"}
+LABELS = {"unfinished": "planning, order unfinished when the run stopped"}   # the legend's words where not the key
+UNDER = ("planning", "unfinished")   # drawn first, the other phases over them
 THESIS_44 = {  # Table 4.4: 6 robots, 50 orders, one person, 180 s per order
     "or-hitl-adaptive": "37/50 successes, optimisation 94.7 ± 15.1 s, human 5.5 ± 1.0 s",
     "autonomous": "16/50 successes, optimisation 149.7 ± 15.9 s",
@@ -40,9 +43,14 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
     Executing: each logged knot (``knot_s`` long; a back-off knot too); waiting:
     from a request until its answer (queued + response), or until its bidding window
     closed for a refused PGF bid; planning: the rest of
-    each order, from its start to its end.
+    each order, from its start to its end; unfinished: an order the log has no outcome of, from its start to
+    where its robot was when the run last stopped (``stopped``; the latest such event of the order).
     """
     spans: dict[int, list[tuple[float, float, str]]] = {}
+    done = {e["order"] for e in events if e["type"] == "outcome"}
+    stopped = {e["order"]: e for e in events if e["type"] == "stopped" and e["order"] not in done}
+    for e in stopped.values():
+        spans.setdefault(e["robot"], []).append((e["start_s"], e["t_s"], "unfinished"))
     for e in events:
         r = e.get("robot")
         if e["type"] == "knot":
@@ -54,7 +62,7 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
         elif e["type"] == "outcome":
             spans.setdefault(r, []).append((e["start_s"], e["end_s"], "planning"))
     # planning underneath, the rest drawn over it
-    return {r: sorted(v, key=lambda s: (s[2] != "planning", s[0])) for r, v in spans.items()}
+    return {r: sorted(v, key=lambda s: (s[2] not in UNDER, s[0])) for r, v in spans.items()}
 
 
 MAX_ROBOT_ROWS = 40      # timeline.png draws at most this many robots ...
@@ -97,7 +105,9 @@ def timeline(events: list[dict], path: Path, operators: int, who: str = "simulat
     ax.set_title(f"Warehouse timeline (operator {who}); order ends: black = fulfilled, red = failed{shown}")
     from matplotlib.patches import Patch
 
-    handles = [Patch(color=c, label=p) for p, c in COLOURS.items()] + [Patch(color="#9467bd", label="operator helping")]
+    drawn = {p for r in robots for _, _, p in spans[r]}
+    handles = [Patch(color=c, label=LABELS.get(p, p)) for p, c in COLOURS.items() if p != "unfinished" or p in drawn] + [
+        Patch(color="#9467bd", label="operator helping")]
     fig.tight_layout(rect=(0, 0.08, 1, 1))
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.savefig(path, dpi=110)

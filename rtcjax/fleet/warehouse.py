@@ -36,7 +36,9 @@ object a line, appended and fsynced after every step; fields ``v`` (schema),
   operator, the others plan on (a refused bid is a ``request`` never answered);
 * ``operator`` operator, robot, start_s, end_s (a booked stretch of help);
 * ``knot`` robot, order, t_s (its start), control [vx, vy, ω, open];
-* ``outcome`` robot, order, start_s, end_s and the `SolveResult` fields.
+* ``outcome`` robot, order, start_s, end_s and the `SolveResult` fields;
+* ``stopped`` robot, order, start_s, t_s (the robot's simulated time then): the robot was mid-order when its part
+  ended (``--part-s``) or the run stopped on an error.
 
 A killed run resumes from its log (``resume=True``): finished orders are kept,
 never re-run; unfinished ones start again from scratch.
@@ -505,6 +507,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             failed = e
         finally:
             ahead.close()
+            for r in np.nonzero(S.active(run.fs))[0]:   # mid-order when the part ended: where each robot got to
+                elog.write("stopped", robot=int(r), order=int(run.orders[r]), start_s=float(run.base_s[r]),
+                           t_s=run.now_s(int(r)))
             elog.close()
             work.update(run.work())
         if progress is not None:

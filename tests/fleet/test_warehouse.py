@@ -15,6 +15,7 @@ import pytest
 
 from rtcjax.dynamics import make_batch_model, rollout
 from rtcjax.fleet.solve import WALL_PARTS, FleetRun, OperatorPool, fcfs
+from rtcjax.fleet.report import phase_spans
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
 from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import initial
@@ -192,11 +193,23 @@ def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
     out = tmp_path / "parts"
     first = run_warehouse(CFG, out, part_s=1e-9)          # stops after its first fleet step
     assert first["complete"] is False and first["orders"] < CFG.orders
+    # each robot mid-order at the part's end says where it got to; the timeline draws those orders as unfinished
+    events = EventLog.read(out / "events.jsonl")
+    stopped = [e for e in events if e["type"] == "stopped"]
+    done = {e["order"] for e in events if e["type"] == "outcome"}
+    assert stopped and len({e["robot"] for e in stopped}) == len(stopped) <= CFG.robots
+    assert all(e["order"] not in done and 0.0 <= e["start_s"] < e["t_s"] for e in stopped)
+    spans = phase_spans(events)
+    for e in stopped:
+        assert (e["start_s"], e["t_s"], "unfinished") in spans[e["robot"]]
+    assert (out / "timeline.png").stat().st_size > 0
     s = run_warehouse(CFG, out, resume=True)               # the last part runs to the end
     assert s["complete"] is True
-    outs = [e for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
+    events = EventLog.read(out / "events.jsonl")
+    outs = [e for e in events if e["type"] == "outcome"]
     assert sorted(e["order"] for e in outs) == list(range(CFG.orders))    # none lost, none repeated
     assert s["orders"] == CFG.orders and s["successes"] == uninterrupted["successes"]
+    assert not any(p == "unfinished" for v in phase_spans(events).values() for _, _, p in v)   # all finished now
 
 
 def test_an_error_part_way_keeps_the_finished_orders_exits_4_and_resume_finishes(run, tmp_path, monkeypatch):
