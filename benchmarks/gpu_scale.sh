@@ -19,7 +19,9 @@
 #                     warehouse on native for NAT_WH_S s (WH_BACKENDS="warp native" by default); run folders /root/runs/wh_{warp,native} (a later call on the
 #                     warm machine resumes them); each backend's summary, report, pictures and log in $OUT/wh_<b>.tar;
 #                     WH_PROFILE="warp" (or "native", "all") runs that backend under cProfile (the main thread:
-#                     the host's share of a fleet step) and adds profile.txt (by own time, then cumulative)
+#                     the host's share of a fleet step) and adds profile.txt (by own time, then cumulative);
+#                     WH_TAG (e.g. _r141) suffixes the run folders and tars, so that a variant (RTC_BUCKET_RATIO=1.41:
+#                     finer buckets, rtcjax/optim/batch.py) runs fresh beside the default one on the same machine
 #   STAGES=batching   benchmarks/model_batching.py: one rollout call of MB_R (1024) robots × MB_K (4) samples on one
 #                     shared model, on each robot's own `ch4` model and with Warp's contact pool ×2 and ×4, on mjx-warp
 #                     beside native, for at most MB_S (240) s: batching.json/.log (does the fleet's call cost more than
@@ -66,7 +68,7 @@ warehouse)
   R=${WH_R:-1000}; N=${WH_N:-10000}
   for b in ${WH_BACKENDS:-warp native}; do
     be=$([ $b = warp ] && echo mjx-warp || echo native); cap=$([ $b = warp ] && echo "${WH_S:-330}" || echo "${NAT_WH_S:-150}")
-    run=/root/runs/wh_$b; res=$([ -f "$run/config.json" ] && echo --resume || true)   # a later call resumes it
+    run=/root/runs/wh_$b${WH_TAG:-}; res=$([ -f "$run/config.json" ] && echo --resume || true)   # a later call resumes it
     mkdir -p /root/runs
     prof=(); case " ${WH_PROFILE:-} " in *" $b "*|*" all "*) prof=(-m cProfile -o "$run.pstats");; esac   # cProfile's main thread
     # on a fresh machine (no Warp kernel cache) much of the ~180 s before the first fleet step falls outside the
@@ -79,7 +81,7 @@ warehouse)
     # one file a backend (a call returns at most 8): the summary, the report, its pictures and the log
     mkdir -p "$run"; cp "$run.log" "$run/log.txt"
     [ -f "$run.pstats" ] && python3 -c "import pstats,sys; s=pstats.Stats(sys.argv[1], stream=sys.stdout); s.sort_stats('tottime').print_stats(45); s.sort_stats('cumulative').print_stats(60)" "$run.pstats" > "$run/profile.txt" 2>&1
-    tar cf "$OUT/wh_$b.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md profile.txt *.png 2>/dev/null)
+    tar cf "$OUT/wh_$b${WH_TAG:-}.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md profile.txt *.png 2>/dev/null)
     python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','warp_last_part','wall_s_by_part_last_part','complete')})" "$run/summary.json" || true
   done;;
 batching)

@@ -668,14 +668,16 @@ class FleetRun:
 
     def work(self) -> dict:
         """What the fleet did so far: ``rollouts``, fleet ``steps``, batched ``calls``, ``worlds_run`` in them and
-        ``call_s`` (wall s inside them; `Core.reset_counts`), ``warp`` (`Core.warp`) and ``wall_s``: wall seconds
-        by `WALL_PARTS`, with "calls" (= ``call_s``) and "step_host" ("step" less the calls)."""
+        ``call_s`` (wall s inside them; `Core.reset_counts`), ``warp`` (`Core.warp`), ``buckets`` (the world counts
+        a fused call runs at, `Core.buckets`; None on native and on a mesh) and ``wall_s``: wall seconds by
+        `WALL_PARTS`, with "calls" (= ``call_s``) and "step_host" ("step" less the calls)."""
         c = self.fleet.core
         wall = dict(self.wall_s)
         wall["calls"] = c.call_s
         wall["step_host"] = wall["step"] - c.call_s   # the step's own host work: the planner's bookkeeping, transfers
+        buckets = c.buckets() if c.backend != "native" and c.mesh is None else None
         return dict(rollouts=c.rollouts, steps=self.steps, call_s=c.call_s, calls=c.calls, worlds_run=c.worlds_run,
-                    warp=c.warp, wall_s={k: round(v, 3) for k, v in wall.items()})
+                    warp=c.warp, buckets=buckets, wall_s={k: round(v, 3) for k, v in wall.items()})
 
     def run(self, refill=None, stop: Callable[[], bool] | None = None) -> list:
         """Run until every robot is done (and ``refill`` gives no more orders), or until ``stop()`` says so

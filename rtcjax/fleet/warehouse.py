@@ -385,7 +385,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     finished = {ev["order"]: ev for ev in events if ev["type"] == "outcome"}
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()
-    work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0, "warp": None, "wall_s": None}
+    work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0, "warp": None, "buckets": None,
+            "wall_s": None}
     done_at: list[float] = []   # wall s (from t_wall) of the first and the latest order finished in this part
     failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
@@ -521,6 +522,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                    # wall s inside the batched rollout calls (the rest: the host's execution, refills, bookkeeping)
                    call_s_last_part=work["call_s"], calls_last_part=work["calls"], worlds_run_last_part=work["worlds_run"],
                    warp_last_part=work["warp"],   # mjx-warp: its contact pool and graph mode at the part's end
+                   buckets_last_part=work["buckets"],   # JAX backends: the world counts a fused call ran at
                    wall_s_by_part_last_part=work["wall_s"],   # where the wall went (`rtcjax.fleet.solve.WALL_PARTS`)
                    orders_last_part=summary["orders"] - len(finished),
                    # warm-up (compiles, Warp's kernel build) and the rate after it, for throughput comparisons

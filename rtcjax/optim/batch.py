@@ -36,6 +36,7 @@ Arrays in and out are JAX arrays (host numpy is converted at the edges).
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections import Counter
@@ -56,6 +57,10 @@ _JIT: dict = {}
 # session 8: ~0.3 s for 1 920 worlds). The environment variable RTC_MIN_BUCKET overrides it for a process
 # (a benchmark's knob: `STAGES=graph BUCKETS=… bash benchmarks/gpu_scale.sh`).
 GPU_MIN_BUCKET = 2048
+# Each bucket is this many times the one below it (rounded up to a multiple of 128 worlds). 2 gives few compiles
+# and up to half a call of padding: Session 34's 1 000-robot warehouse stepped 5 544 worlds a call for 3 881 real
+# ones. RTC_BUCKET_RATIO (a number > 1, at most 2) sets it for a process: finer buckets, more compiles, less padding.
+BUCKET_RATIO = 2.0
 
 
 def gpu_min_bucket() -> int:
@@ -155,12 +160,27 @@ def _jax_plan(run, cost, opt, stall_cfg, mx_axes):
     return plan
 
 
-def bucket(worlds: int, limit: int, min_bucket: int) -> int:
-    """The world count a fused call of ``worlds`` runs at: ``min_bucket`` · 2^j ≥ worlds, at most ``limit``."""
+def bucket(worlds: int, limit: int, min_bucket: int, ratio: float = 2.0) -> int:
+    """The world count a fused call of ``worlds`` runs at: the first of ``min_bucket``, then each ``ratio`` times the
+    last (a ratio of 2 doubles; any other rounds up to a multiple of 128), that is ≥ worlds, at most ``limit``."""
     b = max(1, int(min_bucket))
     while b < worlds:
-        b *= 2
+        b = 2 * b if ratio == 2.0 else max(b + 1, -(-math.ceil(b * ratio) // 128) * 128)
     return min(b, limit)
+
+
+def bucket_ratio() -> float:
+    """`BUCKET_RATIO`, or RTC_BUCKET_RATIO when set (a number in (1, 2]; anything else raises a one-line error)."""
+    v = os.environ.get("RTC_BUCKET_RATIO")
+    if v is None:
+        return BUCKET_RATIO
+    try:
+        r = float(v)
+    except ValueError:
+        r = float("nan")
+    if not 1.0 < r <= 2.0:
+        raise ValueError(f"RTC_BUCKET_RATIO must be a number above 1 and at most 2, got {v!r}")
+    return r
 
 
 def _native_tell(cost, opt, stall_cfg):
@@ -201,7 +221,8 @@ class Core:
 
     ``devices``: 1 (unsharded), N or "all" local devices, or a `RobotMesh` (JAX backends only).
     ``min_bucket``: the smallest world count of a fused `plan` call on a JAX backend ("auto": `gpu_min_bucket` on a GPU,
-    None on a CPU — two buckets, R and R·k worlds; an int m: buckets m · 2^j; ignored on a mesh, whose
+    None on a CPU — two buckets, R and R·k worlds; an int m: buckets m · 2^j, or m · ρ^j with RTC_BUCKET_RATIO ρ
+    (`bucket`); ignored on a mesh, whose
     devices run their own R / D robots at R / D · k worlds each).
     """
 
@@ -224,6 +245,7 @@ class Core:
         if min_bucket == "auto":
             min_bucket = gpu_min_bucket() if jax.default_backend() == "gpu" else None
         self.min_bucket = None if self.mesh is not None else min_bucket
+        self.bucket_ratio = bucket_ratio()   # the step from one bucket to the next (RTC_BUCKET_RATIO)
         if self.backend == "native":
             from ..dynamics.native import NativeRollout
 
@@ -372,7 +394,7 @@ class Core:
             return sorted({R, R * K})
         out, w = [], 1
         while True:
-            b = bucket(w, R * K, self.min_bucket)
+            b = bucket(w, R * K, self.min_bucket, self.bucket_ratio)
             if not out or b != out[-1]:
                 out.append(b)
             if b >= R * K:

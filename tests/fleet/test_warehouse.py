@@ -127,7 +127,7 @@ def test_summary_report_and_event_log(run):
     assert rate is None or rate >= (d["orders_last_part"] - 1) / d["wall_s_last_part"]
     assert 0 < d["call_s_last_part"] < d["wall_s_last_part"] and d["calls_last_part"] >= d["fleet_steps_last_part"]
     assert d["worlds_run_last_part"] >= d["rollouts_last_part"]   # padding to a bucket counts as stepped
-    assert d["warp_last_part"] is None   # native: no Warp pool
+    assert d["warp_last_part"] is None and d["buckets_last_part"] is None   # native: no Warp pool, no buckets
     w = d["wall_s_by_part_last_part"]   # where the part's wall went: the loop's parts within it, the calls within the step
     assert set(WALL_PARTS) <= set(w) and min(w.values()) >= 0 and w["step"] > 0 and w["execute"] > 0
     assert w["calls"] == pytest.approx(d["call_s_last_part"], abs=1e-3) and w["calls"] <= w["step"] + 1e-3

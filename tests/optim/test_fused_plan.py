@@ -21,6 +21,27 @@ def test_buckets_double_from_the_floor_and_stop_at_the_full_call():
     assert bucket(500, 120, 2048) == 120
 
 
+def test_a_finer_bucket_ratio_steps_in_multiples_of_128_and_bad_ratios_are_refused(monkeypatch):
+    from rtcjax.optim.batch import BUCKET_RATIO, bucket_ratio
+
+    ladder, b = [2048], 2048
+    while b < 15000:
+        b = bucket(b + 1, 15000, 2048, 1.41)
+        ladder.append(b)
+    assert ladder == [2048, 2944, 4224, 6016, 8576, 12160, 15000]
+    assert all(x % 128 == 0 for x in ladder[:-1])
+    assert [bucket(w, 15000, 2048, 1.41) for w in (1, 2048, 2049, 3881, 4225)] == [2048, 2048, 2944, 4224, 6016]
+    assert bucket(3, 1000, 1, 1.01) == 128 and bucket(3, 100, 1, 1.01) == 100   # a tiny ratio still moves on (to the next multiple of 128)
+    monkeypatch.delenv("RTC_BUCKET_RATIO", raising=False)
+    assert bucket_ratio() == BUCKET_RATIO == 2.0
+    monkeypatch.setenv("RTC_BUCKET_RATIO", "1.41")
+    assert bucket_ratio() == 1.41
+    for bad in ("1", "0.5", "2.5", "nan", "fine"):
+        monkeypatch.setenv("RTC_BUCKET_RATIO", bad)
+        with pytest.raises(ValueError, match="RTC_BUCKET_RATIO"):
+            bucket_ratio()
+
+
 def test_rtc_min_bucket_overrides_the_gpu_floor_and_bad_values_are_refused(monkeypatch):
     from rtcjax.optim.batch import GPU_MIN_BUCKET, gpu_min_bucket
 
