@@ -245,7 +245,8 @@ class Core:
         if min_bucket == "auto":
             min_bucket = gpu_min_bucket() if jax.default_backend() == "gpu" else None
         self.min_bucket = None if self.mesh is not None else min_bucket
-        self.bucket_ratio = bucket_ratio()   # the step from one bucket to the next (RTC_BUCKET_RATIO)
+        # the step from one bucket to the next (RTC_BUCKET_RATIO; read where there are buckets, like RTC_MIN_BUCKET)
+        self.bucket_ratio = bucket_ratio() if self.backend != "native" else BUCKET_RATIO
         if self.backend == "native":
             from ..dynamics.native import NativeRollout
 
