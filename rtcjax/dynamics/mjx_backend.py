@@ -220,16 +220,11 @@ class MjxRollout:
                 self.sequential, bm.idx.sens_force.tobytes(), bm.idx.sens_static.tobytes(), self.warp_graph)
 
     def _put(self, m):
-        """One robot's mjx.Model, built on the CPU device (cheap to read back; `stack_models` moves it)."""
-        import contextlib
+        """One robot's mjx.Model, built on the CPU device (cheap to read back; `stack_models` moves it; without a
+        CPU backend, where JAX puts it)."""
+        from .sharding import host_device
 
-        import jax
-
-        try:
-            where = jax.default_device(jax.devices("cpu")[0])
-        except RuntimeError:   # no CPU backend (JAX_PLATFORMS without cpu): build where JAX puts it
-            where = contextlib.nullcontext()
-        with where:
+        with host_device():
             return _warp_model(self.mjx, m, self.warp_graph) if self.impl == "warp" else self.mjx.put_model(m)
 
     def _put_cached(self, m, key: bytes | None = None):

@@ -23,6 +23,19 @@ from dataclasses import dataclass
 AXIS = "robots"
 
 
+def host_device():
+    """A context in which the calling thread's JAX work runs on the host's CPU device (jax's default device is per
+    thread); a no-op where JAX has no CPU backend (JAX_PLATFORMS without cpu)."""
+    import contextlib
+
+    import jax
+
+    try:
+        return jax.default_device(jax.devices("cpu")[0])
+    except RuntimeError:
+        return contextlib.nullcontext()
+
+
 class DeviceError(ValueError):
     """A device count that this machine or this backend cannot give (one line for the user)."""
 
@@ -159,4 +172,4 @@ class RobotMesh:
         return jax.tree_util.tree_map(lambda a: a if a.shape[0] == R else a[:R], tree)
 
 
-__all__ = ["AXIS", "DeviceError", "RobotMesh", "device_count", "parse_devices"]
+__all__ = ["AXIS", "DeviceError", "RobotMesh", "device_count", "host_device", "parse_devices"]

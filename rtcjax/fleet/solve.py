@@ -113,18 +113,6 @@ async def _cancel_all_and_stop() -> None:
     asyncio.get_running_loop().stop()
 
 
-def _host_device():
-    """A context in which this thread's JAX work runs on the host's CPU device (a no-op without a CPU backend)."""
-    import contextlib
-
-    import jax
-
-    try:
-        return jax.default_device(jax.devices("cpu")[0])
-    except RuntimeError:   # JAX_PLATFORMS without cpu
-        return contextlib.nullcontext()
-
-
 def _serve_forever(loop: asyncio.AbstractEventLoop) -> None:
     """The help desk's thread: run ``loop`` until it is stopped, then close it (here, where it ran).
 
@@ -134,7 +122,9 @@ def _serve_forever(loop: asyncio.AbstractEventLoop) -> None:
     unjoined work": the H200 warehouse of Sessions 31-34, at its first answers, fleet step 12 for seed 0). jax's
     default device is per thread, so the fleet's own calls stay where they were.
     """
-    with _host_device():
+    from ..dynamics.sharding import host_device
+
+    with host_device():
         try:
             loop.run_forever()
         finally:
