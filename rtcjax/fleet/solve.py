@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import json
 import math
 import threading
@@ -469,6 +470,19 @@ class FleetRun:
                 plan = S.ee_path(self.bm, fs.robots.x[r], fs.robots.traj[r], self.bm.knot_dt)
                 self.on_update(self.robot_ids[r], label, self.worlds[r].snapshot(), [tuple(map(float, p)) for p in plan])
 
+    @contextlib.contextmanager
+    def _waiting(self, no_python: bool = True):
+        """``on_wait(True)`` before and ``on_wait(False)`` after the block, a wait of the main thread in a call that
+        runs no Python (``no_python``; nothing without the hook or when the call does run Python)."""
+        if self.on_wait is None or not no_python:
+            yield
+            return
+        self.on_wait(True)
+        try:
+            yield
+        finally:
+            self.on_wait(False)
+
     def _execute(self, effects) -> dict:
         """Every Execute effect's knot, in its robot's World: a few one after another, more in one `WorldBatch`
         call (the same reports either way, bit for bit: each world has its own noise generator, and the batch steps
@@ -480,13 +494,8 @@ class FleetRun:
         if len(todo) < 8:
             out = {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
         else:
-            if self.on_wait is not None:   # mostly one call into the engine's threads, the GIL released
-                self.on_wait(True)
-            try:
+            with self._waiting():   # mostly one call into the engine's threads, the GIL released
                 reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
-            finally:
-                if self.on_wait is not None:
-                    self.on_wait(False)
             out = {e.robot: rep for e, rep in zip(todo, reps)}
         self.wall_s["execute"] += time.perf_counter() - t
         return out
@@ -690,14 +699,8 @@ class FleetRun:
                 t = timed("refill", t)
                 if not S.active(self.fs).any():
                     break
-                wait = self.on_wait is not None and self.backend not in STEP_RUNS_PYTHON
-                if wait:
-                    self.on_wait(True)
-                try:
+                with self._waiting(self.backend not in STEP_RUNS_PYTHON):
                     self.fs, eff = S.step(self.fleet, self.fs, self.clock)
-                finally:
-                    if wait:
-                        self.on_wait(False)
                 self.steps += 1
                 t = timed("step", t)
                 reports = self._handle(eff)
