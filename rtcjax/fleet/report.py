@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..optim.phases import FAILURE_MEANINGS, FAILURES
+from ..optim.requests import final_attempts
 from ..scene.controls import KNOT_DT
 
 COLOURS = {"planning": "#1f77b4", "unfinished": "#aec7e8", "waiting": "#ff7f0e", "executing": "#2ca02c"}
@@ -44,8 +45,10 @@ def phase_spans(events: list[dict], knot_s: float = KNOT_DT) -> dict[int, list[t
     from a request until its answer (queued + response), or until its bidding window
     closed for a refused PGF bid; planning: the rest of
     each order, from its start to its end; unfinished: an order the log has no outcome of, from its start to
-    where its robot was when the run last stopped (``stopped``; the latest such event of the order).
+    where its robot was when the run last stopped (``stopped``; the latest such event of the order). An order a
+    resume restarted is drawn from its last attempt only (`final_attempts`).
     """
+    events = final_attempts(events)
     spans: dict[int, list[tuple[float, float, str]]] = {}
     done = {e["order"] for e in events if e["type"] == "outcome"}
     stopped = {e["order"]: e for e in events if e["type"] == "stopped" and e["order"] not in done}

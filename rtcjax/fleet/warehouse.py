@@ -38,7 +38,11 @@ object a line, appended and fsynced after every step; fields ``v`` (schema),
 * ``knot`` robot, order, t_s (its start), control [vx, vy, ω, open];
 * ``outcome`` robot, order, start_s, end_s and the `SolveResult` fields;
 * ``stopped`` robot, order, start_s, t_s (the robot's simulated time then): the robot was mid-order when its part
-  ended (``--part-s``) or the run stopped on an error.
+  ended (``--part-s``) or the run stopped on an error;
+* ``part`` part (0 for a run's first part, then 1, 2, … for each resume), orders_done (finished before it): a
+  part began. Its unfinished orders start again from scratch, so the events an order has in earlier parts are an
+  aborted attempt: `rtcjax.optim.requests.final_attempts` drops them (the metrics, the report and the predictor's
+  features read an order's last attempt only).
 
 A killed run resumes from its log (``resume=True``): finished orders are kept,
 never re-run; unfinished ones start again from scratch.
@@ -63,7 +67,7 @@ from ..dynamics.sharding import DeviceError, device_count, parse_devices
 from ..optim import step as S
 from ..optim.phases import FAILURES
 from ..optim.planners import PLANNERS, load
-from ..optim.requests import request_endings
+from ..optim.requests import final_attempts, request_endings
 from ..scene.build import build_model
 from ..scene.random import PRESETS, random_scene
 from .prefetch import Ahead
@@ -420,6 +424,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         if cfg.operator == "console" and hasattr(person, "set_allocator"):
             person.set_allocator(allocator)   # the page's queue in the order this run serves requests
         elog = EventLog(out / "events.jsonl")
+        elog.write("part", part=sum(e["type"] == "part" for e in events), orders_done=len(finished))
         pool = OperatorPool(cfg.operators)
         pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
         counts = {"orders": len(finished), "successes": sum(bool(e["success"]) for e in finished.values()),
@@ -594,6 +599,7 @@ def rohe(successes: int, human_s: float) -> float:
 
 def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: bool = False) -> dict:
     """The run's metrics from its event log (every part of a resumed run)."""
+    events = final_attempts(events)   # an order's aborted attempts (restarted by a resume) are not counted
     outs = sorted((e for e in events if e["type"] == "outcome"), key=lambda e: e["order"])
     n = len(outs)
     succ = sum(bool(e["success"]) for e in outs)

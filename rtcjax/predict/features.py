@@ -33,7 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..optim.requests import request_endings
+from ..optim.requests import final_attempts, request_endings
 
 SCHEMA_VERSION = 1
 HORIZON = 10
@@ -76,6 +76,7 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
     """The φ_auto (``human=False``) or φ_human dataset of the event logs ``runs`` (one list of events a run)."""
     xs, ys, gs = [], [], []
     for run, events in enumerate(runs):
+        events = final_attempts(events)   # an order a resume restarted: its last attempt only
         series, seen = _series(events, run)
         solved = {(run, e["order"]) for e in events if e["type"] == "outcome" and e.get("success")}
         helped, asked = {}, {}   # helps given (requests an operator answered); requests not refused

@@ -20,6 +20,7 @@ from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, or
 from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import initial
 from rtcjax.optim.phases import FAILURES
+from rtcjax.optim.requests import final_attempts, request_endings
 from rtcjax.optim.planners import load
 from rtcjax.scene.random import random_scene
 from tests.optim.test_planner import WALLED, ticking
@@ -210,6 +211,20 @@ def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
     assert sorted(e["order"] for e in outs) == list(range(CFG.orders))    # none lost, none repeated
     assert s["orders"] == CFG.orders and s["successes"] == uninterrupted["successes"]
     assert not any(p == "unfinished" for v in phase_spans(events).values() for _, _, p in v)   # all finished now
+    # each part logs where it began; an order the resume restarted keeps its last attempt only (the first part's
+    # knots of those orders are gone, the second part's kept) …
+    parts = [i for i, e in enumerate(events) if e["type"] == "part"]
+    assert [events[i]["part"] for i in parts] == [0, 1]
+    restarted = {e["order"] for e in stopped}
+    kept = final_attempts(events)
+    aborted = [e for e in events[:parts[1]] if e.get("order") in restarted]
+    assert any(e["type"] == "knot" for e in aborted) and not any(e is a for e in kept for a in aborted)
+    assert [e for e in kept if e.get("order") in restarted] == [e for e in events[parts[1]:] if e.get("order") in restarted]
+    its = [(e["order"], e["iteration"]) for e in kept if e["type"] == "iteration"]
+    assert len(its) == len(set(its))
+    # … and the metrics count its last attempt's requests only
+    ends = request_endings(final_attempts(events))
+    assert s["bids"] == len(ends)
 
 
 def test_an_error_part_way_keeps_the_finished_orders_exits_4_and_resume_finishes(run, tmp_path, monkeypatch):

@@ -59,6 +59,25 @@ def test_an_order_solved_before_the_horizon_has_its_final_cost_as_target_and_a_r
     assert len(build([ev + [bid, refused]], human=True).y) == 0 and len(build([ev + [bid, refused]]).y) == 4
 
 
+def test_an_order_a_resume_restarted_gives_rows_of_its_last_attempt_only():
+    """A part ended mid-order at iteration 14 (total 1000 − 10 i); the next part ran it again from scratch and
+    solved it at iteration 6 (total 800 − 100 i). Mixed, iterations 7 … 14 of the aborted attempt would stand in for
+    the new attempt's future and a help request of the aborted attempt would block its rows."""
+    part = lambda n: {"v": 1, "type": "part", "part": n, "orders_done": 0}  # noqa: E731
+    aborted = [it(9, i, 1000 - 10 * i) for i in range(1, 15)]
+    aborted.append({"v": 1, "type": "request", "robot": 0, "order": 9, "reason": "local-minimum", "iteration": 4,
+                    "t_s": 1.0})
+    aborted.append({"v": 1, "type": "stopped", "robot": 0, "order": 9, "start_s": 0.0, "t_s": 9.0})
+    final = [it(9, i, 800 - 100 * i) for i in range(1, 7)] + [{"v": 1, "type": "outcome", "robot": 0, "order": 9,
+                                                                "success": True}]
+    ds = build([[part(0), *aborted, part(1), *final]])
+    alone = build([final])
+    np.testing.assert_array_equal(ds.x, alone.x)
+    np.testing.assert_array_equal(ds.y, [200.0] * 4)
+    # a log written before ``part`` events existed is one part: the two attempts stay mixed (no row is dropped)
+    assert len(build([[*aborted, *final]]).y) != len(ds.y)
+
+
 def push_it(order, i, push, task="push"):
     e = it(order, i, 0.0, total=push)
     e.update(push=push, **({"task": task} if task else {}))
