@@ -11,7 +11,10 @@ Prints, per engine, the median wall seconds of one call of R robots × K samples
 thread spinning in Python, their ratio, and the extra milliseconds per engine step.
 
     python benchmarks/gil_waits.py [--robots 1] [--samples 4] [--knots 3] [--repeats 5] [--engines mjx-warp,native]
-        [--json out.json]
+        [--switch-ms 5,0.5] [--json out.json]
+
+``--switch-ms``: one row per engine and Python switch interval (ms; default: the interpreter's, 5), the interval
+under which the fleet's worker may build beside mjx-warp's calls (RTC_SWITCH_INTERVAL_S, `rtcjax.fleet.prefetch`).
 
 Exit status: 0 done, 2 bad arguments.
 """
@@ -85,26 +88,38 @@ def main(argv=None) -> int:
     ap.add_argument("--knots", type=int, default=3)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--engines", default=",".join(ENGINES))
+    ap.add_argument("--switch-ms", default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     engines = [e for e in a.engines.split(",") if e]
     bad = [e for e in engines if e not in ENGINES]
-    if bad or not engines or min(a.robots, a.samples, a.knots, a.repeats) < 1:
-        print(f"gil_waits: engines must be among {', '.join(ENGINES)} and every count ≥ 1", file=sys.stderr)
+    try:
+        switches = [float(x) for x in a.switch_ms.split(",")] if a.switch_ms else [sys.getswitchinterval() * 1e3]
+    except ValueError:
+        switches = [-1.0]
+    if bad or not engines or min(a.robots, a.samples, a.knots, a.repeats) < 1 or min(switches) <= 0:
+        print(f"gil_waits: engines must be among {', '.join(ENGINES)}, every count ≥ 1 and every --switch-ms above 0",
+              file=sys.stderr)
         return 2
     hw = hardware()
     print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw.get('jax_device', '?')}; "
-          f"{a.robots} robot(s) × {a.samples} samples × {a.knots} knots of ch4, median of {a.repeats}; "
-          f"switch interval {sys.getswitchinterval() * 1e3:.0f} ms\n")
-    print("| engine | engine steps a call | alone, s | beside a Python-busy thread, s | × | extra ms / engine step |")
-    print("|---|---:|---:|---:|---:|---:|")
-    rows = []
+          f"{a.robots} robot(s) × {a.samples} samples × {a.knots} knots of ch4, median of {a.repeats}\n")
+    print("| engine | switch interval, ms | engine steps a call | alone, s | beside a Python-busy thread, s | × "
+          "| extra ms / engine step |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    rows, old = [], sys.getswitchinterval()
     for e in engines:
-        r = measure(e, a.robots, a.samples, a.knots, a.repeats)
-        rows.append(r)
-        extra = 1e3 * (r["beside_s"] - r["alone_s"]) / r["steps"]
-        print(f"| {e} | {r['steps']} | {r['alone_s']:.3f} | {r['beside_s']:.3f} | {r['ratio']:.2f} | {extra:.2f} |",
-              flush=True)
+        for sw in switches:
+            sys.setswitchinterval(sw / 1e3)
+            try:
+                r = measure(e, a.robots, a.samples, a.knots, a.repeats)
+            finally:
+                sys.setswitchinterval(old)
+            r["switch_ms"] = sw
+            rows.append(r)
+            extra = 1e3 * (r["beside_s"] - r["alone_s"]) / r["steps"]
+            print(f"| {e} | {sw:g} | {r['steps']} | {r['alone_s']:.3f} | {r['beside_s']:.3f} | {r['ratio']:.2f} "
+                  f"| {extra:.2f} |", flush=True)
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"hardware": hw, "rows": rows}, f, indent=1)

@@ -14,13 +14,33 @@ a transfer) wait up to Python's switch interval (5 ms) to get the GIL back; besi
 callbacks (mjx-warp's, one per engine step) each callback waits as long. On a 16-core GPU host (Session 33) that
 convoy made a 1 000-robot warehouse's refills cost 8.4 ms an order on the main thread, 2.8 ms on native, where the
 same code runs beside the engine's calls.
+
+`switch_interval` reads RTC_SWITCH_INTERVAL_S: a shorter switch interval for a fleet run, under which the worker
+also runs beside calls with Python callbacks (each callback then waits at most that long for the GIL).
 """
 
 from __future__ import annotations
 
+import os
 import threading
 from collections import deque
 from typing import Callable, Hashable, Iterable
+
+
+def switch_interval() -> float | None:
+    """RTC_SWITCH_INTERVAL_S when set: Python's switch interval (s, in (0, 0.1]) for a fleet run, under which its
+    worker also builds while the main thread waits in calls that run Python callbacks; None when unset. Anything
+    else raises a one-line `ValueError`."""
+    v = os.environ.get("RTC_SWITCH_INTERVAL_S")
+    if v is None:
+        return None
+    try:
+        s = float(v)
+    except ValueError:
+        s = float("nan")
+    if not 0.0 < s <= 0.1:
+        raise ValueError(f"RTC_SWITCH_INTERVAL_S must be a number of seconds above 0 and at most 0.1, got {v!r}")
+    return s
 
 
 class Ahead:

@@ -362,7 +362,8 @@ WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "operato
 # busy in Python beside such a call delays each callback up to Python's switch interval (5 ms;
 # `benchmarks/gil_waits.py`), and on the H200 the warehouse's call grew from 1.26 s (Session 33, worker
 # unconstrained) to 1.80 s (Session 34, worker resumed in the calls), both `warp_staged`. So `FleetRun.on_wait`
-# is not called around their step.
+# is not called around their step, unless ``FleetRun.wait_beside_callbacks`` (a run under a short switch interval,
+# `rtcjax.fleet.prefetch.switch_interval`).
 STEP_RUNS_PYTHON = frozenset({"mjx-warp"})
 
 
@@ -435,6 +436,7 @@ class FleetRun:
         # and on_wait(False) just after it: the worlds' knots in the engine's threads, and the planner's step, mostly
         # its batched calls, unless they run Python callbacks (`STEP_RUNS_PYTHON`)
         self.on_answer = self.on_phase = self.after_step = self.on_window = self.on_wait = None
+        self.wait_beside_callbacks = False   # on_wait around the step even on `STEP_RUNS_PYTHON` backends
         self._shown = np.full(R, -1)
         self._prefix = (lambda r: "") if R == 1 else (lambda r: f"robot {self.robot_ids[r]}: ")
 
@@ -699,7 +701,7 @@ class FleetRun:
                 t = timed("refill", t)
                 if not S.active(self.fs).any():
                     break
-                with self._waiting(self.backend not in STEP_RUNS_PYTHON):
+                with self._waiting(self.backend not in STEP_RUNS_PYTHON or self.wait_beside_callbacks):
                     self.fs, eff = S.step(self.fleet, self.fs, self.clock)
                 self.steps += 1
                 t = timed("step", t)

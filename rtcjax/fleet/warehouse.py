@@ -56,6 +56,7 @@ import math
 import os
 import shutil
 import statistics
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -70,7 +71,7 @@ from ..optim.planners import PLANNERS, load
 from ..optim.requests import final_attempts, request_endings
 from ..scene.build import build_model
 from ..scene.random import PRESETS, random_scene
-from .prefetch import Ahead
+from .prefetch import Ahead, switch_interval
 from .solve import FleetRun, OperatorPool, Order, fcfs, highest_gain
 
 SCHEMA = 1
@@ -372,16 +373,21 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
             raise WarehouseError(f"--predictor: {e}") from None
     if cfg.planning_clock_s is not None:
         clock = call_clock(cfg.planning_clock_s)
+    try:
+        switch = switch_interval()
+    except ValueError as e:
+        raise WarehouseError(str(e)) from None
     out = Path(out)
     events = _prepare(cfg, out, resume)
     lock = _lock(out)
     try:
-        return _run(cfg, out, resume, events, progress, clock, person, gain, dict(planner_settings or {}), part_s, devices)
+        return _run(cfg, out, resume, events, progress, clock, person, gain, dict(planner_settings or {}), part_s, devices,
+                    switch)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None, devices=1) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None, devices=1, switch=None) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -505,6 +511,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         ahead.pause()
         run.on_wait = lambda waiting: ahead.resume() if waiting else ahead.pause()
         stop = None if part_s is None else (lambda: time.perf_counter() - t_wall >= part_s)
+        old_switch = sys.getswitchinterval()
+        if switch is not None:   # RTC_SWITCH_INTERVAL_S: the worker builds beside Warp's callbacks too
+            sys.setswitchinterval(switch)
+            run.wait_beside_callbacks = True
         try:
             run.run(refill, stop)
         except WarehouseError:   # bad input found on the way: one line, exit 2, as before the run
@@ -512,6 +522,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         except Exception as e:   # the finished orders are in the log: summarise them as a part, then stop
             failed = e
         finally:
+            sys.setswitchinterval(old_switch)
             ahead.close()
             for r in np.nonzero(S.active(run.fs))[0]:   # mid-order when the part ended: where each robot got to
                 elog.write("stopped", robot=int(r), order=int(run.orders[r]), start_s=float(run.base_s[r]),
@@ -524,6 +535,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     events = EventLog.read(out / "events.jsonl")
     summary = summarise(cfg, events, wall, resumed=resume)
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"], devices_last_part=devices,
+                   switch_interval_s_last_part=switch,   # RTC_SWITCH_INTERVAL_S (None: unset)
                    # wall s inside the batched rollout calls (the rest: the host's execution, refills, bookkeeping)
                    call_s_last_part=work["call_s"], calls_last_part=work["calls"], worlds_run_last_part=work["worlds_run"],
                    warp_last_part=work["warp"],   # mjx-warp: its contact pool and graph mode at the part's end

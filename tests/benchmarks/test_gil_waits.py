@@ -13,15 +13,18 @@ SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "gil_waits.py"
 def test_the_table_has_a_row_per_engine_with_both_timings(tmp_path):
     out = tmp_path / "g.json"
     p = subprocess.run([sys.executable, str(SCRIPT), "--engines", "native", "--repeats", "1", "--knots", "1",
-                        "--json", str(out)], capture_output=True, text=True, timeout=300)
+                        "--switch-ms", "5,0.5", "--json", str(out)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert "| native | 50 |" in p.stdout
-    row, = json.loads(out.read_text())["rows"]
-    assert row["engine"] == "native" and row["alone_s"] > 0 and row["beside_s"] > 0
-    assert abs(row["ratio"] - row["beside_s"] / row["alone_s"]) < 1e-9
+    assert "| native | 5 | 50 |" in p.stdout and "| native | 0.5 | 50 |" in p.stdout
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["switch_ms"] for r in rows] == [5.0, 0.5]
+    for row in rows:
+        assert row["engine"] == "native" and row["alone_s"] > 0 and row["beside_s"] > 0
+        assert abs(row["ratio"] - row["beside_s"] / row["alone_s"]) < 1e-9
 
 
 def test_bad_arguments_exit_2():
-    for args in (["--engines", "cuda"], ["--repeats", "0"], ["--engines", ""]):
+    for args in (["--engines", "cuda"], ["--repeats", "0"], ["--engines", ""], ["--switch-ms", "0"],
+                 ["--switch-ms", "fast"]):
         p = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120)
         assert p.returncode == 2 and "gil_waits" in p.stderr

@@ -400,16 +400,18 @@ def test_the_timeline_of_a_large_fleet_shows_its_first_robots_and_says_so(tmp_pa
     assert timeline(small, tmp_path / "s.png", 2) == ([0, 1, 2], 2)   # a small fleet: every row
 
 
-@pytest.mark.parametrize("backend_rule", ["native", "mjx-warp"])
+@pytest.mark.parametrize("backend_rule", ["native", "mjx-warp", "mjx-warp-beside"])
 def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backend_rule):
     """`FleetRun.on_wait`: True before and False after each wait of the main thread in a call that runs no Python,
     strictly alternating, the robots' batched knots (the engine's threads) always, the planner's step only where its
     calls run no Python callbacks (not mjx-warp's Warp FFI: `STEP_RUNS_PYTHON`). The fleet here is native; the
-    rule for an mjx-warp fleet is checked by naming its backend to the driver."""
+    rule for an mjx-warp fleet is checked by naming its backend to the driver; ``-beside``: a run under a short
+    switch interval (``wait_beside_callbacks``, RTC_SWITCH_INTERVAL_S) gives the worker the Warp calls too."""
     from tests.optim.test_planner import FREE
 
     run = FleetRun([FREE] * 9, load("autonomous", {"time_limit": 30}), "native", seed=0, clock=ticking(0.01))
-    run.backend = backend_rule
+    run.backend = backend_rule.removesuffix("-beside")
+    run.wait_beside_callbacks = backend_rule.endswith("-beside")
     calls, where = [], []
     batched = run._world_batch.step
 
@@ -425,4 +427,24 @@ def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backen
     executes = len(where)
     assert executes >= 8 and all(w == ("execute", True) for w in where)   # inside a wait each time
     steps = run.steps
-    assert len(calls) // 2 == executes + (steps if backend_rule == "native" else 0)
+    assert len(calls) // 2 == executes + (steps if backend_rule != "mjx-warp" else 0)
+
+
+def test_a_short_switch_interval_is_set_for_the_run_only_and_a_bad_one_is_refused(monkeypatch, tmp_path):
+    """RTC_SWITCH_INTERVAL_S: Python's switch interval for the run (the summary records it), the interpreter's own
+    again after it; a value that is no number of seconds in (0, 0.1] is one line before anything is written."""
+    import sys
+
+    old = sys.getswitchinterval()
+    for bad in ("0", "-1", "fast", "1"):
+        monkeypatch.setenv("RTC_SWITCH_INTERVAL_S", bad)
+        with pytest.raises(WarehouseError, match="RTC_SWITCH_INTERVAL_S"):
+            run_warehouse(WarehouseConfig(robots=1, orders=1, backend="native"), tmp_path / bad)
+        assert not (tmp_path / bad).exists()
+    seen = []
+    monkeypatch.setenv("RTC_SWITCH_INTERVAL_S", "0.0005")
+    s = run_warehouse(WarehouseConfig(robots=2, orders=2, preset="ch4", seed=3, planner="autonomous", backend="native",
+                                      time_limit=5.0), tmp_path / "short", progress=lambda c: seen.append(sys.getswitchinterval()))
+    assert s["switch_interval_s_last_part"] == 0.0005 and s["orders"] == 2
+    assert seen and all(abs(x - 0.0005) < 1e-9 for x in seen[:-1])   # during the run (the last report comes after it)
+    assert sys.getswitchinterval() == old
