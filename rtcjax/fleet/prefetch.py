@@ -21,26 +21,18 @@ also runs beside calls with Python callbacks (each callback then waits at most t
 
 from __future__ import annotations
 
-import os
 import threading
 from collections import deque
 from typing import Callable, Hashable, Iterable
+
+from ..env import env_number
 
 
 def switch_interval() -> float | None:
     """RTC_SWITCH_INTERVAL_S when set: Python's switch interval (s, in (0, 0.1]) for a fleet run, under which its
     worker also builds while the main thread waits in calls that run Python callbacks; None when unset. Anything
     else raises a one-line `ValueError`."""
-    v = os.environ.get("RTC_SWITCH_INTERVAL_S")
-    if v is None:
-        return None
-    try:
-        s = float(v)
-    except ValueError:
-        s = float("nan")
-    if not 0.0 < s <= 0.1:
-        raise ValueError(f"RTC_SWITCH_INTERVAL_S must be a number of seconds above 0 and at most 0.1, got {v!r}")
-    return s
+    return env_number("RTC_SWITCH_INTERVAL_S", None, 0.0, 0.1, "a number of seconds above 0 and at most 0.1")
 
 
 class Ahead:

@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..dynamics.types import Rollout
+from ..env import env_number
 from . import costs as C
 from .stall import StallConfig, stall_update
 from .trajopt import OptConfig, ask, tell
@@ -171,16 +172,7 @@ def bucket(worlds: int, limit: int, min_bucket: int, ratio: float = 2.0) -> int:
 
 def bucket_ratio() -> float:
     """`BUCKET_RATIO`, or RTC_BUCKET_RATIO when set (a number in (1, 2]; anything else raises a one-line error)."""
-    v = os.environ.get("RTC_BUCKET_RATIO")
-    if v is None:
-        return BUCKET_RATIO
-    try:
-        r = float(v)
-    except ValueError:
-        r = float("nan")
-    if not 1.0 < r <= 2.0:
-        raise ValueError(f"RTC_BUCKET_RATIO must be a number above 1 and at most 2, got {v!r}")
-    return r
+    return env_number("RTC_BUCKET_RATIO", BUCKET_RATIO, 1.0, 2.0, "a number above 1 and at most 2")
 
 
 def _native_tell(cost, opt, stall_cfg):
