@@ -281,12 +281,20 @@ def build_model(
     max_contacts: int | None = MJX_MAX_CONTACTS,
     shapes: Shapes = DEFAULT_SHAPES,
 ) -> mujoco.MjModel:
-    """Compiled planar model; the scene's initial state is its keyframe ``start``."""
-    return _spec_with_start(scene, layout, timestep, max_contacts, shapes).compile()
+    """Compiled planar model; the scene's initial state is its keyframe ``start``.
+
+    One compile: the keyframe is added holding ``qpos0`` and its qpos written into the compiled model (what
+    `_spec_with_start`'s second compile gives, field for field; a compile is ~0.35 ms of a ``ch4`` order's build).
+    """
+    spec = build_spec(scene, layout, timestep, max_contacts, shapes)
+    spec.add_key(name="start")
+    model = spec.compile()
+    model.key_qpos[0] = initial_qpos(model, scene, layout)
+    return model
 
 
 def _spec_with_start(scene, layout, timestep, max_contacts, shapes) -> mujoco.MjSpec:
-    """`build_spec` plus the keyframe ``start`` holding the scene's initial qpos."""
+    """`build_spec` plus the keyframe ``start`` holding the scene's initial qpos (in the spec: for `export_xml`)."""
     spec = build_spec(scene, layout, timestep, max_contacts, shapes)
     spec.add_key(name="start", qpos=initial_qpos(spec.compile(), scene, layout).tolist())
     return spec
