@@ -51,6 +51,8 @@ class KnotReport:
 
 
 def _scaled(scene: Scene, mm: Mismatch) -> Scene:
+    if mm == Mismatch():   # no mismatch: the scene itself (×1.0 changes no number; the copies cost 0.1 ms a World)
+        return scene
     objs = tuple(replace(o, mass=o.mass * mm.mass_scale, friction=o.friction * mm.friction_scale) for o in scene.objects)
     return replace(scene, objects=objs)
 
