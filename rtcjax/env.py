@@ -1,7 +1,10 @@
-"""Process settings from ``RTC_*`` environment variables: one reader, one wording of its error.
+"""Process settings from ``RTC_*`` environment variables that are numbers in a range: one reader, one wording of
+its error.
 
 Benchmarks' knobs that are not part of any run's configuration (they change how fast, not what is computed):
-RTC_MIN_BUCKET and RTC_BUCKET_RATIO (`rtcjax.optim.batch`), RTC_SWITCH_INTERVAL_S (`rtcjax.fleet.prefetch`).
+RTC_BUCKET_RATIO (`rtcjax.optim.batch.bucket_ratio`) and RTC_SWITCH_INTERVAL_S
+(`rtcjax.fleet.prefetch.switch_interval`). RTC_MIN_BUCKET, a whole number, and RTC_WARP_GRAPH, a name, are read
+where they are used (`rtcjax.optim.batch.gpu_min_bucket`, `rtcjax.dynamics.mjx_backend`).
 """
 
 from __future__ import annotations
