@@ -17,12 +17,20 @@ same code runs beside the engine's calls.
 
 `switch_interval` reads RTC_SWITCH_INTERVAL_S: a shorter switch interval for a fleet run, under which the worker
 also runs beside calls with Python callbacks (each callback then waits at most that long for the GIL).
+
+`Builds` takes the GIL out of the question for the part of the work that needs no state of this process (an order's
+scene and MuJoCo model, ~2.5 ms of its ~3 ms): spawned worker processes build it, and what comes back is the
+pickled result, loaded (~0.4 ms) where it is taken. `build_procs` reads RTC_BUILD_PROCS, how many.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import pickle
 import threading
 from collections import deque
+from concurrent.futures import BrokenExecutor, CancelledError, ProcessPoolExecutor
 from typing import Callable, Hashable, Iterable
 
 from ..env import env_number
@@ -33,6 +41,85 @@ def switch_interval() -> float | None:
     worker also builds while the main thread waits in calls that run Python callbacks; None when unset. Anything
     else raises a one-line `ValueError`."""
     return env_number("RTC_SWITCH_INTERVAL_S", None, 0.0, 0.1, "a number of seconds above 0 and at most 0.1")
+
+
+def build_procs() -> int:
+    """RTC_BUILD_PROCS when set, a whole number of worker processes `Builds` may use (0: none, everything is built in
+    this process); unset: min(4, host cores // 4), so none on a 2-core host and 4 on a 16-core one. Anything else
+    raises a one-line `ValueError`."""
+    n = env_number("RTC_BUILD_PROCS", None, -1, 64, "a whole number of processes from 0 to 64")
+    if n is None:
+        return min(4, (os.cpu_count() or 1) // 4)
+    if n != int(n):
+        raise ValueError(f"RTC_BUILD_PROCS must be a whole number of processes from 0 to 64, got {os.environ['RTC_BUILD_PROCS']!r}")
+    return int(n)
+
+
+def _pickled(make, key) -> bytes:   # in a worker process: the result travels as bytes, loaded where it is taken
+    return pickle.dumps(make(key), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+class Builds:
+    """``make(key)`` in up to ``procs`` spawned worker processes, for the keys `submit` names; `get` returns it.
+
+    Each key is meant to be taken once (an order id); one submitted again after it was taken is not rebuilt.
+
+    ``make`` must be picklable (a module-level function or a `functools.partial` of one) and so must its results.
+    `get` returns what ``make(key)`` returns in this process, whether a worker built it or not: a key not
+    submitted, or whose build has not started yet, is built in place (`get` waits only for a build under way),
+    and a pool whose worker died is dropped with everything still in it built in place, so nothing is lost. An
+    error inside ``make`` raises in `get`, as it would here. ``procs`` = 0: no processes, `get` is ``make``.
+    """
+
+    def __init__(self, make: Callable[[Hashable], object], procs: int):
+        if procs < 0:
+            raise ValueError(f"procs must be 0 or more, got {procs}")
+        self.make, self.procs = make, int(procs)
+        # spawned, not forked: the parent's threads (JAX's, the engine's, the worker's) do not survive a fork
+        self._pool = (ProcessPoolExecutor(self.procs, mp_context=multiprocessing.get_context("spawn"))
+                      if self.procs else None)
+        self._futures: dict = {}
+        self._seen: set = set()   # keys ever submitted: each is built once (a key `get` took is not built again)
+        self.in_place = 0   # keys `get` built here (not submitted, not started in time, or a broken pool)
+
+    def submit(self, keys: Iterable[Hashable]) -> None:
+        """Start building ``keys`` (those not under way already) in the worker processes."""
+        if self._pool is None:
+            return
+        try:
+            for k in keys:
+                if k not in self._seen:
+                    self._seen.add(k)
+                    self._futures[k] = self._pool.submit(_pickled, self.make, k)
+        except (BrokenExecutor, RuntimeError):   # a worker died (or the pool was shut down): build here from now on
+            self._drop()
+
+    def get(self, key: Hashable):
+        """``make(key)``, from a worker process when it has one under way or done, else built here."""
+        f = self._futures.pop(key, None)
+        if f is not None and not f.cancel():   # it has started: its result is ~3 ms away at most
+            try:
+                return pickle.loads(f.result())
+            except (BrokenExecutor, CancelledError):
+                self._drop()
+        self.in_place += 1
+        return self.make(key)
+
+    def _drop(self) -> None:
+        pool, self._pool = self._pool, None
+        self._futures.clear()
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        """Cancel what was not taken and stop the worker processes (a build under way is left to finish)."""
+        self._drop()
+
+    def __enter__(self) -> "Builds":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 class Ahead:
@@ -134,4 +221,4 @@ class Ahead:
         self.close()
 
 
-__all__ = ["Ahead"]
+__all__ = ["Ahead", "Builds", "build_procs", "switch_interval"]

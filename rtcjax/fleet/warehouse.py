@@ -50,6 +50,7 @@ never re-run; unfinished ones start again from scratch.
 
 from __future__ import annotations
 
+import functools
 import gzip
 import json
 import math
@@ -71,7 +72,7 @@ from ..optim.planners import PLANNERS, load
 from ..optim.requests import final_attempts, request_endings
 from ..scene.build import build_model
 from ..scene.random import PRESETS, random_scene
-from .prefetch import Ahead, switch_interval
+from .prefetch import Ahead, Builds, build_procs, switch_interval
 from .solve import FleetRun, OperatorPool, Order, fcfs, highest_gain
 
 SCHEMA = 1
@@ -198,6 +199,12 @@ def call_clock(step_s: float) -> Callable[[], float]:
 def order_scene(preset: str, seed: int, i: int):
     """Order i's scene: the random ``preset`` scene seeded with (seed, i)."""
     return random_scene(preset, int(np.random.SeedSequence([seed, i]).generate_state(1)[0]))
+
+
+def order_model(preset: str, seed: int, layout, timestep: float, shapes, i: int):
+    """Order i's scene and its MuJoCo model in a fleet's ``layout`` (what `Builds` makes in a worker process)."""
+    sc = order_scene(preset, seed, i)
+    return sc, build_model(sc, layout, timestep, shapes=shapes)
 
 
 class EventLog:
@@ -374,7 +381,7 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     if cfg.planning_clock_s is not None:
         clock = call_clock(cfg.planning_clock_s)
     try:
-        switch = switch_interval()
+        switch, procs = switch_interval(), build_procs()
     except ValueError as e:
         raise WarehouseError(str(e)) from None
     out = Path(out)
@@ -382,12 +389,13 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     lock = _lock(out)
     try:
         return _run(cfg, out, resume, events, progress, clock, person, gain, dict(planner_settings or {}), part_s, devices,
-                    switch)
+                    switch, procs)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None, devices=1, switch=None) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None, devices=1, switch=None,
+         procs=0) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
@@ -396,7 +404,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     pending = [i for i in range(cfg.orders) if i not in finished]
     t_wall = time.perf_counter()
     work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0, "warp": None, "buckets": None,
-            "wall_s": None}
+            "wall_s": None, "built_in_place": None}
     done_at: list[float] = []   # wall s (from t_wall) of the first and the latest order finished in this part
     failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
@@ -437,6 +445,16 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                   "total": cfg.orders}
         run = None
         last = [None]
+        # the orders after the fleet's first ones start building in worker processes now, while the fleet sets up
+        # (RTC_BUILD_PROCS), in the fleet's layout and the model defaults its batch model is built with (checked below)
+        from ..scene.physics import DEFAULT_TIMESTEP
+        from ..scene.shapes import DEFAULT_SHAPES
+
+        def builder(timestep, shapes):
+            return functools.partial(order_model, cfg.preset, cfg.seed, layout, timestep, shapes)
+
+        builds = Builds(builder(DEFAULT_TIMESTEP, DEFAULT_SHAPES), procs)
+        builds.submit(queue[:max(8, R // 4)])
 
         def on_finish(r, res):
             start = float(run.base_s[r])
@@ -472,29 +490,40 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                 if queue:
                     i = queue.pop(0)
                     new[r] = ahead.take(i)
-            ahead.want(queue[:ahead.limit])   # the next orders' scenes, models and Worlds, built while the fleet steps
+            want(queue[:ahead.limit])   # the next orders' scenes, models and Worlds, built while the fleet steps
             elog.sync()
             if progress is not None and counts != last[0]:
                 progress(dict(counts))
                 last[0] = dict(counts)
             return new
 
-        run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
-                       operator=operator, orders=first, pool=pool,
-                       allocator=allocator,
-                       on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
-                       on_progress=person.progress if show_progress else None, devices=devices)
+        try:
+            run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
+                           operator=operator, orders=first, pool=pool,
+                           allocator=allocator,
+                           on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
+                           on_progress=person.progress if show_progress else None, devices=devices)
+        except BaseException:
+            builds.close()
+            raise
         run.base_s[:] = base
         bm0 = run.bm
+        if (bm0.timestep, bm0.shapes) != (DEFAULT_TIMESTEP, DEFAULT_SHAPES):   # not so today: build what the fleet has
+            builds.close()
+            builds = Builds(builder(bm0.timestep, bm0.shapes), procs)
 
-        def order_ahead(i):   # order i: its scene, its model in the fleet's layout and its World
-            sc = order_scene(cfg.preset, cfg.seed, i)
-            m = build_model(sc, bm0.layout, bm0.timestep, shapes=bm0.shapes)
+        def order_ahead(i):   # order i: its scene, its model in the fleet's layout (`Builds`) and its World
+            sc, m = builds.get(i)
             return Order(sc, i, m, run.world_for(sc, m, i))
 
         # about two steps' worth of refills ahead (a step refills ~10 % of a ch4 fleet)
         ahead = Ahead(order_ahead, limit=max(8, R // 4))
-        ahead.want(queue[:ahead.limit])
+
+        def want(keys):
+            builds.submit(keys)
+            ahead.want(keys)
+
+        want(queue[:ahead.limit])
 
         def on_window(w):   # PGF: a bidding window closed
             its = run.fs.robots.iterations
@@ -524,6 +553,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         finally:
             sys.setswitchinterval(old_switch)
             ahead.close()
+            builds.close()
+            work["built_in_place"] = builds.in_place
             for r in np.nonzero(S.active(run.fs))[0]:   # mid-order when the part ended: where each robot got to
                 elog.write("stopped", robot=int(r), order=int(run.orders[r]), start_s=float(run.base_s[r]),
                            t_s=run.now_s(int(r)))
@@ -536,6 +567,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     summary = summarise(cfg, events, wall, resumed=resume)
     summary.update(rollouts_last_part=work["rollouts"], fleet_steps_last_part=work["steps"], devices_last_part=devices,
                    switch_interval_s_last_part=switch,   # RTC_SWITCH_INTERVAL_S (None: unset)
+                   # RTC_BUILD_PROCS, and how many orders' scenes and models were built in this process all the same
+                   build_procs_last_part=procs, built_in_place_last_part=work["built_in_place"],
                    # wall s inside the batched rollout calls (the rest: the host's execution, refills, bookkeeping)
                    call_s_last_part=work["call_s"], calls_last_part=work["calls"], worlds_run_last_part=work["worlds_run"],
                    warp_last_part=work["warp"],   # mjx-warp: its contact pool and graph mode at the part's end

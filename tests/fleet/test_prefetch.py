@@ -1,4 +1,5 @@
-"""`rtcjax.fleet.prefetch.Ahead`: the next orders' scenes and models built on a worker thread."""
+"""`rtcjax.fleet.prefetch.Ahead`: the next orders' scenes and models built on a worker thread; `Builds`: in worker
+processes."""
 
 import threading
 
@@ -6,8 +7,8 @@ import numpy as np
 import pytest
 
 from rtcjax.dynamics import make_batch_model
-from rtcjax.fleet.prefetch import Ahead
-from rtcjax.fleet.warehouse import order_scene
+from rtcjax.fleet.prefetch import Ahead, Builds, build_procs
+from rtcjax.fleet.warehouse import order_model, order_scene
 from rtcjax.scene.build import build_model
 
 
@@ -126,3 +127,95 @@ def test_a_world_built_ahead_and_given_its_robot_steps_as_the_refill_s_own(real,
         for f in dataclasses.fields(a):
             np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
     assert ahead.snapshot().to_dict() == own.snapshot().to_dict()
+
+
+def _saved(model):
+    import mujoco
+
+    buf = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    return buf
+
+
+def _pid(k):   # module-level: a worker process runs it
+    import os
+
+    if k == 13:
+        raise ValueError("no scene for order 13")
+    return k, os.getpid()
+
+
+def test_an_order_built_in_a_worker_process_is_the_one_built_here_byte_for_byte():
+    """`Builds` in a spawned process: order i's scene and model equal those built in this process, and the model
+    saves to the same bytes (the fleet's results cannot depend on where it was built)."""
+    import functools
+    import os
+
+    from rtcjax.scene.layout import Layout
+
+    bm = make_batch_model([order_scene("ch4", 0, i) for i in range(2)])
+    make = functools.partial(order_model, "ch4", 0, bm.layout, bm.timestep, bm.shapes)
+    with Builds(make, procs=1) as b:
+        b.submit([5, 6])
+        sc, m = b.get(5)
+        assert b.get(6)[0] == order_scene("ch4", 0, 6)
+        assert b.in_place == 0   # the worker had started both: none was built here
+        with Builds(_pid, procs=1) as p:
+            p.submit([1, 13])
+            k, pid = p.get(1)
+            assert k == 1 and pid != os.getpid()
+            with pytest.raises(ValueError, match="order 13"):   # an error in the worker raises where it is taken
+                p.get(13)
+            assert p.get(2) == (2, os.getpid()) and p.in_place == 1   # never submitted: built here
+    here_sc, here_m = make(5)
+    assert sc == here_sc and isinstance(bm.layout, Layout)
+    np.testing.assert_array_equal(_saved(m), _saved(here_m))
+
+
+def test_a_pool_whose_worker_died_loses_nothing_and_builds_here_from_then_on():
+    """A worker process killed (out of memory, a signal): what it held and everything after is built in this
+    process; no error reaches the fleet."""
+    import os
+    import signal
+
+    b = Builds(_pid, procs=1)
+    b.submit([1])
+    _, pid = b.get(1)
+    os.kill(pid, signal.SIGKILL)
+    _until(lambda: not _alive(pid))
+    b.submit([2, 3])
+    assert b.get(2) == (2, os.getpid()) and b.get(3) == (3, os.getpid())
+    b.submit([4])   # the broken pool is gone: nothing is sent to it
+    assert b.get(4) == (4, os.getpid()) and b.in_place == 3
+    b.close()
+    assert Builds(_pid, procs=0).get(7) == (7, os.getpid())   # no processes: `get` is make
+    with pytest.raises(ValueError, match="0 or more"):
+        Builds(_pid, procs=-1)
+
+
+def _alive(pid):
+    import os
+
+    try:
+        os.waitpid(pid, os.WNOHANG)
+    except ChildProcessError:
+        pass
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_build_procs_reads_rtc_build_procs_and_refuses_anything_but_a_whole_number(monkeypatch):
+    import os
+
+    monkeypatch.delenv("RTC_BUILD_PROCS", raising=False)
+    assert build_procs() == min(4, (os.cpu_count() or 1) // 4)
+    for v, n in (("0", 0), ("3", 3)):
+        monkeypatch.setenv("RTC_BUILD_PROCS", v)
+        assert build_procs() == n
+    for bad in ("-1", "1.5", "many", "65"):
+        monkeypatch.setenv("RTC_BUILD_PROCS", bad)
+        with pytest.raises(ValueError, match="RTC_BUILD_PROCS must be a whole number"):
+            build_procs()

@@ -448,3 +448,24 @@ def test_a_short_switch_interval_is_set_for_the_run_only_and_a_bad_one_is_refuse
     assert s["switch_interval_s_last_part"] == 0.0005 and s["orders"] == 2
     assert seen and all(abs(x - 0.0005) < 1e-9 for x in seen[:-1])   # during the run (the last report comes after it)
     assert sys.getswitchinterval() == old
+
+
+def test_orders_built_in_worker_processes_give_the_run_built_in_this_one(monkeypatch, tmp_path):
+    """RTC_BUILD_PROCS: the next orders' scenes and models come from a spawned process (the summary records how
+    many processes and how many orders were built here all the same); on a fixed planning clock every event of the
+    run is what the run building everything itself logs. A bad value is one line before anything is written."""
+    cfg = WarehouseConfig(robots=2, orders=5, preset="ch4", seed=4, planner="autonomous", backend="native",
+                          time_limit=5.0, planning_clock_s=0.05)
+    runs = {}
+    for n in ("0", "1"):
+        monkeypatch.setenv("RTC_BUILD_PROCS", n)
+        s = run_warehouse(cfg, tmp_path / n)
+        runs[n] = s, [{k: v for k, v in e.items() if k != "wall_s"} for e in EventLog.read(tmp_path / n / "events.jsonl")]
+    (s0, ev0), (s1, ev1) = runs["0"], runs["1"]
+    assert (s0["build_procs_last_part"], s1["build_procs_last_part"]) == (0, 1)
+    assert s0["built_in_place_last_part"] == 3 and 0 <= s1["built_in_place_last_part"] <= 3   # 3 refills
+    assert s0["orders"] == s1["orders"] == 5 and ev0 == ev1
+    monkeypatch.setenv("RTC_BUILD_PROCS", "two")
+    with pytest.raises(WarehouseError, match="RTC_BUILD_PROCS"):
+        run_warehouse(cfg, tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
