@@ -163,6 +163,10 @@ def stack_models(mx_list):
     return jax.tree_util.tree_unflatten(treedef, stacked), jax.tree_util.tree_unflatten(treedef, axes)
 
 
+# an MjModel's keyframe arrays: the start state, which an mjx.Model does not hold (`MjxRollout._model_key`)
+_KEYFRAME_FIELDS = ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl")
+
+
 class MjxRollout:
     """Callable ``(x0, controls) -> Rollout`` on JAX's default device (GPU if any)."""
 
@@ -241,17 +245,26 @@ class MjxRollout:
 
     @staticmethod
     def _model_key(m) -> bytes:
-        """A MuJoCo model's digest, its keyframes left out (`_put_cached`)."""
-        import copy
+        """A MuJoCo model's digest, its keyframes left out (`_put_cached`).
+
+        The keyframes are zeroed in ``m`` itself for the save and put back (0.10 ms; a copy of the model to zero
+        was 0.43 ms, most of a refill's `with_scenes` on a GPU host): nothing may read ``m``'s keyframes on
+        another thread meanwhile (the fleet keys its models on the main thread, after their Worlds exist).
+        """
         import hashlib
 
         import mujoco
 
-        bare = copy.deepcopy(m)
-        for name in ("key_time", "key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl"):
-            getattr(bare, name)[...] = 0
-        buf = np.empty(mujoco.mj_sizeModel(bare), np.uint8)
-        mujoco.mj_saveModel(bare, None, buf)
+        keys = [getattr(m, name) for name in _KEYFRAME_FIELDS]
+        kept = [k.copy() for k in keys]
+        try:
+            for k in keys:
+                k[...] = 0
+            buf = np.empty(mujoco.mj_sizeModel(m), np.uint8)
+            mujoco.mj_saveModel(m, None, buf)
+        finally:
+            for k, v in zip(keys, kept):
+                k[...] = v
         return hashlib.blake2b(buf.tobytes(), digest_size=16).digest()
 
     def replaced(self, bm: BatchModel, robots) -> "MjxRollout":

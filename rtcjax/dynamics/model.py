@@ -152,18 +152,29 @@ def make_batch_model(
     timestep: float = DEFAULT_TIMESTEP,
     knot_dt: float = KNOT_DT,
     shapes: Shapes = DEFAULT_SHAPES,
+    models=None,
 ) -> BatchModel:
-    """Compile ``scenes`` (one or a list, one per robot) into a `BatchModel`."""
+    """Compile ``scenes`` (one or a list, one per robot) into a `BatchModel`.
+
+    ``models``: one per scene, each ``build_model(scene, layout, timestep, shapes=shapes)`` built already (e.g. in a
+    worker process, `rtcjax.fleet.prefetch.Builds`); needs ``layout``. None: they are built here.
+    """
     if isinstance(scenes, Scene):
         scenes = [scenes]
     scenes = list(scenes)
     if not scenes:
         raise ValueError("make_batch_model: need at least one scene")
+    if models is not None and (layout is None or len(models) != len(scenes)):
+        raise ValueError(f"make_batch_model: {len(models)} models given for {len(scenes)} scenes"
+                         + ("" if layout is not None else ", and no layout they were built in"))
     layout = layout or (Layout.of(scenes[0]) if len(scenes) == 1 else Layout.covering(scenes))
     steps = round(knot_dt / timestep)
     if steps < 1 or abs(steps * timestep - knot_dt) > 1e-9 * max(1.0, knot_dt):
         raise ValueError(f"knot_dt {knot_dt} s is not a whole number of {timestep} s steps")
-    models = tuple(build_model(s, layout, timestep, shapes=shapes) for s in scenes)
+    if models is None:
+        models = tuple(build_model(s, layout, timestep, shapes=shapes) for s in scenes)
+    else:
+        models = tuple(models)
     ref = models[0]
     for r, m in enumerate(models[1:], 1):
         if (m.nq, m.nv, m.nu, m.ngeom, m.nsensordata) != (ref.nq, ref.nv, ref.nu, ref.ngeom, ref.nsensordata):

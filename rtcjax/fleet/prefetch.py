@@ -105,6 +105,20 @@ class Builds:
         self.in_place += 1
         return self.make(key)
 
+    def get_all(self, keys: list) -> list:
+        """[`get` (k) for k in ``keys``], with this process building too: from the last key back, those no worker has
+        started yet (submitted or not) are built here while the workers take them from the front."""
+        keys = list(keys)
+        out: dict = {}
+        for k in reversed(keys):
+            f = self._futures.get(k)
+            if f is not None and not f.cancel():   # a worker has this one, and so every key before it
+                break
+            self._futures.pop(k, None)
+            self.in_place += 1
+            out[k] = self.make(k)
+        return [out[k] if k in out else self.get(k) for k in keys]
+
     def _drop(self) -> None:
         pool, self._pool = self._pool, None
         self._futures.clear()

@@ -416,8 +416,10 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                 base[ev["robot"]] = max(base[ev["robot"]], ev["end_s"])
         queue = list(pending)
         first = [queue.pop(0) for _ in range(R)]
-        scenes = [order_scene(cfg.preset, cfg.seed, i) for i in first]
-        layout = Layout.of(scenes[0]) if cfg.preset != "ch4-boxes" else Layout.covering(scenes)
+        if cfg.preset == "ch4-boxes":   # the fleet's layout covers its first scenes
+            layout = Layout.covering([order_scene(cfg.preset, cfg.seed, i) for i in first])
+        else:
+            layout = Layout.of(order_scene(cfg.preset, cfg.seed, first[0]))
         planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
                                      "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
                                      "sample_help": cfg.sample_help, "help_at": cfg.help_at, "gate_minima": cfg.gate_minima,
@@ -445,16 +447,14 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                   "total": cfg.orders}
         run = None
         last = [None]
-        # the orders after the fleet's first ones start building in worker processes now, while the fleet sets up
-        # (RTC_BUILD_PROCS), in the fleet's layout and the model defaults its batch model is built with (checked below)
+        # every order's scene and model, the fleet's first ones too, in worker processes (RTC_BUILD_PROCS), in the
+        # fleet's layout and the model defaults (its batch model is built with them below)
+        from ..dynamics.model import make_batch_model
         from ..scene.physics import DEFAULT_TIMESTEP
         from ..scene.shapes import DEFAULT_SHAPES
 
-        def builder(timestep, shapes):
-            return functools.partial(order_model, cfg.preset, cfg.seed, layout, timestep, shapes)
-
-        builds = Builds(builder(DEFAULT_TIMESTEP, DEFAULT_SHAPES), procs)
-        builds.submit(queue[:max(8, R // 4)])
+        builds = Builds(functools.partial(order_model, cfg.preset, cfg.seed, layout, DEFAULT_TIMESTEP, DEFAULT_SHAPES),
+                        procs)
 
         def on_finish(r, res):
             start = float(run.base_s[r])
@@ -498,8 +498,13 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             return new
 
         try:
+            builds.submit(first + queue[:max(8, R // 4)])
+            built = builds.get_all(first)
+            scenes = [sc for sc, _ in built]
+            bm = make_batch_model(scenes, layout, DEFAULT_TIMESTEP, shapes=DEFAULT_SHAPES, models=[m for _, m in built])
+            del built
             run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
-                           operator=operator, orders=first, pool=pool,
+                           bm=bm, operator=operator, orders=first, pool=pool,
                            allocator=allocator,
                            on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
                            on_progress=person.progress if show_progress else None, devices=devices)
@@ -507,10 +512,6 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             builds.close()
             raise
         run.base_s[:] = base
-        bm0 = run.bm
-        if (bm0.timestep, bm0.shapes) != (DEFAULT_TIMESTEP, DEFAULT_SHAPES):   # not so today: build what the fleet has
-            builds.close()
-            builds = Builds(builder(bm0.timestep, bm0.shapes), procs)
 
         def order_ahead(i):   # order i: its scene, its model in the fleet's layout (`Builds`) and its World
             sc, m = builds.get(i)

@@ -79,6 +79,26 @@ def test_robots_whose_models_differ_only_in_their_start_share_one_put_and_stack_
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+def test_a_model_s_key_leaves_out_its_keyframes_and_leaves_them_as_they_were():
+    """`MjxRollout._model_key` zeroes the keyframes in the model itself for its save: two ch4 starts of one
+    layout give one key, a heavier object another, and each model's keyframes are what they were before."""
+    import dataclasses
+
+    import numpy as np
+
+    scenes = [random_scene("ch4", s) for s in range(2)]
+    heavier = dataclasses.replace(scenes[1], objects=tuple(dataclasses.replace(o, mass=o.mass * 2.0) for o in scenes[1].objects))
+    models = make_batch_model(scenes + [heavier]).models
+    before = [(m.key_qpos.copy(), m.key_qvel.copy(), m.key_time.copy()) for m in models]
+    keys = [MjxRollout._model_key(m) for m in models]
+    assert keys[0] == keys[1] != keys[2]
+    for m, (q, v, t) in zip(models, before):
+        np.testing.assert_array_equal(m.key_qpos, q)
+        np.testing.assert_array_equal(m.key_qvel, v)
+        np.testing.assert_array_equal(m.key_time, t)
+    assert not np.array_equal(models[0].key_qpos, models[1].key_qpos)
+
+
 def test_replacing_robots_by_models_of_the_stack_reads_nothing_back_and_stacks_as_a_fresh_build():
     """`MjxRollout.replaced` with models the stack already holds (a preset's next order: the same model but for
     where things start) keeps the stacked model as it is; a model whose shared fields differ restacks; a robot

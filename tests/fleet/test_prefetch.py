@@ -145,6 +145,13 @@ def _pid(k):   # module-level: a worker process runs it
     return k, os.getpid()
 
 
+def _slow_pid(k):
+    import time
+
+    time.sleep(0.05)
+    return _pid(k)
+
+
 def test_an_order_built_in_a_worker_process_is_the_one_built_here_byte_for_byte():
     """`Builds` in a spawned process: order i's scene and model equal those built in this process, and the model
     saves to the same bytes (the fleet's results cannot depend on where it was built)."""
@@ -167,6 +174,12 @@ def test_an_order_built_in_a_worker_process_is_the_one_built_here_byte_for_byte(
             with pytest.raises(ValueError, match="order 13"):   # an error in the worker raises where it is taken
                 p.get(13)
             assert p.get(2) == (2, os.getpid()) and p.in_place == 1   # never submitted: built here
+            # get_all: this process builds from the back what no worker has started; the order is the keys'
+        with Builds(_slow_pid, procs=1) as p:
+            p.submit(range(20, 40))
+            got = p.get_all(list(range(20, 40)))
+            assert [k for k, _ in got] == list(range(20, 40))
+            assert got[0][1] != os.getpid() and got[-1][1] == os.getpid() and 0 < p.in_place < 20
     here_sc, here_m = make(5)
     assert sc == here_sc and isinstance(bm.layout, Layout)
     np.testing.assert_array_equal(_saved(m), _saved(here_m))
@@ -219,3 +232,22 @@ def test_build_procs_reads_rtc_build_procs_and_refuses_anything_but_a_whole_numb
         monkeypatch.setenv("RTC_BUILD_PROCS", bad)
         with pytest.raises(ValueError, match="RTC_BUILD_PROCS must be a whole number"):
             build_procs()
+
+
+def test_a_batch_model_of_models_built_elsewhere_is_the_one_built_here():
+    """`make_batch_model(…, models=)`: the warehouse's first orders come from `Builds`; the batch model equals one
+    that builds its models itself, and models without their layout, or too few of them, are refused."""
+    from rtcjax.scene.layout import Layout
+
+    scenes = [order_scene("ch4", 0, i) for i in range(3)]
+    layout = Layout.of(scenes[0])
+    own = make_batch_model(scenes, layout)
+    given = make_batch_model(scenes, layout, models=[build_model(s, layout) for s in scenes])
+    for a, b in zip(own.models, given.models):
+        np.testing.assert_array_equal(_saved(a), _saved(b))
+    np.testing.assert_array_equal(own.mask, given.mask)
+    np.testing.assert_array_equal(own.goal_slot, given.goal_slot)
+    with pytest.raises(ValueError, match="no layout"):
+        make_batch_model(scenes, models=list(own.models))
+    with pytest.raises(ValueError, match="2 models given for 3 scenes"):
+        make_batch_model(scenes, layout, models=list(own.models[:2]))

@@ -463,7 +463,7 @@ def test_orders_built_in_worker_processes_give_the_run_built_in_this_one(monkeyp
         runs[n] = s, [{k: v for k, v in e.items() if k != "wall_s"} for e in EventLog.read(tmp_path / n / "events.jsonl")]
     (s0, ev0), (s1, ev1) = runs["0"], runs["1"]
     assert (s0["build_procs_last_part"], s1["build_procs_last_part"]) == (0, 1)
-    assert s0["built_in_place_last_part"] == 3 and 0 <= s1["built_in_place_last_part"] <= 3   # 3 refills
+    assert s0["built_in_place_last_part"] == 5 and 0 <= s1["built_in_place_last_part"] <= 5   # 2 first orders, 3 refills
     assert s0["orders"] == s1["orders"] == 5 and ev0 == ev1
     monkeypatch.setenv("RTC_BUILD_PROCS", "two")
     with pytest.raises(WarehouseError, match="RTC_BUILD_PROCS"):
