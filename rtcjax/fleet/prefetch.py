@@ -29,6 +29,7 @@ import multiprocessing
 import os
 import pickle
 import threading
+import time
 from collections import deque
 from concurrent.futures import BrokenExecutor, CancelledError, ProcessPoolExecutor
 from typing import Callable, Hashable, Iterable
@@ -55,6 +56,16 @@ def build_procs() -> int:
     return int(n)
 
 
+def _exit_with(parent: int) -> None:
+    """A worker process's initializer: exit as soon as ``parent`` is gone (a SIGKILLed fleet leaves no workers)."""
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.25)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="rtc-builds-parent", daemon=True).start()
+
+
 def _pickled(make, key) -> bytes:   # in a worker process: the result travels as bytes, loaded where it is taken
     return pickle.dumps(make(key), protocol=pickle.HIGHEST_PROTOCOL)
 
@@ -76,7 +87,8 @@ class Builds:
             raise ValueError(f"procs must be 0 or more, got {procs}")
         self.make, self.procs = make, int(procs)
         # spawned, not forked: the parent's threads (JAX's, the engine's, the worker's) do not survive a fork
-        self._pool = (ProcessPoolExecutor(self.procs, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = (ProcessPoolExecutor(self.procs, mp_context=multiprocessing.get_context("spawn"),
+                                          initializer=_exit_with, initargs=(os.getpid(),))
                       if self.procs else None)
         self._futures: dict = {}
         self._seen: set = set()   # keys ever submitted: each is built once (a key `get` took is not built again)

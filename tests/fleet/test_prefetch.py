@@ -2,6 +2,7 @@
 processes."""
 
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -217,7 +218,11 @@ def _alive(pid):
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    return True
+    try:   # a zombie (exited, not yet reaped by whoever adopted it) is gone too
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
 
 
 def test_build_procs_reads_rtc_build_procs_and_refuses_anything_but_a_whole_number(monkeypatch):
@@ -251,3 +256,35 @@ def test_a_batch_model_of_models_built_elsewhere_is_the_one_built_here():
         make_batch_model(scenes, models=list(own.models))
     with pytest.raises(ValueError, match="2 models given for 3 scenes"):
         make_batch_model(scenes, layout, models=list(own.models[:2]))
+
+
+def test_the_worker_processes_of_a_killed_fleet_exit_with_it(tmp_path):
+    """A fleet SIGKILLed part-way (the warehouse's resume contract) leaves no worker process behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    prog = textwrap.dedent("""
+        import sys, time
+        from rtcjax.fleet.prefetch import Builds
+        from tests.fleet.test_prefetch import _pid
+        b = Builds(_pid, procs=2)
+        b.submit([1])
+        print(b.get(1)[1], flush=True)
+        time.sleep(60)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", prog], stdout=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2])
+    try:
+        worker = int(p.stdout.readline())
+        assert worker != p.pid and _alive(worker)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(10)
+        t = time.monotonic()
+        while _alive(worker):
+            assert time.monotonic() - t < 10, "the worker outlived its fleet"
+            time.sleep(0.05)
+    finally:
+        p.kill()
