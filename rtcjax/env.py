@@ -3,8 +3,9 @@ its error.
 
 Benchmarks' knobs that are not part of any run's configuration (they change how fast, not what is computed):
 RTC_BUCKET_RATIO (`rtcjax.optim.batch.bucket_ratio`), RTC_SWITCH_INTERVAL_S
-(`rtcjax.fleet.prefetch.switch_interval`) and RTC_BUILD_PROCS, a whole number (`rtcjax.fleet.prefetch.build_procs`). RTC_MIN_BUCKET, a whole number, and RTC_WARP_GRAPH, a name, are read
-where they are used (`rtcjax.optim.batch.gpu_min_bucket`, `rtcjax.dynamics.mjx_backend`).
+(`rtcjax.fleet.prefetch.switch_interval`) and RTC_BUILD_PROCS, a whole number (`rtcjax.fleet.prefetch.build_procs`).
+RTC_MIN_BUCKET, a whole number, and RTC_WARP_GRAPH, a name, are read where they are used
+(`rtcjax.optim.batch.gpu_min_bucket`, `rtcjax.dynamics.mjx_backend`).
 """
 
 from __future__ import annotations

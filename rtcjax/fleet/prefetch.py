@@ -44,13 +44,17 @@ def switch_interval() -> float | None:
     return env_number("RTC_SWITCH_INTERVAL_S", None, 0.0, 0.1, "a number of seconds above 0 and at most 0.1")
 
 
-def build_procs() -> int:
-    """RTC_BUILD_PROCS when set, a whole number of worker processes `Builds` may use (0: none, everything is built in
-    this process); unset: min(4, host cores // 4), so none on a 2-core host and 4 on a 16-core one. Anything else
-    raises a one-line `ValueError`."""
+MIN_ORDERS_FOR_PROCS = 64   # ~0.2 s of builds on one core: less than spawning the processes takes
+
+
+def build_procs(orders: int) -> int:
+    """How many worker processes `Builds` uses for a fleet run with ``orders`` scenes to build: RTC_BUILD_PROCS when
+    set, a whole number (0: none, everything is built in this process); unset: min(4, host cores // 4), so none on
+    a 2-core host and 4 on a 16-core one, and none for fewer than `MIN_ORDERS_FOR_PROCS` orders, which a spawn
+    (~1 s) costs more than it saves. Anything else raises a one-line `ValueError`."""
     n = env_number("RTC_BUILD_PROCS", None, -1, 64, "a whole number of processes from 0 to 64")
     if n is None:
-        return min(4, (os.cpu_count() or 1) // 4)
+        return min(4, (os.cpu_count() or 1) // 4) if orders >= MIN_ORDERS_FOR_PROCS else 0
     if n != int(n):
         raise ValueError(f"RTC_BUILD_PROCS must be a whole number of processes from 0 to 64, got {os.environ['RTC_BUILD_PROCS']!r}")
     return int(n)

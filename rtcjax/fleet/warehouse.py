@@ -381,7 +381,8 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     if cfg.planning_clock_s is not None:
         clock = call_clock(cfg.planning_clock_s)
     try:
-        switch, procs = switch_interval(), build_procs()
+        switch = switch_interval()
+        procs = build_procs(cfg.orders)
     except ValueError as e:
         raise WarehouseError(str(e)) from None
     out = Path(out)
@@ -506,7 +507,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                            bm=bm, operator=operator, orders=first, pool=pool,
                            allocator=allocator,
-                           on_finish=on_finish, on_effect=on_effect, layout=layout, on_update=on_update, gain=gain,
+                           on_finish=on_finish, on_effect=on_effect, on_update=on_update, gain=gain,
                            on_progress=person.progress if show_progress else None, devices=devices)
         except BaseException:
             builds.close()

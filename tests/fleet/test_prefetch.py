@@ -228,15 +228,18 @@ def _alive(pid):
 def test_build_procs_reads_rtc_build_procs_and_refuses_anything_but_a_whole_number(monkeypatch):
     import os
 
+    from rtcjax.fleet.prefetch import MIN_ORDERS_FOR_PROCS
+
     monkeypatch.delenv("RTC_BUILD_PROCS", raising=False)
-    assert build_procs() == min(4, (os.cpu_count() or 1) // 4)
+    assert build_procs(10_000) == min(4, (os.cpu_count() or 1) // 4)
+    assert build_procs(MIN_ORDERS_FOR_PROCS - 1) == 0   # a small run: no spawn
     for v, n in (("0", 0), ("3", 3)):
         monkeypatch.setenv("RTC_BUILD_PROCS", v)
-        assert build_procs() == n
+        assert build_procs(10_000) == build_procs(2) == n   # set: as set, whatever the run's size
     for bad in ("-1", "1.5", "many", "65"):
         monkeypatch.setenv("RTC_BUILD_PROCS", bad)
         with pytest.raises(ValueError, match="RTC_BUILD_PROCS must be a whole number"):
-            build_procs()
+            build_procs(10_000)
 
 
 def test_a_batch_model_of_models_built_elsewhere_is_the_one_built_here():
