@@ -34,7 +34,7 @@ from collections import deque
 from concurrent.futures import BrokenExecutor, CancelledError, ProcessPoolExecutor
 from typing import Callable, Hashable, Iterable
 
-from ..env import env_number
+from ..env import env_number, env_whole
 
 
 def switch_interval() -> float | None:
@@ -52,12 +52,10 @@ def build_procs(orders: int) -> int:
     set, a whole number (0: none, everything is built in this process); unset: min(4, host cores // 4), so none on
     a 2-core host and 4 on a 16-core one, and none for fewer than `MIN_ORDERS_FOR_PROCS` orders, which a spawn
     (~1 s) costs more than it saves. Anything else raises a one-line `ValueError`."""
-    n = env_number("RTC_BUILD_PROCS", None, -1, 64, "a whole number of processes from 0 to 64")
+    n = env_whole("RTC_BUILD_PROCS", None, 0, 64, "a whole number of processes from 0 to 64")
     if n is None:
         return min(4, (os.cpu_count() or 1) // 4) if orders >= MIN_ORDERS_FOR_PROCS else 0
-    if n != int(n):
-        raise ValueError(f"RTC_BUILD_PROCS must be a whole number of processes from 0 to 64, got {os.environ['RTC_BUILD_PROCS']!r}")
-    return int(n)
+    return n
 
 
 def _exit_with(parent: int) -> None:

@@ -37,7 +37,6 @@ Arrays in and out are JAX arrays (host numpy is converted at the edges).
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections import Counter
 
@@ -46,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..dynamics.types import Rollout
-from ..env import env_number
+from ..env import env_number, env_whole
 from . import costs as C
 from .stall import StallConfig, stall_update
 from .trajopt import OptConfig, ask, tell
@@ -66,12 +65,7 @@ BUCKET_RATIO = 2.0
 
 def gpu_min_bucket() -> int:
     """`GPU_MIN_BUCKET`, or RTC_MIN_BUCKET when set (a whole number ≥ 1; anything else raises a one-line error)."""
-    v = os.environ.get("RTC_MIN_BUCKET")
-    if v is None:
-        return GPU_MIN_BUCKET
-    if not v.isdigit() or int(v) < 1:
-        raise ValueError(f"RTC_MIN_BUCKET must be a whole number ≥ 1, got {v!r}")
-    return int(v)
+    return env_whole("RTC_MIN_BUCKET", GPU_MIN_BUCKET, 1, None, "a whole number ≥ 1")
 
 
 def _price(ro, task, horizon, cost: C.CostConfig):
