@@ -10,6 +10,10 @@ kernel launch. This is why `rtcjax.fleet.solve.FleetRun.on_wait` is not called a
 Prints, per engine, the median wall seconds of one call of R robots × K samples × n knots alone and beside one
 thread spinning in Python, their ratio, and the extra milliseconds per engine step.
 
+Engine ``worlds``: one knot of R executing worlds (`rtcjax.dynamics.worlds.WorldBatch.step`, noiseless) alone,
+beside a thread spinning through the whole call, and beside one that spins only inside the engine's call
+(``WorldBatch.step(engine=...)``, as `rtcjax.fleet.solve.FleetRun` lets its worker run): the last column.
+
     python benchmarks/gil_waits.py [--robots 1] [--samples 4] [--knots 3] [--repeats 5] [--engines mjx-warp,native]
         [--switch-ms 5,0.5] [--json out.json]
 
@@ -33,7 +37,7 @@ from rtcjax.bench.rollout import hardware
 from rtcjax.dynamics import make_batch_model
 from rtcjax.scene.random import random_scene
 
-ENGINES = ("mjx-warp", "native")
+ENGINES = ("mjx-warp", "native", "worlds")
 
 
 def _rollout(engine: str, bm):
@@ -46,9 +50,62 @@ def _rollout(engine: str, bm):
     return NativeRollout(bm)
 
 
-def _spin(stop: threading.Event) -> None:
+def _spin(stop: threading.Event, go: threading.Event | None = None) -> None:
     while not stop.is_set():
+        if go is not None:
+            go.wait(0.01)
+            if not go.is_set():
+                continue
         sum(i * i for i in range(1000))   # pure Python: holds the GIL but for the switch interval
+
+
+def _beside(timed, go: threading.Event | None = None) -> float:
+    """``timed()`` with a spinning thread beside it (spinning while ``go`` is set, if given)."""
+    stop = threading.Event()
+    spinner = threading.Thread(target=_spin, args=(stop, go), daemon=True)
+    spinner.start()
+    try:
+        return timed()
+    finally:
+        stop.set()
+        spinner.join()
+
+
+def measure_worlds(robots: int, repeats: int) -> dict:
+    """One knot of ``robots`` noiseless ch4 worlds: median s alone, beside a spinner, beside one let run only inside
+    the engine's call."""
+    import contextlib
+
+    from rtcjax.dynamics.world import World
+    from rtcjax.dynamics.worlds import WorldBatch
+
+    bm = make_batch_model([random_scene("ch4", s) for s in range(robots)])
+    ws = [World(bm, robot=r, seed=[0, r]) for r in range(robots)]
+    wb, u = WorldBatch(), [np.array([0.02, 0.0, 0.0, 0.0])] * robots
+    go = threading.Event()
+
+    @contextlib.contextmanager
+    def engine():
+        go.set()
+        try:
+            yield
+        finally:
+            go.clear()
+
+    def timed(hook=None) -> float:
+        ts = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            wb.step(ws, u, engine=hook)
+            ts.append(time.perf_counter() - t)
+        return float(np.median(ts))
+
+    timed()   # the batch's first build
+    alone = timed()
+    beside = _beside(timed)
+    inside = _beside(lambda: timed(engine), go)
+    return {"engine": "worlds", "steps": bm.steps_per_knot, "alone_s": alone, "beside_s": beside,
+            "ratio": beside / alone, "engine_only_s": inside}
 
 
 def measure(engine: str, robots: int, samples: int, knots: int, repeats: int) -> dict:
@@ -69,14 +126,7 @@ def measure(engine: str, robots: int, samples: int, knots: int, repeats: int) ->
         return float(np.median(ts))
 
     alone = timed()
-    stop = threading.Event()
-    spinner = threading.Thread(target=_spin, args=(stop,), daemon=True)
-    spinner.start()
-    try:
-        beside = timed()
-    finally:
-        stop.set()
-        spinner.join()
+    beside = _beside(timed)
     return {"engine": engine, "steps": knots * bm.steps_per_knot, "alone_s": alone, "beside_s": beside,
             "ratio": beside / alone}
 
@@ -103,23 +153,26 @@ def main(argv=None) -> int:
         return 2
     hw = hardware()
     print(f"hardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw.get('jax_device', '?')}; "
-          f"{a.robots} robot(s) × {a.samples} samples × {a.knots} knots of ch4, median of {a.repeats}\n")
+          f"{a.robots} robot(s) × {a.samples} samples × {a.knots} knots of ch4 (worlds: one knot of each robot's world), "
+          f"median of {a.repeats}\n")
     print("| engine | switch interval, ms | engine steps a call | alone, s | beside a Python-busy thread, s | × "
-          "| extra ms / engine step |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+          "| extra ms / engine step | beside, inside the engine's call only, s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     rows, old = [], sys.getswitchinterval()
     for e in engines:
         for sw in switches:
             sys.setswitchinterval(sw / 1e3)
             try:
-                r = measure(e, a.robots, a.samples, a.knots, a.repeats)
+                r = (measure_worlds(a.robots, a.repeats) if e == "worlds"
+                     else measure(e, a.robots, a.samples, a.knots, a.repeats))
             finally:
                 sys.setswitchinterval(old)
             r["switch_ms"] = sw
             rows.append(r)
             extra = 1e3 * (r["beside_s"] - r["alone_s"]) / r["steps"]
+            inside = f"{r['engine_only_s']:.3f}" if "engine_only_s" in r else "—"
             print(f"| {e} | {sw:g} | {r['steps']} | {r['alone_s']:.3f} | {r['beside_s']:.3f} | {r['ratio']:.2f} "
-                  f"| {extra:.2f} |", flush=True)
+                  f"| {extra:.2f} | {inside} |", flush=True)
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"hardware": hw, "rows": rows}, f, indent=1)

@@ -17,7 +17,8 @@ written back into the world's `MjData` after the knot (`tests/dynamics/test_worl
 
 from __future__ import annotations
 
-from typing import Sequence
+import contextlib
+from typing import Callable, ContextManager, Sequence
 
 import mujoco
 import numpy as np
@@ -66,10 +67,16 @@ class WorldBatch:
         b.set_models([w.model for w in worlds] + [m0] * (b.nsim - len(worlds)))
         return b
 
-    def step(self, worlds: Sequence[World], controls) -> list[KnotReport]:
+    def step(self, worlds: Sequence[World], controls,
+             engine: Callable[[], ContextManager] | None = None) -> list[KnotReport]:
         """Execute ``controls[i]`` (4,) for one knot in ``worlds[i]``; their reports, in order.
 
-        Each world must appear once. Planar worlds run together; 3-D worlds run alone (`World.step`)."""
+        Each world must appear once. Planar worlds run together; 3-D worlds run alone (`World.step`).
+        ``engine()``: a context entered around each call into the engine's threads that runs no Python (the
+        noiseless worlds' knot, one `Batch.rollout`), and only there: a caller's worker thread may run Python
+        then (`rtcjax.fleet.solve.FleetRun.on_wait`). Beside a busy Python thread the rest would crawl: each
+        per-world `Batch.get_data` releases the GIL and waits up to the switch interval (5 ms) to get it back
+        (300 worlds: 0.2 → 220 ms on the 2-core CPU, `benchmarks/gil_waits.py`)."""
         worlds = list(worlds)
         controls = [check_control(c) for c in controls]
         if len(controls) != len(worlds):
@@ -86,10 +93,13 @@ class WorldBatch:
         # noiseless worlds run their knot in one engine call; noisy ones step by step (the noise goes in between)
         quiet = [i for i in planar if worlds[i].noise_std_step == 0]
         noisy = [i for i in planar if worlds[i].noise_std_step > 0]
-        for group, step in ((quiet, self._step_quiet), (noisy, self._step_planar)):
-            if group:
-                for i, rep in zip(group, step([worlds[i] for i in group], [controls[i] for i in group])):
-                    reports[i] = rep
+        engine = engine or contextlib.nullcontext
+        if quiet:
+            for i, rep in zip(quiet, self._step_quiet([worlds[i] for i in quiet], [controls[i] for i in quiet], engine)):
+                reports[i] = rep
+        if noisy:   # engine steps with numpy between them: no wait long enough for another thread
+            for i, rep in zip(noisy, self._step_planar([worlds[i] for i in noisy], [controls[i] for i in noisy])):
+                reports[i] = rep
         return reports  # type: ignore[return-value]
 
     def _load(self, ws: list[World], us: list[np.ndarray]) -> mjbatch.Batch:
@@ -102,7 +112,7 @@ class WorldBatch:
         b.bind("ctrl")[:n] = np.stack([to_ctrl(u) for u in us])
         return b
 
-    def _step_quiet(self, ws: list[World], us: list[np.ndarray]) -> list[KnotReport]:
+    def _step_quiet(self, ws: list[World], us: list[np.ndarray], engine=contextlib.nullcontext) -> list[KnotReport]:
         """Noiseless worlds: the knot's engine steps in one `Batch.rollout` (one call into the engine's threads, not
         one a step), the sensor maxima from its records. A simulation whose warning counters rise stops there, as
         `World.step` stops at a bad acceleration; a world where another warning rose or a velocity went non-finite
@@ -111,7 +121,8 @@ class WorldBatch:
         n, S = len(ws), ws[0].bm.steps_per_knot
         fs, ss = ws[0]._pidx.sens_force, ws[0]._pidx.sens_static
         warn0 = b.warning[:n, :, 1].copy()
-        rec = b.rollout(nstep=S, record=("sensordata", "qvel"), ids=np.arange(n, dtype=np.int32))
+        with engine():
+            rec = b.rollout(nstep=S, record=("sensordata", "qvel"), ids=np.arange(n, dtype=np.int32))
         sd, qv = rec["sensordata"], rec["qvel"]
         force = sensed_force(sd, fs).max(axis=1)
         static = (sensed_static(sd, ss) > 0.5).any(axis=1)

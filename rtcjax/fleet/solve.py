@@ -496,8 +496,9 @@ class FleetRun:
         if len(todo) < 8:
             out = {e.robot: self.worlds[e.robot].step(e.control) for e in todo}
         else:
-            with self._waiting():   # mostly one call into the engine's threads, the GIL released
-                reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo])
+            # a worker runs only inside the engine's call (the GIL released), not beside the Python around it
+            reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo],
+                                          engine=self._waiting)
             out = {e.robot: rep for e, rep in zip(todo, reps)}
         self.wall_s["execute"] += time.perf_counter() - t
         return out

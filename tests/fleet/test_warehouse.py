@@ -401,31 +401,48 @@ def test_the_timeline_of_a_large_fleet_shows_its_first_robots_and_says_so(tmp_pa
 
 
 @pytest.mark.parametrize("backend_rule", ["native", "mjx-warp", "mjx-warp-beside"])
-def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backend_rule):
+def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backend_rule, monkeypatch):
     """`FleetRun.on_wait`: True before and False after each wait of the main thread in a call that runs no Python,
-    strictly alternating, the robots' batched knots (the engine's threads) always, the planner's step only where its
-    calls run no Python callbacks (not mjx-warp's Warp FFI: `STEP_RUNS_PYTHON`). The fleet here is native; the
-    rule for an mjx-warp fleet is checked by naming its backend to the driver; ``-beside``: a run under a short
-    switch interval (``wait_beside_callbacks``, RTC_SWITCH_INTERVAL_S) gives the worker the Warp calls too."""
+    strictly alternating: the engine's call inside the robots' batched knots always (never the Python around it,
+    whose per-world GIL releases a busy worker would stall), the planner's step only where its calls run no Python
+    callbacks (not mjx-warp's Warp FFI: `STEP_RUNS_PYTHON`). The fleet here is native; the rule for an mjx-warp
+    fleet is checked by naming its backend to the driver; ``-beside``: a run under a short switch interval
+    (``wait_beside_callbacks``, RTC_SWITCH_INTERVAL_S) gives the worker the Warp calls too."""
+    from mujoco import batch as mjbatch
+
     from tests.optim.test_planner import FREE
 
     run = FleetRun([FREE] * 9, load("autonomous", {"time_limit": 30}), "native", seed=0, clock=ticking(0.01))
     run.backend = backend_rule.removesuffix("-beside")
     run.wait_beside_callbacks = backend_rule.endswith("-beside")
     calls, where = [], []
-    batched = run._world_batch.step
+    batched, rollout, get_data = run._world_batch.step, mjbatch.Batch.rollout, mjbatch.Batch.get_data
+    inside = []   # per batched knot: (waiting as it starts, waiting in its engine call, waiting in its get_data)
+    now = lambda: bool(calls) and calls[-1]
 
-    def counted(worlds, controls):
-        where.append(("execute", calls[-1] if calls else None))
-        return batched(worlds, controls)
+    def counted(worlds, controls, engine=None):
+        inside.append([now(), None, None])
+        return batched(worlds, controls, engine=engine)
+
+    def engine_call(self, *a, **k):
+        if inside and inside[-1][1] is None:
+            inside[-1][1] = now()
+        return rollout(self, *a, **k)
+
+    def copy_back(self, *a, **k):
+        if inside and inside[-1][2] is None:
+            inside[-1][2] = now()
+        return get_data(self, *a, **k)
 
     run._world_batch.step = counted
+    monkeypatch.setattr(mjbatch.Batch, "rollout", engine_call)
+    monkeypatch.setattr(mjbatch.Batch, "get_data", copy_back)
     run.on_wait = calls.append
     results = run.run()
     assert all(r.success for r in results)
     assert calls[::2] == [True] * (len(calls) // 2) and calls[1::2] == [False] * (len(calls) // 2)
-    executes = len(where)
-    assert executes >= 8 and all(w == ("execute", True) for w in where)   # inside a wait each time
+    executes = len(inside)
+    assert executes >= 8 and all(w == [False, True, False] for w in inside)   # a wait around the engine's call only
     steps = run.steps
     assert len(calls) // 2 == executes + (steps if backend_rule != "mjx-warp" else 0)
 
