@@ -382,7 +382,7 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
         clock = call_clock(cfg.planning_clock_s)
     try:
         switch = switch_interval()
-        procs = build_procs(cfg.orders)
+        build_procs(cfg.orders)   # a bad RTC_BUILD_PROCS is refused before anything is written
     except ValueError as e:
         raise WarehouseError(str(e)) from None
     out = Path(out)
@@ -390,19 +390,20 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
     lock = _lock(out)
     try:
         return _run(cfg, out, resume, events, progress, clock, person, gain, dict(planner_settings or {}), part_s, devices,
-                    switch, procs)
+                    switch)
     finally:
         lock.close()
 
 
-def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None, devices=1, switch=None,
-         procs=0) -> dict:
+def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part_s=None, devices=1,
+         switch=None) -> dict:
     from ..dynamics.world import Mismatch
     from ..human.simulated import SimulatedOperator
     from ..scene.layout import Layout
 
     finished = {ev["order"]: ev for ev in events if ev["type"] == "outcome"}
     pending = [i for i in range(cfg.orders) if i not in finished]
+    procs = build_procs(len(pending))   # by default none for a resume with few orders left to build
     t_wall = time.perf_counter()
     work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0, "warp": None, "buckets": None,
             "wall_s": None, "built_in_place": None}

@@ -482,6 +482,11 @@ def test_orders_built_in_worker_processes_give_the_run_built_in_this_one(monkeyp
     assert (s0["build_procs_last_part"], s1["build_procs_last_part"]) == (0, 1)
     assert s0["built_in_place_last_part"] == 5 and 0 <= s1["built_in_place_last_part"] <= 5   # 2 first orders, 3 refills
     assert s0["orders"] == s1["orders"] == 5 and ev0 == ev1
+    # unset, the default counts the orders a resume still has to build, not the run's: none left here, no spawn
+    monkeypatch.delenv("RTC_BUILD_PROCS")
+    monkeypatch.setattr("rtcjax.fleet.prefetch.os.cpu_count", lambda: 16)
+    monkeypatch.setattr("rtcjax.fleet.prefetch.MIN_ORDERS_FOR_PROCS", 5)   # so the run's 5 orders alone would spawn
+    assert run_warehouse(cfg, tmp_path / "1", resume=True)["build_procs_last_part"] == 0
     monkeypatch.setenv("RTC_BUILD_PROCS", "two")
     with pytest.raises(WarehouseError, match="RTC_BUILD_PROCS"):
         run_warehouse(cfg, tmp_path / "bad")
