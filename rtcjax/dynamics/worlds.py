@@ -76,7 +76,8 @@ class WorldBatch:
         noiseless worlds' knot, one `Batch.rollout`), and only there: a caller's worker thread may run Python
         then (`rtcjax.fleet.solve.FleetRun.on_wait`). Beside a busy Python thread the rest would crawl: each
         per-world `Batch.get_data` releases the GIL and waits up to the switch interval (5 ms) to get it back
-        (300 worlds: 0.2 → 220 ms on the 2-core CPU, `benchmarks/gil_waits.py`)."""
+        (a knot of 300 worlds on the 2-core CPU: 0.087 s alone, 0.452 s beside a busy thread, 0.146 s with it let
+        run inside the engine's call only; `benchmarks/gil_waits.py --engines worlds`)."""
         worlds = list(worlds)
         controls = [check_control(c) for c in controls]
         if len(controls) != len(worlds):

@@ -415,10 +415,12 @@ def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backen
     run = FleetRun([FREE] * 9, load("autonomous", {"time_limit": 30}), "native", seed=0, clock=ticking(0.01))
     run.backend = backend_rule.removesuffix("-beside")
     run.wait_beside_callbacks = backend_rule.endswith("-beside")
-    calls, where = [], []
+    calls = []
     batched, rollout, get_data = run._world_batch.step, mjbatch.Batch.rollout, mjbatch.Batch.get_data
     inside = []   # per batched knot: (waiting as it starts, waiting in its engine call, waiting in its get_data)
-    now = lambda: bool(calls) and calls[-1]
+
+    def now() -> bool:   # is the main thread inside a wait?
+        return bool(calls) and calls[-1]
 
     def counted(worlds, controls, engine=None):
         inside.append([now(), None, None])
