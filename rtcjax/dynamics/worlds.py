@@ -96,7 +96,8 @@ class WorldBatch:
         noisy = [i for i in planar if worlds[i].noise_std_step > 0]
         engine = engine or contextlib.nullcontext
         if quiet:
-            for i, rep in zip(quiet, self._step_quiet([worlds[i] for i in quiet], [controls[i] for i in quiet], engine)):
+            reps = self._step_quiet([worlds[i] for i in quiet], [controls[i] for i in quiet], engine)
+            for i, rep in zip(quiet, reps):
                 reports[i] = rep
         if noisy:   # engine steps with numpy between them: no wait long enough for another thread
             for i, rep in zip(noisy, self._step_planar([worlds[i] for i in noisy], [controls[i] for i in noisy])):
@@ -113,7 +114,8 @@ class WorldBatch:
         b.bind("ctrl")[:n] = np.stack([to_ctrl(u) for u in us])
         return b
 
-    def _step_quiet(self, ws: list[World], us: list[np.ndarray], engine=contextlib.nullcontext) -> list[KnotReport]:
+    def _step_quiet(self, ws: list[World], us: list[np.ndarray],
+                    engine: Callable[[], ContextManager]) -> list[KnotReport]:
         """Noiseless worlds: the knot's engine steps in one `Batch.rollout` (one call into the engine's threads, not
         one a step), the sensor maxima from its records. A simulation whose warning counters rise stops there, as
         `World.step` stops at a bad acceleration; a world where another warning rose or a velocity went non-finite
