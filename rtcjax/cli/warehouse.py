@@ -103,7 +103,9 @@ def warehouse_cmd(
                f"ROHE {s['rohe']:.2f}; wall {s['wall_s_last_part']:.1f} s"
                + (f" ({s['orders_per_wall_s_after_first_last_part']:.2f} orders per wall s after "
                   f"{s['first_order_wall_s_last_part']:.1f} s to the first)"
-                  if s.get("orders_per_wall_s_after_first_last_part") else ""))
+                  if s.get("orders_per_wall_s_after_first_last_part") else "")
+               + (f"; queue spent at {s['queue_spent_wall_s_last_part']:.1f} s"
+                  if s.get("queue_spent_wall_s_last_part") is not None else ""))
     typer.echo(f"wrote {out}/summary.json, report.md, timeline.png, successes.png, times.png")
     if stopped is not None:
         typer.echo(f"rtc: error: the run stopped after {s['orders']}/{cfg.orders} orders: {stopped}; the finished "

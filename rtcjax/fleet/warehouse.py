@@ -408,6 +408,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     work = {"rollouts": 0, "steps": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0, "warp": None, "buckets": None,
             "wall_s": None, "built_in_place": None}
     done_at: list[float] = []   # wall s (from t_wall) of the first and the latest order finished in this part
+    spent_at: list[float] = []  # wall s (from t_wall) when the part's last order went to a robot
     failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
         R = min(cfg.robots, len(pending))
@@ -492,6 +493,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                 if queue:
                     i = queue.pop(0)
                     new[r] = ahead.take(i)
+                    if not queue:
+                        spent_at.append(time.perf_counter() - t_wall)
             want(queue[:ahead.limit])   # the next orders' scenes, models and Worlds, built while the fleet steps
             elog.sync()
             if progress is not None and counts != last[0]:
@@ -514,6 +517,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             builds.close()
             raise
         run.base_s[:] = base
+        if not queue:   # every order went to the fleet's first robots
+            spent_at.append(time.perf_counter() - t_wall)
 
         def order_ahead(i):   # order i: its scene, its model in the fleet's layout (`Builds`) and its World
             sc, m = builds.get(i)
@@ -582,6 +587,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
                    first_order_wall_s_last_part=done_at[0] if done_at else None,
                    orders_per_wall_s_after_first_last_part=((summary["orders"] - len(finished) - 1) / (done_at[1] - done_at[0])
                                                             if done_at and done_at[1] > done_at[0] else None),
+                   # when the queue ran dry (None: not in this part): the rest of the part is the last orders' tail
+                   queue_spent_wall_s_last_part=spent_at[0] if spent_at else None,
                    complete=failed is None and summary["orders"] == cfg.orders)
     if failed is not None:
         first = (str(failed).strip().splitlines() or [""])[0]

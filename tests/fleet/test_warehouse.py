@@ -126,6 +126,8 @@ def test_summary_report_and_event_log(run):
     assert 0 < d["first_order_wall_s_last_part"] < d["wall_s_last_part"]
     rate = d["orders_per_wall_s_after_first_last_part"]
     assert rate is None or rate >= (d["orders_last_part"] - 1) / d["wall_s_last_part"]
+    # the queue ran dry at a refill, after an order had finished and before the part ended
+    assert d["first_order_wall_s_last_part"] <= d["queue_spent_wall_s_last_part"] < d["wall_s_last_part"]
     assert 0 < d["call_s_last_part"] < d["wall_s_last_part"] and d["calls_last_part"] >= d["fleet_steps_last_part"]
     assert d["worlds_run_last_part"] >= d["rollouts_last_part"]   # padding to a bucket counts as stepped
     assert d["warp_last_part"] is None and d["buckets_last_part"] is None   # native: no Warp pool, no buckets
@@ -181,6 +183,7 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     assert r.returncode == 3 and "--resume to continue" in r.stdout, (r.returncode, r.stdout, r.stderr)
     r = rtc(*args[3:], "--resume", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
+    assert "queue spent at" in r.stdout   # the last part handed out the last orders
     events = EventLog.read(out / "events.jsonl")
     outs = [e for e in events if e["type"] == "outcome"]
     assert sorted(e["order"] for e in outs) == list(range(6))      # none lost, none repeated
@@ -488,7 +491,8 @@ def test_orders_built_in_worker_processes_give_the_run_built_in_this_one(monkeyp
     monkeypatch.delenv("RTC_BUILD_PROCS")
     monkeypatch.setattr("rtcjax.fleet.prefetch.os.cpu_count", lambda: 16)
     monkeypatch.setattr("rtcjax.fleet.prefetch.MIN_ORDERS_FOR_PROCS", 5)   # so the run's 5 orders alone would spawn
-    assert run_warehouse(cfg, tmp_path / "1", resume=True)["build_procs_last_part"] == 0
+    again = run_warehouse(cfg, tmp_path / "1", resume=True)
+    assert again["build_procs_last_part"] == 0 and again["queue_spent_wall_s_last_part"] is None   # nothing left
     monkeypatch.setenv("RTC_BUILD_PROCS", "two")
     with pytest.raises(WarehouseError, match="RTC_BUILD_PROCS"):
         run_warehouse(cfg, tmp_path / "bad")
