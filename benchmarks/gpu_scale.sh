@@ -82,7 +82,7 @@ warehouse)
     mkdir -p "$run"; cp "$run.log" "$run/log.txt"
     [ -f "$run.pstats" ] && python3 -c "import pstats,sys; s=pstats.Stats(sys.argv[1], stream=sys.stdout); s.sort_stats('tottime').print_stats(45); s.sort_stats('cumulative').print_stats(60)" "$run.pstats" > "$run/profile.txt" 2>&1
     tar cf "$OUT/wh_$b${WH_TAG:-}.tar" -C "$run" log.txt $(cd "$run" && ls summary.json report.md profile.txt *.png 2>/dev/null)
-    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','warp_last_part','wall_s_by_part_last_part','complete')})" "$run/summary.json" || true
+    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print({k: s.get(k) for k in ('orders','successes','orders_last_part','wall_s_last_part','rollouts_last_part','fleet_steps_last_part','call_s_last_part','calls_last_part','first_order_wall_s_last_part','orders_per_wall_s_after_first_last_part','queue_spent_wall_s_last_part','warp_last_part','wall_s_by_part_last_part','complete')})" "$run/summary.json" || true
   done;;
 batching)
   # benchmarks/model_batching.py: one call's wall on one shared model, on each robot's own, and with Warp's contact

@@ -7,7 +7,8 @@ one or more backends, all in the same run.
                                          [--part-s S] [--out DIR]
 
 Prints a markdown table: wall time, the wall time to the first finished order (warm-up: compiles, Warp's kernel
-build), orders per wall second over the whole run and after the warm-up, the latter against the first backend's
+build), the wall second the queue ran dry (what follows is the last orders' tail, up to one order's time limit),
+orders per wall second over the whole run and after the warm-up, the latter against the first backend's
 fleet of the same size (the peer: `native` is the MuJoCo engine on all host cores), the share of the wall inside the
 batched rollout calls, rollouts per wall second, peak memory (RSS of this process so far), fulfilled orders; and
 the hardware. ``--part-s`` stops each fleet after S wall seconds (a resumable part, as `rtc warehouse --part-s`):
@@ -54,7 +55,8 @@ def main() -> None:
         wall, n = s["wall_s_last_part"], s["orders_last_part"]
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         row = dict(backend=backend, tag=tag + ("" if s["complete"] else " (part)"), R=R, orders=n, h=cfg.operators,
-                   wall=wall, warm=s.get("first_order_wall_s_last_part"), rate=n / wall,
+                   wall=wall, warm=s.get("first_order_wall_s_last_part"), spent=s.get("queue_spent_wall_s_last_part"),
+                   rate=n / wall,
                    after=s.get("orders_per_wall_s_after_first_last_part"), calls=s["call_s_last_part"] / wall,
                    ro=s["rollouts_last_part"] / wall, rss=rss, ok=s["successes"], stopped=s.get("stopped_by"))
         rows.append(row)
@@ -66,15 +68,16 @@ def main() -> None:
         for R in (int(v) for v in args.robots.split(",")):
             one(b, R, 10 * R, "fleet", args.part_s)
     print(f"\nhardware: {hw['cpu']} ({hw['cores']} cores); JAX device {hw['jax_device']}; backends {', '.join(backends)}\n")
-    print("| backend | mode | robots | orders | operators | wall s | warm-up s | orders / wall s | after warm-up | "
-          f"vs {backends[0]} | in calls | rollouts / wall s | peak RSS MiB | fulfilled |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| backend | mode | robots | orders | operators | wall s | warm-up s | queue dry at s | orders / wall s | "
+          f"after warm-up | vs {backends[0]} | in calls | rollouts / wall s | peak RSS MiB | fulfilled |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     peer = {r["R"]: r for r in rows if r["backend"] == backends[0]}
     f = lambda v, d=2: "—" if v is None else f"{v:.{d}f}"  # noqa: E731
     for r in rows:
         p = peer.get(r["R"])
         vs = (f"{r['after'] / p['after']:.2f}×" if p and r["after"] and p["after"] else "—")
         print(f"| {r['backend']} | {r['tag']} | {r['R']} | {r['orders']} | {r['h']} | {r['wall']:.1f} | {f(r['warm'], 1)} | "
+              f"{f(r['spent'], 1)} | "
               f"{r['rate']:.2f} | {f(r['after'])} | {vs} | {100 * r['calls']:.0f} % | {r['ro']:,.0f} | {r['rss']:.0f} | "
               f"{r['ok']}/{r['orders']} |")
 
