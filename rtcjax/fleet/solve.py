@@ -353,9 +353,10 @@ class Order(NamedTuple):
 # the driver's parts whose wall seconds `FleetRun.work` reports: "setup" (once), then per fleet step "refill" (new
 # orders: scenes, models, worlds; "models" counts its batch model's update again on its own), "step"
 # (`rtcjax.optim.step.step`, its batched call included), "handle" (the effects: the worlds' execution, which
-# "execute" counts again on its own, the observations, the event log's writes), "operators" (bidding windows,
-# queues, answers) and "after" (the console's rows, the event log's fsync)
-WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "operators", "after")
+# "execute" counts again on its own, and of it "execute_engine" the engine's calls of the batched knots; the
+# observations, the event log's writes), "operators" (bidding windows, queues, answers) and "after" (the console's
+# rows, the event log's fsync)
+WALL_PARTS = ("setup", "refill", "models", "step", "handle", "execute", "execute_engine", "operators", "after")
 
 # Backends whose batched calls run Python while the main thread waits in them: mjx-warp's Warp FFI callbacks, one
 # per engine step on a GPU (400 a `ch4` plan call; one per kernel launch on a CPU), each needing the GIL. A worker
@@ -485,6 +486,16 @@ class FleetRun:
         finally:
             self.on_wait(False)
 
+    @contextlib.contextmanager
+    def _engine(self):
+        """The batched knots' engine call: a wait (`_waiting`), its wall booked to "execute_engine"."""
+        t = time.perf_counter()
+        try:
+            with self._waiting():
+                yield
+        finally:
+            self.wall_s["execute_engine"] += time.perf_counter() - t
+
     def _execute(self, effects) -> dict:
         """Every Execute effect's knot, in its robot's World: a few one after another, more in one `WorldBatch`
         call (the same reports either way, bit for bit: each world has its own noise generator, and the batch steps
@@ -498,7 +509,7 @@ class FleetRun:
         else:
             # a worker runs only inside the engine's call (the GIL released), not beside the Python around it
             reps = self._world_batch.step([self.worlds[e.robot] for e in todo], [e.control for e in todo],
-                                          engine=self._waiting)
+                                          engine=self._engine)
             out = {e.robot: rep for e, rep in zip(todo, reps)}
         self.wall_s["execute"] += time.perf_counter() - t
         return out

@@ -135,6 +135,7 @@ def test_summary_report_and_event_log(run):
     assert set(WALL_PARTS) <= set(w) and min(w.values()) >= 0 and w["step"] > 0 and w["execute"] > 0
     assert w["calls"] == pytest.approx(d["call_s_last_part"], abs=1e-3) and w["calls"] <= w["step"] + 1e-3
     assert w["execute"] <= w["handle"] + 1e-3 and w["models"] <= w["refill"] + 1e-3
+    assert w["execute_engine"] <= w["execute"] + 1e-3
     loop = sum(w[k] for k in ("refill", "step", "handle", "operators", "after"))
     assert loop <= d["wall_s_last_part"]
     report = (out / "report.md").read_text()
@@ -450,6 +451,8 @@ def test_a_worker_gets_the_waits_that_run_no_python_and_never_a_warp_call(backen
     assert executes >= 8 and all(w == [False, True, False] for w in inside)   # a wait around the engine's call only
     steps = run.steps
     assert len(calls) // 2 == executes + (steps if backend_rule != "mjx-warp" else 0)
+    w = run.work()["wall_s"]   # the batched knots' engine calls, booked within the execution
+    assert 0 < w["execute_engine"] <= w["execute"]
 
 
 def test_a_short_switch_interval_is_set_for_the_run_only_and_a_bad_one_is_refused(monkeypatch, tmp_path):
