@@ -32,8 +32,10 @@
 #                     backends differ only in their physics; parity.md compares success and execution failures
 #   STAGES=train      issue 12: rtc train --generate-auto TRAIN_AUTO (4000) --generate-human TRAIN_HUMAN (1500) on
 #                     mjx-warp fleets of TRAIN_R (500) robots, 60 s orders, planning clock 0.2 s, for at most TRAIN_S
-#                     s; $OUT/train.log (its progress bars give the generation rate even when the cap stops it) and,
-#                     when it finished, $OUT/train/report.json and its plots
+#                     s, its generation a part of TRAIN_PART_S (TRAIN_S − 90) s (a later call on the warm machine
+#                     continues it); $OUT/train.log (its progress bars give the generation rate), the data so far
+#                     ($OUT/train_data.tgz.part*: cat them | tar xz; data/<kind>/parts.jsonl holds each part's wall) and,
+#                     when it finished, $OUT/train/report.json (its "generation": the wall each kind cost) and plots
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
 # stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s). SAVE_CACHE=1 brings
 # the compiled kernels back (cache.part*: copy them into .wc/, stash them with one more call; gpu_env.sh restores them).
@@ -104,11 +106,15 @@ parity)
   done
   python3 "$SRC/benchmarks/parity_table.py" "$P" | tee "$OUT/parity.md";;
 train)
+  # --part-s ends the generation cleanly before the stage's cap, so each part logs its wall (data/<kind>/parts.jsonl)
   stage train "${TRAIN_S:-540}" python3 -m rtcjax.cli train --generate-auto "${TRAIN_AUTO:-4000}" \
     --generate-human "${TRAIN_HUMAN:-1500}" --robots "${TRAIN_R:-500}" --time-limit 60 --planning-clock 0.2 \
-    --backend mjx-warp --epochs 200 --seed 0 --out /root/train > "$OUT/train.log" 2>&1
+    --backend mjx-warp --epochs 200 --seed 0 --part-s "${TRAIN_PART_S:-$(( ${TRAIN_S:-540} - 90 ))}" \
+    --out /root/train > "$OUT/train.log" 2>&1
   tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
-  mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null;;
+  mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null
+  # the generated data (event logs, parts' walls) in pieces of 15 MB: train again on the CPU from them
+  tar czf - -C /root/train data | split -b 15M - "$OUT/train_data.tgz.part";;
 esac; done
 # SAVE_CACHE=1: Warp's kernel cache back as $OUT/cache.part0, 1, … (15 MiB each); SAVE_CACHE=all: the JAX cache
 # with it. At most 8 files come back from a call, so the stages keep their own files few (the warehouse: one tar a

@@ -1,7 +1,9 @@
 """`rtc train`: generate fleet data, train φ_auto and φ_human, and evaluate them, in one process.
 
-Exit status: 0 trained (report.json written), 2 bad input or a damaged DIR (one line), 4 an error stopped the
-data generation part-way (one line; the finished orders are kept, and the same command continues it).
+Exit status: 0 trained (report.json written), 2 bad input or a damaged DIR (one line), 3 ``--part-s`` ended the
+data generation before it was complete (the finished orders are kept, and the same command continues it), 4 an
+error stopped the data generation part-way (one line; the finished orders are kept, and the same command
+continues it).
 """
 
 from __future__ import annotations
@@ -28,12 +30,15 @@ def train_cmd(
     sample_help: float = typer.Option(0.1, help="φ_human runs: probability that the operator is asked at each iteration"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     preset: str = typer.Option("ch5", help="scene preset of the generated orders (ch5 as the thesis; heavy, … where help matters more)"),
+    part_s: float = typer.Option(None, "--part-s", help="stop the data generation after this many wall seconds (exit 3); "
+                                 "the same command continues it"),
     out: Path = typer.Option(..., "--out", help="folder: data/, auto/, human/ (orbax checkpoints), report.json, *.png"),
 ):
     """Generate data with the batched fleet, train both predictors (flax, optax), checkpoint them (orbax), report RMSE."""
     from tqdm import tqdm
 
-    from ..fleet.training import run
+    from ..bench.rollout import hardware
+    from ..fleet.training import GenerationPaused, run
     from ..fleet.warehouse import WarehouseError, WarehouseStopped
     from ..predict.train import PredictorError
 
@@ -54,6 +59,8 @@ def train_cmd(
         _fail(f"--sample-help must be a probability in [0, 1], got {sample_help}")
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
+    if part_s is not None and not (part_s > 0 and part_s < float("inf")):
+        _fail(f"--part-s must be a positive number of seconds, got {part_s}")
     bars: dict = {}
 
     def gen(kind, c):
@@ -69,15 +76,24 @@ def train_cmd(
 
     try:
         r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
-                planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset)
+                planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset,
+                part_s=part_s, hardware=hardware())
     except (PredictorError, WarehouseError) as e:
         _fail(str(e))
     except WarehouseStopped as e:
         typer.echo(f"rtc: error: data generation stopped after {e.summary['orders']} orders: {e}; the finished orders "
                    "are kept: run the same command again to continue", err=True)
         raise typer.Exit(4)
+    except GenerationPaused as e:
+        typer.echo(f"rtc: data generation paused by --part-s after {e.done} of {e.total} φ_{e.kind} orders; the finished "
+                   "orders are kept: run the same command again to continue", err=True)
+        raise typer.Exit(3)
     finally:
         for b in bars.values():
             b.close()
     typer.echo(f"φ_auto validation RMSE {r['rmse_auto']:.1f} (thesis 58.6), φ_human {r['rmse_human']:.1f} (thesis 157.5); "
                f"rows {r['rows']}; wrote {out}/report.json, scatter.png, learning.png")
+    g = r["generation"]
+    typer.echo("data generation: " + ", ".join(
+        f"φ_{k} {v['orders']} orders in {'≥ ' if v['wall_s_is_lower_bound'] else ''}{v['wall_s']:.1f} wall s "
+        f"({v['parts']} part{'s' if v['parts'] != 1 else ''})" for k, v in g.items()))

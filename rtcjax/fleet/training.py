@@ -7,12 +7,17 @@ operator per robot (no queue: the data shows what help does) — written to
 ``DIR/data/auto`` and ``DIR/data/human`` (each resumable). The predictors go to ``DIR/auto`` and
 ``DIR/human`` (orbax checkpoints + meta.json), the report to ``DIR/report.json``,
 ``DIR/scatter.png`` (predicted vs actual on the validation problems) and ``DIR/learning.png``.
+
+The generation may go in parts (``part_s``: a GPU call of at most 10 minutes). Each part's wall seconds are
+appended to ``DIR/data/<kind>/parts.jsonl``; the report sums them per kind, and says so when a part was killed
+before it could write its line (its wall is unknown: the sum is then a lower bound).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -25,14 +30,28 @@ from ..predict.train import Predictor, TrainConfig, train
 THESIS_RMSE = {"auto": 58.6, "human": 157.5}
 
 
+class GenerationPaused(Exception):
+    """``part_s`` ran out before the φ_``kind`` data were complete: ``done`` of ``total`` orders are kept, and
+    the same call continues them."""
+
+    def __init__(self, kind: str, done: int, total: int):
+        super().__init__(f"{done} of {total} φ_{kind} orders generated")
+        self.kind, self.done, self.total = kind, done, total
+
+
+def _parts(events: list[dict]) -> int:
+    return sum(e["type"] == "part" for e in events)
+
+
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
              preset: str = "ch5", progress: Callable | None = None, planning_clock_s: float | None = None,
-             sample_help: float = 0.1) -> list[dict]:
+             sample_help: float = 0.1, part_s: float | None = None) -> list[dict]:
     """The event log of a warehouse run producing φ_auto (``kind='auto'``) or φ_human data (in ``out/data/kind``).
 
     ``planning_clock_s``: simulated seconds per batched planning call (`warehouse.call_clock`; None: wall time).
+    ``part_s``: stop after this many wall seconds (`GenerationPaused`; the next call continues).
     """
-    from .warehouse import EventLog, WarehouseConfig, run_warehouse
+    from .warehouse import EventLog, WarehouseConfig, WarehouseStopped, run_warehouse
 
     folder = Path(out) / "data" / kind
     planner = "autonomous" if kind == "auto" else "or-hitl-sampled"
@@ -42,8 +61,44 @@ def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, tim
     cfg = WarehouseConfig(robots=R, orders=orders, preset=preset, seed=seed + (1 if human else 0), planner=planner,
                           operators=R if human else 1, time_limit=time_limit, backend=backend,
                           planning_clock_s=planning_clock_s, sample_help=sample_help if human else 0.1)
-    run_warehouse(cfg, folder, resume=(folder / "config.json").exists(), progress=progress)
-    return EventLog.read(folder / "events.jsonl")
+    resume = (folder / "config.json").exists()
+    before = _parts(EventLog.read(folder / "events.jsonl")) if resume else 0
+    summary, t = None, time.perf_counter()
+    try:
+        summary = run_warehouse(cfg, folder, resume=resume, progress=progress, part_s=part_s)
+    except WarehouseStopped as e:
+        summary = e.summary
+        raise
+    finally:
+        wall = time.perf_counter() - t
+        events = EventLog.read(folder / "events.jsonl") if (folder / "events.jsonl").exists() else []
+        if _parts(events) > before:   # a part ran (a resume of finished data runs none)
+            _log_part(folder, wall, summary)
+    if not summary["complete"]:
+        raise GenerationPaused(kind, summary["orders"], orders)
+    return events
+
+
+def _log_part(folder: Path, wall_s: float, summary: dict | None) -> None:
+    """Append a part's wall (s) and what it finished to ``folder/parts.jsonl``."""
+    line = {"wall_s": wall_s, "orders_in_part": None if summary is None else summary.get("orders_last_part"),
+            "complete": None if summary is None else summary.get("complete")}
+    with open(folder / "parts.jsonl", "a") as f:
+        f.write(json.dumps(line) + "\n")
+
+
+def generation_walls(folder: Path) -> dict:
+    """What the data in ``folder`` (``DIR/data/<kind>``) cost: its parts, how many logged their wall, their sum (s)."""
+    from .warehouse import EventLog
+
+    folder = Path(folder)
+    lines = [json.loads(x) for x in (folder / "parts.jsonl").read_text().splitlines() if x.strip()] \
+        if (folder / "parts.jsonl").exists() else []
+    events = EventLog.read(folder / "events.jsonl")
+    parts = _parts(events)
+    return {"parts": parts, "timed_parts": len(lines), "wall_s": sum(x["wall_s"] for x in lines),
+            "wall_s_is_lower_bound": len(lines) < parts,   # a killed part logged no wall
+            "orders": sum(e["type"] == "outcome" for e in events)}
 
 
 def plot_scatter(out: Path, models: dict, name: str = "scatter.png", split: str = "validation") -> None:
@@ -92,22 +147,37 @@ def plot_learning(out: Path, metas: dict, name: str = "learning.png") -> None:
 
 def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, backend: str = "auto", robots: int = 16,
         time_limit: float = 60.0, gen_progress: Callable | None = None, epoch_progress: Callable | None = None,
-        planning_clock_s: float | None = None, sample_help: float = 0.1, preset: str = "ch5") -> dict:
-    """Generate, train and evaluate in one process; returns the report (also ``out/report.json``)."""
+        planning_clock_s: float | None = None, sample_help: float = 0.1, preset: str = "ch5",
+        part_s: float | None = None, hardware: dict | None = None) -> dict:
+    """Generate, train and evaluate in one process; returns the report (also ``out/report.json``).
+
+    ``part_s``: wall seconds for this call's data generation (both kinds together); when they run out first,
+    `GenerationPaused` (the finished orders are kept, and the same call continues them). Training is not bounded.
+    ``hardware``: the machine, as the caller describes it (`rtcjax.bench.rollout.hardware`), for the report.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data = {}
+    t0 = time.perf_counter()
     for kind, n in (("auto", auto_orders), ("human", human_orders)):
+        left = None if part_s is None else part_s - (time.perf_counter() - t0)
+        if left is not None and left <= 0:
+            done = generation_walls(out / "data" / kind)["orders"] if (out / "data" / kind / "events.jsonl").exists() else 0
+            if done < n:
+                raise GenerationPaused(kind, done, n)
         events = generate(out, kind, n, seed, robots, time_limit, backend, preset,
                           progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
-                          planning_clock_s=planning_clock_s, sample_help=sample_help)
+                          planning_clock_s=planning_clock_s, sample_help=sample_help,
+                          part_s=None if left is None else max(left, 1e-3))
         data[kind] = build([events], human=(kind == "human"))
-    metas, scatter = {}, {}
+    metas, scatter, train_s = {}, {}, {}
     for kind, ds in data.items():
         mc = ModelConfig(dropout=0.1 if kind == "human" else 0.0)
         tc = TrainConfig(epochs=epochs, seed=seed)
+        t = time.perf_counter()
         metas[kind] = train(ds, out, kind, mc, tc,
                             progress=None if epoch_progress is None else (lambda e, a, b, kind=kind: epoch_progress(kind, e, a, b)))
+        train_s[kind] = time.perf_counter() - t
         p = Predictor(out / kind)
         _, va = split(ds, tc.val_fraction, tc.seed)
         scatter[kind] = (p(va.x), va.y, metas[kind]["rmse_val"])
@@ -121,6 +191,10 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         "operator": "simulated (the φ_human data's help came from the simulated operator, at sampled iterations "
                     "and local minima)",
         "planning_clock_s": planning_clock_s, "sample_help": sample_help, "preset": preset,
+        # wall s the data cost, summed over the generation's parts (each with its own set-up and compiles)
+        "generation": {k: generation_walls(out / "data" / k) for k in data},
+        "training_wall_s": train_s,   # this call's (a resumed training: its remaining epochs only)
+        "hardware": hardware,
     }
     tmp = out / ".report.json.tmp"
     tmp.write_text(json.dumps(report, indent=1))
@@ -128,4 +202,4 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
     return report
 
 
-__all__ = ["generate", "run", "plot_scatter", "plot_learning", "THESIS_RMSE"]
+__all__ = ["GenerationPaused", "generate", "generation_walls", "run", "plot_scatter", "plot_learning", "THESIS_RMSE"]

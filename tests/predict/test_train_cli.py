@@ -12,6 +12,7 @@ from tests.test_cli import rtc
     (["--planning-clock", "0"], "--planning-clock must be a positive number"),
     (["--sample-help", "1.5"], "--sample-help must be a probability"),
     (["--preset", "attic"], "--preset must be one of"),
+    (["--part-s", "0"], "--part-s must be a positive number"),
 ])
 def test_train_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("train", "--out", tmp_path / "ckpt", *args, cwd=tmp_path)

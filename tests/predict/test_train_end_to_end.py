@@ -69,3 +69,33 @@ def test_rtc_train_stopped_by_an_error_in_generation_says_so_and_exits_4(tmp_pat
     assert r.exit_code == 4, r.output
     assert "stopped after 2 orders: RuntimeError: capturing stream has unjoined work" in r.output
     assert "same command" in r.output and "Traceback" not in r.output
+
+
+def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp_path):
+    """`--part-s` ends the generation at the end of a fleet step (exit 3, nothing trained); the same command
+    continues it. The report sums each kind's parts' wall, and says when a part left no wall (killed)."""
+    from rtcjax.fleet.training import generation_walls
+
+    out = tmp_path / "ckpt"
+    r = CliRunner().invoke(app, ["train", *ARGS, "--part-s", "0.01", "--out", str(out)])
+    assert r.exit_code == 3, r.output
+    assert "paused by --part-s after" in r.output and f"of {ORDERS} φ_auto orders" in r.output
+    assert "same command" in r.output and "Traceback" not in r.output
+    assert not (out / "report.json").exists() and not (out / "data" / "human").exists()
+    first = [json.loads(x) for x in (out / "data" / "auto" / "parts.jsonl").read_text().splitlines()]
+    assert len(first) == 1 and first[0]["complete"] is False and first[0]["wall_s"] > 0
+
+    r = CliRunner().invoke(app, ["train", *ARGS, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "report.json").read_text())["generation"]
+    assert (g["auto"]["parts"], g["auto"]["timed_parts"], g["auto"]["orders"]) == (2, 2, ORDERS)
+    assert (g["human"]["parts"], g["human"]["orders"]) == (1, ORDERS) and not g["auto"]["wall_s_is_lower_bound"]
+    assert g["auto"]["wall_s"] > first[0]["wall_s"] and "φ_auto 3 orders in" in r.output
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["training_wall_s"]["auto"] > 0 and rep["hardware"]["cores"] >= 1
+
+    # a part killed before it could log its wall: the sum is then a lower bound, and says so
+    lines = (out / "data" / "auto" / "parts.jsonl").read_text().splitlines()
+    (out / "data" / "auto" / "parts.jsonl").write_text(lines[1] + "\n")
+    w = generation_walls(out / "data" / "auto")
+    assert (w["parts"], w["timed_parts"], w["wall_s_is_lower_bound"]) == (2, 1, True)
