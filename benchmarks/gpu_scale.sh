@@ -2,6 +2,9 @@
 # GPU session for fleet scale (issues 10 and 11), in calls of at most 10 minutes; results under $OUT.
 #   STAGES=plan       rtc bench plan, R = 1024 (env PLAN_R) as one fleet beside one at a time on mjx-warp
 #                     (plan_warp.json/.log), and the same R on native, all host cores (plan_native.json/.log)
+#   STAGES=fleets     the plan stage's fleets alone (no baselines), R = PLAN_R, on each of FLEET_BACKENDS (default
+#                     "mjx-warp native"), each for at most FLEET_S (150) s: plan_fleet_<backend>.json/.log, with the
+#                     wall seconds by which 50/90/99/100 % of the robots had finished (how much of the wall is the tail)
 #   STAGES=graph      the plan stage's mjx-warp fleet alone (no baseline) once per Warp graph mode in GRAPHS (default
 #                     "default warp_staged"; RTC_WARP_GRAPH, rtcjax/dynamics/mjx_backend.py) and smallest fused call
 #                     in BUCKETS (default 2048; RTC_MIN_BUCKET, rtcjax/optim/batch.py), R = PLAN_R (1024), each for at
@@ -58,6 +61,12 @@ latency)
       --batches "${LAT_BATCHES:-128,512,2048,4096}" --engines "${LAT_ENGINES:-mjx-warp,raw-batch}" --repeats 2 \
       --out "$OUT/latency_$g.json" > "$OUT/latency_$g.log" 2>&1
     quiet "$OUT/latency_$g.log" 12
+  done;;
+fleets)
+  for be in ${FLEET_BACKENDS:-mjx-warp native}; do
+    stage "fleet-$be" "${FLEET_S:-150}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" --backend "$be" \
+      --no-baseline --time-limit 60 --out "$OUT/plan_fleet_$be.json" > "$OUT/plan_fleet_$be.log" 2>&1
+    quiet "$OUT/plan_fleet_$be.log" 6
   done;;
 graph)
   for g in ${GRAPHS:-default warp_staged}; do for b in ${BUCKETS:-2048}; do

@@ -14,7 +14,10 @@ problems solved, solved per wall second, median planning time per problem
 (wall, as each robot is charged), rollouts simulated per wall second, the share of the wall time spent
 inside the batched rollout calls (the rest is the host's: executing knots in the Worlds, bookkeeping, transfers),
 the set-up inside the fleet's wall (its models, their placement on the device and its worlds, before the first step),
-and the worlds a call holds on average, real and as stepped (a GPU call is padded to its bucket).
+and the worlds a call holds on average, real and as stepped (a GPU call is padded to its bucket). A fleet row
+also gives the wall seconds (from the fleet's start, set-up included) by which 50, 90, 99 and 100 % of its robots
+had finished, solved or not: a fleet's wall is its slowest robot's, and a robot that does not solve runs to its
+time limit, so these show how much of the wall is the tail.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ class PlanRow:
     worlds_per_call: float | None = None   # real worlds (rollouts) a batched call, on average
     run_per_call: float | None = None      # worlds a call stepped, padding to its bucket included
     setup_s: float | None = None           # of wall_s: building the fleet before its first step (models, worlds)
+    done_by_s: dict | None = None          # fleet rows: {"50": s, "90": s, "99": s, "100": s}, robots finished by then
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -67,11 +71,20 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
         stats: dict = {}
         bar = _bar(progress, R, f"R={R} fleet")
+        ends: list[float] = []   # wall s from the fleet's start at which each robot finished
+        t0 = [time.perf_counter()]
+
+        def finished(robot, result, bar=bar):
+            ends.append(time.perf_counter() - t0[0])
+            if bar is not None:
+                bar(robot, result)
+
+        t0[0] = time.perf_counter()
         wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices,
-                                               on_finish=bar))
+                                               on_finish=finished))
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
-        fleet.devices, fleet.setup_s = devices, stats.get("setup_s")
+        fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(ends, R)
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
             f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"
@@ -105,6 +118,15 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
     return rows
 
 
+def done_by(ends: list[float], total: int, shares=(50, 90, 99, 100)) -> dict | None:
+    """{"50": s, …}: the wall second by which that percentage of ``total`` robots had finished (``ends``: each
+    robot's finish, s); None for a share not reached (a robot that never reported)."""
+    ends = sorted(ends)
+    if not total:
+        return None
+    return {str(p): (ends[k - 1] if (k := max(1, -(-p * total // 100))) <= len(ends) else None) for p in shares}
+
+
 def _bar(on: bool, total: int, desc: str):
     """An ``on_finish`` callback that moves a tqdm bar of robots done (stderr), or None when ``on`` is false."""
     if not on:
@@ -134,15 +156,16 @@ def _row(R, backend, mode, results, wall, rollouts, call_s=None, calls=None, wor
 
 def table(rows: list[PlanRow]) -> str:
     lines = ["| problems | backend | devices | mode | solved | wall s | solved / s | median planning s | rollouts / s | "
-             "in calls | set-up s | worlds / call (stepped) | fleet ÷ one-at-a-time |",
-             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "in calls | set-up s | worlds / call (stepped) | robots done by s (50/90/99/100 %) | fleet ÷ one-at-a-time |",
+             "|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.2f}×"
         ic = "" if r.in_calls is None else f"{100 * r.in_calls:.0f} %"
         su = "" if r.setup_s is None else f"{r.setup_s:.2f}"
         wc = "" if r.worlds_per_call is None else f"{r.worlds_per_call:,.0f} ({r.run_per_call:,.0f})"
+        db = "" if not r.done_by_s else " / ".join("—" if v is None else f"{v:.1f}" for v in r.done_by_s.values())
         lines.append(f"| {r.robots} | {r.backend} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
-                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {su} | {wc} | {sp} |")
+                     f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {su} | {wc} | {db} | {sp} |")
     return "\n".join(lines)
 
 
@@ -154,4 +177,4 @@ def write_json(path, rows: list[PlanRow], hw: dict) -> None:
     os.replace(tmp, path)
 
 
-__all__ = ["PlanRow", "run", "table", "write_json"]
+__all__ = ["PlanRow", "done_by", "run", "table", "write_json"]

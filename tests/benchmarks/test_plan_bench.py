@@ -1,0 +1,21 @@
+"""`rtc bench plan`'s fleet row says when its robots finished (the fleet's wall is its slowest robot's)."""
+
+from __future__ import annotations
+
+from rtcjax.bench.plan import done_by, run, table
+
+
+def test_done_by_gives_the_second_by_which_each_share_of_the_robots_had_finished():
+    ends = [5.0, 1.0, 3.0, 2.0, 4.0, 6.0, 7.0, 8.0, 9.0, 60.0]   # one robot ran to its limit
+    assert done_by(ends, 10) == {"50": 5.0, "90": 9.0, "99": 60.0, "100": 60.0}
+    assert done_by([1.0, 2.0], 3) == {"50": 2.0, "90": None, "99": None, "100": None}   # one never reported
+    assert done_by([], 0) is None
+
+
+def test_a_fleet_row_times_its_robots_finishing_within_its_wall():
+    rows = run(robots=(3,), backend="native", time_limit=20.0, baseline=False, log=lambda s: None)
+    (r,) = rows
+    d = r.done_by_s
+    assert list(d) == ["50", "90", "99", "100"] and None not in d.values()
+    assert 0 < d["50"] <= d["90"] <= d["99"] <= d["100"] <= r.wall_s
+    assert " / ".join(f"{v:.1f}" for v in d.values()) in table(rows)
