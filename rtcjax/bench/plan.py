@@ -51,6 +51,7 @@ class PlanRow:
     run_per_call: float | None = None      # worlds a call stepped, padding to its bucket included
     setup_s: float | None = None           # of wall_s: building the fleet before its first step (models, worlds)
     done_by_s: dict | None = None          # fleet rows: {"50": s, "90": s, "99": s, "100": s}, robots finished by then
+    per_robot: list | None = None          # fleet rows, JSON only: each robot's scene seed, outcome and finish (s)
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -72,10 +73,12 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         stats: dict = {}
         bar = _bar(progress, R, f"R={R} fleet")
         ends: list[float] = []   # wall s from the fleet's start at which each robot finished
+        per: dict[int, float] = {}
         t0 = [time.perf_counter()]
 
         def finished(robot, result, bar=bar):
             ends.append(time.perf_counter() - t0[0])
+            per[int(robot)] = ends[-1]
             if bar is not None:
                 bar(robot, result)
 
@@ -85,6 +88,10 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
         fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(ends, R)
+        # robot r plans the scene of seed r: which scenes make the tail, to rerun them alone or on another backend
+        fleet.per_robot = [{"seed": r, "success": bool(x.success), "failure": x.failure, "iterations": int(x.iterations),
+                            "restarts": int(x.restarts), "planning_time_s": float(x.planning_time_s),
+                            "done_s": per.get(r)} for r, x in enumerate(res)]
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
             f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"

@@ -19,3 +19,5 @@ def test_a_fleet_row_times_its_robots_finishing_within_its_wall():
     assert list(d) == ["50", "90", "99", "100"] and None not in d.values()
     assert 0 < d["50"] <= d["90"] <= d["99"] <= d["100"] <= r.wall_s
     assert " / ".join(f"{v:.1f}" for v in d.values()) in table(rows)
+    assert [x["seed"] for x in r.per_robot] == [0, 1, 2] and max(x["done_s"] for x in r.per_robot) == d["100"]
+    assert sum(x["success"] for x in r.per_robot) == r.solved
