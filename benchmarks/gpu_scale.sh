@@ -5,6 +5,9 @@
 #   STAGES=fleets     the plan stage's fleets alone (no baselines), R = PLAN_R, on each of FLEET_BACKENDS (default
 #                     "mjx-warp native"), each for at most FLEET_S (150) s: plan_fleet_<backend>.json/.log, with the
 #                     wall seconds by which 50/90/99/100 % of the robots had finished (how much of the wall is the tail)
+#   STAGES=tail       after STAGES=fleets in the same call: the mjx-warp fleet's TAIL_N (16) slowest robots' ch4 scenes
+#                     solved again as one fleet on mjx-warp and on native, at most TAIL_ITERS (300) iterations, TAIL_S
+#                     (150) s each: $OUT/tail.md (parity_table.py), whether the tail is the scenes' or the GPU's
 #   STAGES=graph      the plan stage's mjx-warp fleet alone (no baseline) once per Warp graph mode in GRAPHS (default
 #                     "default warp_staged"; RTC_WARP_GRAPH, rtcjax/dynamics/mjx_backend.py) and smallest fused call
 #                     in BUCKETS (default 2048; RTC_MIN_BUCKET, rtcjax/optim/batch.py), R = PLAN_R (1024), each for at
@@ -68,6 +71,21 @@ fleets)
       --no-baseline --time-limit 60 --out "$OUT/plan_fleet_$be.json" > "$OUT/plan_fleet_$be.log" 2>&1
     quiet "$OUT/plan_fleet_$be.log" 6
   done;;
+tail)
+  # the GPU fleet's slowest robots (STAGES=fleets' per_robot) solved again as one fleet on each backend, bounded by
+  # iterations: whether their scenes are hard on both or on the GPU alone (issue 10 §3)
+  J=$OUT/plan_fleet_mjx-warp.json; P=$OUT/parity; d=/tmp/tail_scenes; N=${TAIL_N:-16}; mkdir -p "$P" "$d"
+  [ -f "$J" ] || { echo "tail: no $J: run STAGES=fleets first (in the same call)"; exit 2; }
+  for s in $(python3 -c "import json; r = next(x for x in json.load(open('$J'))['rows'] if x.get('per_robot'))['per_robot']
+print(*[x['seed'] for x in sorted(r, key=lambda x: -(x['done_s'] or 1e9))[:$N]])"); do
+    python3 -m rtcjax.cli scene random --preset ch4 --seed "$s" --out "$d/s$s.json" > /dev/null
+  done
+  for be in mjx-warp native; do
+    stage "tail-$be" "${TAIL_S:-150}" python3 -m rtcjax.cli solve "$d"/s*.json --planner autonomous --backend "$be" \
+      --max-iterations "${TAIL_ITERS:-300}" --time-limit 100000 --seed 0 --quiet --out "$P/ch4_slowest-${N}_$be" \
+      > "$P/ch4_slowest-${N}_$be.log" 2>&1
+  done
+  python3 "$SRC/benchmarks/parity_table.py" "$P" | tee "$OUT/tail.md";;
 graph)
   for g in ${GRAPHS:-default warp_staged}; do for b in ${BUCKETS:-2048}; do
     RTC_WARP_GRAPH=$g RTC_MIN_BUCKET=$b stage "graph-$g-b$b" "${GRAPH_S:-200}" python3 -m rtcjax.cli bench plan \

@@ -21,8 +21,8 @@ def rows(root: Path) -> list[str]:
     for d in sorted(p for p in root.iterdir() if p.is_dir()):
         res = {f.stem: json.loads(f.read_text()) for f in d.glob("*.json") if f.name != "summary.json"}
         if res:
-            pre, nob, be = d.name.split("_", 2)
-            runs[(f"{pre}, {nob} objects", be)] = res
+            pre, nob, be = d.name.split("_", 2)   # <preset>_<objects>_<backend>, or <preset>_<what>_<backend>
+            runs[(f"{pre}, {nob} objects" if nob.isdigit() else f"{pre}, {nob}", be)] = res
     for (name, be), res in runs.items():
         other = next((r for (n2, b2), r in runs.items() if n2 == name and b2 != be), {})
         fails = Counter(r["failure"] for r in res.values() if not r["success"])
