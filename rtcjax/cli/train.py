@@ -75,9 +75,13 @@ def train_cmd(
         b.refresh()
 
     try:
-        r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
-                planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset,
-                part_s=part_s, hardware=hardware())
+        try:
+            r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
+                    planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset,
+                    part_s=part_s, hardware=hardware())
+        finally:   # the bars end their lines before any message below
+            for b in bars.values():
+                b.close()
     except (PredictorError, WarehouseError) as e:
         _fail(str(e))
     except WarehouseStopped as e:
@@ -88,9 +92,6 @@ def train_cmd(
         typer.echo(f"rtc: data generation paused by --part-s after {e.done} of {e.total} φ_{e.kind} orders; the finished "
                    "orders are kept: run the same command again to continue", err=True)
         raise typer.Exit(3)
-    finally:
-        for b in bars.values():
-            b.close()
     typer.echo(f"φ_auto validation RMSE {r['rmse_auto']:.1f} (thesis 58.6), φ_human {r['rmse_human']:.1f} (thesis 157.5); "
                f"rows {r['rows']}; wrote {out}/report.json, scatter.png, learning.png")
     g = r["generation"]

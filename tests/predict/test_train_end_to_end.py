@@ -81,6 +81,8 @@ def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp
     assert r.exit_code == 3, r.output
     assert "paused by --part-s after" in r.output and f"of {ORDERS} φ_auto orders" in r.output
     assert "same command" in r.output and "Traceback" not in r.output
+    # on a line of its own, not after the progress bar's last update
+    assert any(x.startswith("rtc: data generation paused") for x in r.output.replace("\r", "\n").splitlines())
     assert not (out / "report.json").exists() and not (out / "data" / "human").exists()
     first = [json.loads(x) for x in (out / "data" / "auto" / "parts.jsonl").read_text().splitlines()]
     assert len(first) == 1 and first[0]["complete"] is False and first[0]["wall_s"] > 0
