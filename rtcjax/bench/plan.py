@@ -72,26 +72,23 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
         stats: dict = {}
         bar = _bar(progress, R, f"R={R} fleet")
-        ends: list[float] = []   # wall s from the fleet's start at which each robot finished
-        per: dict[int, float] = {}
-        t0 = [time.perf_counter()]
+        ends: dict[int, float] = {}   # robot → wall s from the fleet's start at which it finished
 
         def finished(robot, result, bar=bar):
-            ends.append(time.perf_counter() - t0[0])
-            per[int(robot)] = ends[-1]
+            ends[int(robot)] = time.perf_counter() - t0
             if bar is not None:
                 bar(robot, result)
 
-        t0[0] = time.perf_counter()
+        t0 = time.perf_counter()
         wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices,
                                                on_finish=finished))
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
-        fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(ends, R)
+        fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(list(ends.values()), R)
         # robot r plans the scene of seed r: which scenes make the tail, to rerun them alone or on another backend
         fleet.per_robot = [{"seed": r, "success": bool(x.success), "failure": x.failure, "iterations": int(x.iterations),
                             "restarts": int(x.restarts), "planning_time_s": float(x.planning_time_s),
-                            "done_s": per.get(r)} for r, x in enumerate(res)]
+                            "done_s": ends.get(r)} for r, x in enumerate(res)]
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
             f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"

@@ -87,14 +87,17 @@ def _log_part(folder: Path, wall_s: float, summary: dict | None) -> None:
         f.write(json.dumps(line) + "\n")
 
 
-def generation_walls(folder: Path) -> dict:
-    """What the data in ``folder`` (``DIR/data/<kind>``) cost: its parts, how many logged their wall, their sum (s)."""
+def generation_walls(folder: Path, events: list[dict] | None = None) -> dict:
+    """What the data in ``folder`` (``DIR/data/<kind>``) cost: its parts, how many logged their wall, their sum (s).
+
+    ``events``: its event log, when the caller has read it already."""
     from .warehouse import EventLog
 
     folder = Path(folder)
     lines = [json.loads(x) for x in (folder / "parts.jsonl").read_text().splitlines() if x.strip()] \
         if (folder / "parts.jsonl").exists() else []
-    events = EventLog.read(folder / "events.jsonl")
+    if events is None:
+        events = EventLog.read(folder / "events.jsonl")
     parts = _parts(events)
     return {"parts": parts, "timed_parts": len(lines), "wall_s": sum(x["wall_s"] for x in lines),
             "wall_s_is_lower_bound": len(lines) < parts,   # a killed part logged no wall
@@ -157,7 +160,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    data = {}
+    data, logs = {}, {}
     t0 = time.perf_counter()
     for kind, n in (("auto", auto_orders), ("human", human_orders)):
         left = None if part_s is None else part_s - (time.perf_counter() - t0)
@@ -169,6 +172,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
                           progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
                           planning_clock_s=planning_clock_s, sample_help=sample_help,
                           part_s=None if left is None else max(left, 1e-3))
+        logs[kind] = events
         data[kind] = build([events], human=(kind == "human"))
     metas, scatter, train_s = {}, {}, {}
     for kind, ds in data.items():
@@ -192,7 +196,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
                     "and local minima)",
         "planning_clock_s": planning_clock_s, "sample_help": sample_help, "preset": preset,
         # wall s the data cost, summed over the generation's parts (each with its own set-up and compiles)
-        "generation": {k: generation_walls(out / "data" / k) for k in data},
+        "generation": {k: generation_walls(out / "data" / k, logs[k]) for k in data},
         "training_wall_s": train_s,   # this call's (a resumed training: its remaining epochs only)
         "hardware": hardware,
     }
