@@ -24,11 +24,31 @@ from pathlib import Path
 
 import numpy as np
 
-from rtcjax.fleet.training import THESIS_RMSE, generate, plot_learning, plot_scatter
+from rtcjax.bench.rollout import hardware
+from rtcjax.fleet.training import THESIS_RMSE, generate, generation_walls, plot_learning, plot_scatter
+from rtcjax.predict.evaluate import measured_gain
 from rtcjax.predict.features import build, split
 from rtcjax.predict.model import ModelConfig
 from rtcjax.predict.train import Predictor, TrainConfig, train
 from rtcjax.sweep.results import hardware_line
+
+
+def _machines(ms: list) -> str:
+    """The machines the parts logged, in words (a part from before machines were logged: 'not logged')."""
+    return " and ".join(f"{m['cpu']} ({m['cores']} cores), JAX {m['jax_device']}" if m else "a machine not logged"
+                        for m in ms) or "no timed part"
+
+
+def gain_table(events: dict, horizons: list[int], bins: int = 5) -> list[str]:
+    """Markdown rows: per horizon, the measured gain (`rtcjax.predict.evaluate.measured_gain`) by bin of the
+    helped rows' current total cost."""
+    lines = []
+    for H in horizons:
+        auto, human = build([events["auto"]], horizon=H), build([events["human"]], horizon=H, human=True)
+        g = measured_gain(auto, human, bins)
+        cells = " | ".join("–" if b["gain"] is None else f"{b['gain']:+.1f} ({b['lo']:.0f}–{b['hi']:.0f})" for b in g)
+        lines.append(f"| {H} | {len(auto.y)} / {len(human.y)} | {cells} |")
+    return lines
 
 
 def rmse(a, b) -> float:
@@ -50,8 +70,12 @@ def main() -> None:
     ap.add_argument("--preset", default="ch5", help="scene preset of the generated orders (rtcjax.scene.random.PRESETS)")
     ap.add_argument("--out", type=Path, default=Path("results/ch5_predictor"))
     ap.add_argument("--report", type=Path, default=Path("results/ch5_predictor.md"))
+    ap.add_argument("--gain-horizons", default="10,30,50", help="horizons (iterations) of the measured-gain table")
     args = ap.parse_args()
     clock = args.planning_clock or None
+    horizons = [int(h) for h in args.gain_horizons.split(",") if h.strip()]
+    if not horizons or min(horizons) < 1:
+        ap.error(f"--gain-horizons must list iterations ≥ 1, got {args.gain_horizons!r}")
 
     t0 = time.perf_counter()
     data, gen_s = {}, {}
@@ -59,9 +83,12 @@ def main() -> None:
         t = time.perf_counter()
         events = generate(args.out, kind, n, args.seed, args.robots, args.time_limit, args.backend,
                           progress=lambda c, kind=kind: print(f"φ_{kind}: {c['orders']}/{c['total']} orders", flush=True),
-                          preset=args.preset, planning_clock_s=clock, sample_help=args.sample_help)
+                          preset=args.preset, planning_clock_s=clock, sample_help=args.sample_help,
+                          hardware=hardware())
         gen_s[kind] = time.perf_counter() - t
         data[kind] = (build([events], human=(kind == "human")), events)
+    # what each kind's data cost, over all its parts (a part may have run on another machine, e.g. a GPU's)
+    walls = {kind: generation_walls(args.out / "data" / kind, events) for kind, (_, events) in data.items()}
     ckpt = args.out / "ckpt"
     rows, scatter, metas = {}, {}, {}
     for kind, (ds, events) in data.items():
@@ -81,7 +108,7 @@ def main() -> None:
             "rmse_mean": rmse(np.full(len(test.y), tr_y.mean()), test.y),
             "rmse_persist": rmse(test.x[:, 7:10].sum(axis=1), test.y),
             "target_std": float(test.y.std()) if len(test.y) else float("nan"),
-            "epochs_run": meta["epochs_run"], "gen_wall_s": gen_s[kind],
+            "epochs_run": meta["epochs_run"], "gen_wall_s": gen_s[kind], "generation": walls[kind],
             "orders": sum(e["type"] == "outcome" for e in events),
             "successes": sum(e["type"] == "outcome" and bool(e["success"]) for e in events),
             "requests": sum(e["type"] == "request" for e in events),
@@ -116,8 +143,13 @@ def main() -> None:
         "total cost 10 iterations later (an order solved before then: its final cost); the networks learn the change "
         "from the current total (`ModelConfig.residual`).",
         "",
-        f"Hardware: {hardware_line()}. Wall: {summary['wall_s']:.0f} s (generation φ_auto {a['gen_wall_s']:.0f} s, "
-        f"φ_human {h['gen_wall_s']:.0f} s).",
+        f"Hardware of this run: {hardware_line()}. Its wall: {summary['wall_s']:.0f} s (generation in it: φ_auto "
+        f"{a['gen_wall_s']:.0f} s, φ_human {h['gen_wall_s']:.0f} s).",
+        "",
+        "What the data cost, over all its parts (`data/<kind>/parts.jsonl`): " + "; ".join(
+            f"φ_{k} {r['generation']['orders']} orders in {'≥ ' if r['generation']['wall_s_is_lower_bound'] else ''}"
+            f"{r['generation']['wall_s']:.0f} wall s over {r['generation']['parts']} part(s), on "
+            f"{_machines(r['generation']['machines'])}" for k, r in rows.items()) + ".",
         "",
         "| model | problems (test) | rows train+val / test | test RMSE | validation RMSE | thesis RMSE | baseline: train mean "
         "| baseline: cost stays | test target std | epochs |",
@@ -134,6 +166,15 @@ def main() -> None:
         f"with {h['requests']} answered requests.",
         f"Predicted gain φ_auto − φ_human on the held-out φ_auto rows: mean {g['mean']:.1f}, median {g['median']:.1f}; "
         f"{100 * g['above_1']:.0f} % above the bid threshold 1.0.",
+        "",
+        "**The gain measured in the data** (no model; `rtcjax.predict.evaluate`): the mean cost change over the "
+        "horizon of the autonomous rows minus that of the helped rows, from the same current total cost (quintiles of "
+        "the helped rows' costs, in brackets). Positive: help lowered the cost more than autonomy did from there. "
+        "Help came at local minima and sampled iterations, so the helped rows are a selection, not a counterfactual.",
+        "",
+        "| horizon (iterations) | rows auto / helped | " + " | ".join(f"gain, cost quintile {q + 1}" for q in range(5)) + " |",
+        "|---:|---:|" + "---:|" * 5,
+        *gain_table({k: ev for k, (_, ev) in data.items()}, horizons),
         "",
         f"![predicted vs actual]({scatter_png})",
         "",

@@ -45,11 +45,13 @@ def _parts(events: list[dict]) -> int:
 
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
              preset: str = "ch5", progress: Callable | None = None, planning_clock_s: float | None = None,
-             sample_help: float = 0.1, part_s: float | None = None) -> list[dict]:
+             sample_help: float = 0.1, part_s: float | None = None, hardware: dict | None = None) -> list[dict]:
     """The event log of a warehouse run producing φ_auto (``kind='auto'``) or φ_human data (in ``out/data/kind``).
 
     ``planning_clock_s``: simulated seconds per batched planning call (`warehouse.call_clock`; None: wall time).
     ``part_s``: stop after this many wall seconds (`GenerationPaused`; the next call continues).
+    ``hardware``: the machine running this part (`rtcjax.bench.rollout.hardware`), logged with its wall: data
+    continued on another machine (a GPU's, then trained on a laptop) keeps which machine each part cost.
     """
     from .warehouse import EventLog, WarehouseConfig, WarehouseStopped, run_warehouse
 
@@ -73,22 +75,23 @@ def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, tim
         wall = time.perf_counter() - t
         events = EventLog.read(folder / "events.jsonl") if (folder / "events.jsonl").exists() else []
         if _parts(events) > before:   # a part ran (a resume of finished data runs none)
-            _log_part(folder, wall, summary)
+            _log_part(folder, wall, summary, hardware)
     if not summary["complete"]:
         raise GenerationPaused(kind, summary["orders"], orders)
     return events
 
 
-def _log_part(folder: Path, wall_s: float, summary: dict | None) -> None:
-    """Append a part's wall (s) and what it finished to ``folder/parts.jsonl``."""
+def _log_part(folder: Path, wall_s: float, summary: dict | None, hardware: dict | None = None) -> None:
+    """Append a part's wall (s), what it finished and the machine it ran on to ``folder/parts.jsonl``."""
     line = {"wall_s": wall_s, "orders_in_part": None if summary is None else summary.get("orders_last_part"),
-            "complete": None if summary is None else summary.get("complete")}
+            "complete": None if summary is None else summary.get("complete"), "hardware": hardware}
     with open(folder / "parts.jsonl", "a") as f:
         f.write(json.dumps(line) + "\n")
 
 
 def generation_walls(folder: Path, events: list[dict] | None = None) -> dict:
-    """What the data in ``folder`` (``DIR/data/<kind>``) cost: its parts, how many logged their wall, their sum (s).
+    """What the data in ``folder`` (``DIR/data/<kind>``) cost: its parts, how many logged their wall, their sum (s),
+    and ``machines``: the distinct machines the timed parts logged (None for a part that logged none).
 
     ``events``: its event log, when the caller has read it already."""
     from .warehouse import EventLog
@@ -99,9 +102,13 @@ def generation_walls(folder: Path, events: list[dict] | None = None) -> dict:
     if events is None:
         events = EventLog.read(folder / "events.jsonl")
     parts = _parts(events)
+    machines = []
+    for x in lines:
+        if x.get("hardware") not in machines:
+            machines.append(x.get("hardware"))
     return {"parts": parts, "timed_parts": len(lines), "wall_s": sum(x["wall_s"] for x in lines),
             "wall_s_is_lower_bound": len(lines) < parts,   # a killed part logged no wall
-            "orders": sum(e["type"] == "outcome" for e in events)}
+            "orders": sum(e["type"] == "outcome" for e in events), "machines": machines}
 
 
 def plot_scatter(out: Path, models: dict, name: str = "scatter.png", split: str = "validation") -> None:
@@ -171,7 +178,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         events = generate(out, kind, n, seed, robots, time_limit, backend, preset,
                           progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
                           planning_clock_s=planning_clock_s, sample_help=sample_help,
-                          part_s=None if left is None else max(left, 1e-3))
+                          part_s=None if left is None else max(left, 1e-3), hardware=hardware)
         logs[kind] = events
         data[kind] = build([events], human=(kind == "human"))
     metas, scatter, train_s = {}, {}, {}

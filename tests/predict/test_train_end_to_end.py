@@ -86,6 +86,7 @@ def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp
     assert not (out / "report.json").exists() and not (out / "data" / "human").exists()
     first = [json.loads(x) for x in (out / "data" / "auto" / "parts.jsonl").read_text().splitlines()]
     assert len(first) == 1 and first[0]["complete"] is False and first[0]["wall_s"] > 0
+    assert first[0]["hardware"]["cores"] >= 1   # each part logs the machine it ran on
 
     r = CliRunner().invoke(app, ["train", *ARGS, "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -95,9 +96,15 @@ def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp
     assert g["auto"]["wall_s"] > first[0]["wall_s"] and "φ_auto 3 orders in" in r.output
     rep = json.loads((out / "report.json").read_text())
     assert rep["training_wall_s"]["auto"] > 0 and rep["hardware"]["cores"] >= 1
+    assert g["auto"]["machines"] == [rep["hardware"]]   # both parts ran here: one machine
 
     # a part killed before it could log its wall: the sum is then a lower bound, and says so
     lines = (out / "data" / "auto" / "parts.jsonl").read_text().splitlines()
     (out / "data" / "auto" / "parts.jsonl").write_text(lines[1] + "\n")
     w = generation_walls(out / "data" / "auto")
     assert (w["parts"], w["timed_parts"], w["wall_s_is_lower_bound"]) == (2, 1, True)
+    # a part line from before parts logged their machine: an unknown machine beside the known one
+    old = json.loads(lines[0])
+    old.pop("hardware")
+    (out / "data" / "auto" / "parts.jsonl").write_text(json.dumps(old) + "\n" + lines[1] + "\n")
+    assert generation_walls(out / "data" / "auto")["machines"] == [None, rep["hardware"]]
