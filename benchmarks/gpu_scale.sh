@@ -42,6 +42,12 @@
 #                     continues it); $OUT/train.log (its progress bars give the generation rate), the data so far
 #                     ($OUT/train_data.tgz.part*: cat them | tar xz; data/<kind>/parts.jsonl holds each part's wall) and,
 #                     when it finished, $OUT/train/report.json (its "generation": the wall each kind cost) and plots
+#   STAGES=ch5big     issue 12 §2 past the thesis's 30 robots: experiments/ch5_fleet.py's --big cells C5_BIG (default
+#                     1000:1,1000:100: 1 000 robots, one simulated operator, and one per 10) × C5_N (1500) ch5 orders,
+#                     60 s each, planning clock 0.2 s, PGF (results/ch5_predictor_gpu/ckpt), OR-HITL and autonomous,
+#                     --plan-while-queued, on mjx-warp, for at most C5_S (540) s (each cell resumes on a later call
+#                     on the warm machine); $OUT/ch5big.log and $OUT/ch5big.tgz: the table, its plot, and each cell's
+#                     summary, report and outcome events (its full event log stays on the machine)
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
 # stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s). SAVE_CACHE=1 brings
 # the compiled kernels back (cache.part*: copy them into .wc/, stash them with one more call; gpu_env.sh restores them).
@@ -142,6 +148,16 @@ train)
   mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null
   # the generated data (event logs, parts' walls) in pieces of 15 MB: train again on the CPU from them
   tar czf - -C /root/train data | split -b 15M - "$OUT/train_data.tgz.part";;
+ch5big)
+  C5=/root/c5; mkdir -p "$C5"
+  stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor results/ch5_predictor_gpu/ckpt --sizes "" \
+    --big "${C5_BIG:-1000:1,1000:100}" --big-orders "${C5_N:-1500}" --planners pgf,or-hitl-adaptive,autonomous \
+    --plan-while-queued --backend mjx-warp --time-limit 60 --planning-clock 0.2 --out "$C5" --name ch5_fleet_R1000 \
+    > "$OUT/ch5big.log" 2>&1
+  tr '\r' '\n' < "$OUT/ch5big.log" | quiet /dev/stdin 12
+  # the outcomes alone of each cell's event log (the paired statistics' input), beside its summary and report
+  for d in "$C5"/warehouse/*/; do grep '"type": "outcome"' "$d/events.jsonl" > "$d/outcomes.jsonl" 2>/dev/null; done
+  (cd "$C5" && tar czf "$OUT/ch5big.tgz" $(ls ch5_fleet_R1000.* 2>/dev/null) $(ls warehouse/*/{summary.json,report.md,outcomes.jsonl,*.png} 2>/dev/null));;
 esac; done
 # SAVE_CACHE=1: Warp's kernel cache back as $OUT/cache.part0, 1, … (15 MiB each); SAVE_CACHE=all: the JAX cache
 # with it. At most 8 files come back from a call, so the stages keep their own files few (the warehouse: one tar a

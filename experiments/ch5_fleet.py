@@ -224,7 +224,7 @@ def plot(args, cells: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--predictor", type=Path, required=True)
-    ap.add_argument("--sizes", default="1,5,10,20")
+    ap.add_argument("--sizes", default="1,5,10,20", help="fleet sizes of one operator each (\"\": none, --big only)")
     ap.add_argument("--orders", type=int, default=40)
     ap.add_argument("--big", default="", help="R:H pairs after the sweep, e.g. 100:1,100:10")
     ap.add_argument("--big-orders", type=int, default=100)
@@ -249,7 +249,7 @@ def main() -> None:
                     "(beyond the thesis; run folders end in -pq)")
     args = ap.parse_args()
     cells = {}
-    plan = [(r, 1, args.orders) for r in map(int, args.sizes.split(","))]
+    plan = [(int(r), 1, args.orders) for r in args.sizes.split(",") if r.strip()]   # --sizes "": the --big cells only
     plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
     runs = [(p, "", None, False, HELP_AT) for p in args.planners.split(",")]
     runs += [(EARLY, f"-k{int(k)}", None, False, int(k)) for k in filter(None, args.help_at.split(","))]
