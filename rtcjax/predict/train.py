@@ -2,7 +2,8 @@
 
 Adam on the mean squared error of standardised costs (RMSE reported in cost units), batches
 of 50, early stopping on a validation split by problem (20 %), one seed for the split, the
-initial parameters, the batch order and the dropout draws. After every epoch the whole
+initial parameters, the batch order and the dropout draws. An epoch is one device call (a
+``lax.scan`` over its shuffled batches, the data resident on the device). After every epoch the whole
 training state (parameters, optimiser state, epoch, best parameters and RMSE, history) is
 saved atomically by orbax under ``DIR/<name>/``; a killed training resumes from the latest
 step and ends with exactly the parameters of an uninterrupted run. ``DIR/<name>/meta.json``
@@ -108,7 +109,6 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
     zx = (tr.x - norm["x_mean"]) / norm["x_std"]
     zy = (tr.y - np.asarray(base(tr.x, res), np.float64) - norm["y_mean"]) / norm["y_std"]
 
-    @jax.jit
     def step(params, opt, xb, yb, k):
         def loss(p):
             pred = model.apply({"params": p}, xb, train=True, rngs={"dropout": k})
@@ -118,16 +118,29 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
         upd, opt = tx.update(g, opt, params)
         return optax.apply_updates(params, upd), opt
 
+    full, rest = divmod(len(zy), cfg.batch)   # the full batches of an epoch, and the rows of its last one
+
+    @jax.jit
+    def epoch(params, opt, x, y, ke):
+        """One epoch on the device: batch b is rows perm[b·batch:(b+1)·batch], its dropout key fold_in(ke, b)."""
+        perm = jax.random.permutation(ke, len(y))
+
+        def body(carry, b):
+            idx = jax.lax.dynamic_slice_in_dim(perm, b * cfg.batch, cfg.batch)
+            return step(*carry, x[idx], y[idx], jax.random.fold_in(ke, b)), None
+
+        if full:   # fewer rows than a batch: the one short batch below
+            (params, opt), _ = jax.lax.scan(body, (params, opt), jnp.arange(full))
+        if rest:
+            idx = perm[full * cfg.batch:]
+            params, opt = step(params, opt, x[idx], y[idx], jax.random.fold_in(ke, full))
+        return params, opt
+
+    x_dev, y_dev = jnp.asarray(zx, jnp.float32), jnp.asarray(zy, jnp.float32)
     done_here = 0
     while int(state["epoch"]) < cfg.epochs and int(state["bad"]) < cfg.patience:
         e = int(state["epoch"])
-        ke = jax.random.fold_in(key, 1000 + e)
-        perm = np.asarray(jax.random.permutation(ke, len(zy)))
-        params, opt = state["params"], state["opt"]
-        for b, lo in enumerate(range(0, len(perm), cfg.batch)):
-            idx = perm[lo: lo + cfg.batch]
-            params, opt = step(params, opt, jnp.asarray(zx[idx], jnp.float32), jnp.asarray(zy[idx], jnp.float32),
-                               jax.random.fold_in(ke, b))
+        params, opt = epoch(state["params"], state["opt"], x_dev, y_dev, jax.random.fold_in(key, 1000 + e))
         r_tr, r_va = rmse(model, params, norm, tr, res), rmse(model, params, norm, va, res)
         hist = np.asarray(state["history"]).copy()
         hist[e] = (r_tr, r_va)

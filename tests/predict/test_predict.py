@@ -187,3 +187,37 @@ def test_a_predictor_refuses_object_counts_it_was_not_trained_on(trained):
     x[:, 0] = 10
     with pytest.raises(PredictorError, match=r"trained on scenes of \[20\] objects, not \[10\]"):
         Predictor(out / "auto")(x)
+
+
+def test_an_epoch_steps_once_per_batch_in_the_permutations_order_the_short_last_batch_included(tmp_path):
+    """One epoch of `train` (all batches in one device call) equals the plain loop over the shuffled batches."""
+    import jax.numpy as jnp
+    import optax
+
+    from rtcjax.predict.model import base, make
+    from rtcjax.predict.train import _norm
+
+    ds, mc, cfg = synthetic(m=160), ModelConfig(dropout=0.1), TrainConfig(epochs=1, patience=1, seed=2)
+    train(ds, tmp_path, "auto", mc, cfg)
+    tr, _ = split(ds, cfg.val_fraction, cfg.seed)
+    assert len(tr.y) % cfg.batch, "the test needs a short last batch"
+    norm, model, key = _norm(tr, mc.residual), make(mc), jax.random.PRNGKey(cfg.seed)
+    params = model.init(jax.random.fold_in(key, 1), jnp.zeros((1, len(FEATURES))))["params"]
+    tx = optax.adam(cfg.lr)
+    opt = tx.init(params)
+    zx = ((tr.x - norm["x_mean"]) / norm["x_std"]).astype(np.float32)
+    zy = ((tr.y - np.asarray(base(tr.x, mc.residual)) - norm["y_mean"]) / norm["y_std"]).astype(np.float32)
+    ke = jax.random.fold_in(key, 1000)
+    perm = np.asarray(jax.random.permutation(ke, len(zy)))
+    for b, lo in enumerate(range(0, len(perm), cfg.batch)):
+        idx = perm[lo: lo + cfg.batch]
+
+        def loss(p, idx=idx, b=b):
+            pred = model.apply({"params": p}, zx[idx], train=True, rngs={"dropout": jax.random.fold_in(ke, b)})
+            return jnp.mean((pred - zy[idx]) ** 2)
+
+        upd, opt = tx.update(jax.grad(loss)(params), opt, params)
+        params = optax.apply_updates(params, upd)
+    got = Predictor(tmp_path / "auto").params   # after one epoch the best are the last
+    for x, y in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(got)):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-6)
