@@ -41,7 +41,8 @@
 #                     s, its generation a part of TRAIN_PART_S (TRAIN_S − 90) s (a later call on the warm machine
 #                     continues it); $OUT/train.log (its progress bars give the generation rate), the data so far
 #                     ($OUT/train_data.tgz.part*: cat them | tar xz; data/<kind>/parts.jsonl holds each part's wall) and,
-#                     when it finished, $OUT/train/report.json (its "generation": the wall each kind cost) and plots
+#                     when it finished, $OUT/train/report.json (its "generation": the wall each kind cost) and plots;
+#                     TRAIN_PRESET (default ch5; e.g. heavy, in /root/train_heavy) and TRAIN_LIMIT (60 s) set the orders
 #   STAGES=ch5big     issue 12 §2 past the thesis's 30 robots: experiments/ch5_fleet.py's --big cells C5_BIG (default
 #                     1000:1,1000:100: 1 000 robots, one simulated operator, and one per 10) × C5_N (1500) ch5 orders,
 #                     60 s each, planning clock 0.2 s, PGF (results/ch5_predictor_gpu/ckpt), OR-HITL and autonomous,
@@ -140,14 +141,15 @@ parity)
   python3 "$SRC/benchmarks/parity_table.py" "$P" | tee "$OUT/parity.md";;
 train)
   # --part-s ends the generation cleanly before the stage's cap, so each part logs its wall (data/<kind>/parts.jsonl)
+  TD=/root/train${TRAIN_PRESET:+_$TRAIN_PRESET}   # another preset: its own folder (a later call continues it)
   stage train "${TRAIN_S:-540}" python3 -m rtcjax.cli train --generate-auto "${TRAIN_AUTO:-4000}" \
-    --generate-human "${TRAIN_HUMAN:-1500}" --robots "${TRAIN_R:-500}" --time-limit 60 --planning-clock 0.2 \
-    --backend mjx-warp --epochs 200 --seed 0 --part-s "${TRAIN_PART_S:-$(( ${TRAIN_S:-540} - 90 ))}" \
-    --out /root/train > "$OUT/train.log" 2>&1
+    --generate-human "${TRAIN_HUMAN:-1500}" --robots "${TRAIN_R:-500}" --time-limit "${TRAIN_LIMIT:-60}" \
+    --planning-clock 0.2 --preset "${TRAIN_PRESET:-ch5}" --backend mjx-warp --epochs 200 --seed 0 \
+    --part-s "${TRAIN_PART_S:-$(( ${TRAIN_S:-540} - 90 ))}" --out "$TD" > "$OUT/train.log" 2>&1
   tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
-  mkdir -p "$OUT/train" && cp /root/train/report.json /root/train/*.png "$OUT/train/" 2>/dev/null
+  mkdir -p "$OUT/train" && cp "$TD"/report.json "$TD"/*.png "$OUT/train/" 2>/dev/null
   # the generated data (event logs, parts' walls) in pieces of 15 MB: train again on the CPU from them
-  tar czf - -C /root/train data | split -b 15M - "$OUT/train_data.tgz.part";;
+  tar czf - -C "$TD" data | split -b 15M - "$OUT/train_data.tgz.part";;
 ch5big)
   C5=/root/c5; mkdir -p "$C5"
   stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor results/ch5_predictor_gpu/ckpt --sizes "" \
