@@ -26,7 +26,7 @@ import numpy as np
 
 from rtcjax.bench.rollout import hardware
 from rtcjax.fleet.training import THESIS_RMSE, generate, generation_walls, plot_learning, plot_scatter
-from rtcjax.predict.evaluate import measured_gain
+from rtcjax.predict.evaluate import current_total, measured_gain
 from rtcjax.predict.features import build, split
 from rtcjax.predict.model import ModelConfig
 from rtcjax.predict.train import Predictor, TrainConfig, train
@@ -106,7 +106,7 @@ def main() -> None:
             "rmse_test": rmse(pred, test.y), "rmse_val": meta["rmse_val"], "rmse_train": meta["rmse_train"],
             # baselines on the same test rows: the training mean; the current total (cost at i stays)
             "rmse_mean": rmse(np.full(len(test.y), tr_y.mean()), test.y),
-            "rmse_persist": rmse(test.x[:, 7:10].sum(axis=1), test.y),
+            "rmse_persist": rmse(current_total(test), test.y),
             "target_std": float(test.y.std()) if len(test.y) else float("nan"),
             "epochs_run": meta["epochs_run"], "gen_wall_s": gen_s[kind], "generation": walls[kind],
             "orders": sum(e["type"] == "outcome" for e in events),

@@ -14,14 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .features import FEATURES, Dataset
-
-_NOW = [FEATURES.index(f"{t}[i]") for t in ("reach", "force", "blocker")]
+from .features import NOW, Dataset
 
 
 def current_total(ds: Dataset) -> np.ndarray:
     """(M,) total cost c_d + c_f + c_b at iteration i of each row."""
-    return ds.x[:, _NOW].sum(axis=1)
+    return ds.x[:, NOW].sum(axis=1)
 
 
 def measured_gain(auto: Dataset, human: Dataset, bins: int = 5) -> list[dict]:

@@ -39,6 +39,7 @@ SCHEMA_VERSION = 1
 HORIZON = 10
 TERMS = ("reach", "force", "blocker")   # c_d, c_f, c_b
 FEATURES = ("n_objects",) + tuple(f"{t}[i-{k}]" if k else f"{t}[i]" for k in (2, 1, 0) for t in TERMS)
+NOW = slice(FEATURES.index("reach[i]"), FEATURES.index("blocker[i]") + 1)   # the columns c_d, c_f, c_b at i
 
 
 class Dataset(NamedTuple):
@@ -120,4 +121,4 @@ def split(ds: Dataset, fraction: float = 0.2, seed: int = 0) -> tuple[Dataset, D
     return Dataset(ds.x[~m], ds.y[~m], ds.groups[~m]), Dataset(ds.x[m], ds.y[m], ds.groups[m])
 
 
-__all__ = ["SCHEMA_VERSION", "HORIZON", "TERMS", "FEATURES", "Dataset", "build", "split"]
+__all__ = ["SCHEMA_VERSION", "HORIZON", "TERMS", "FEATURES", "NOW", "Dataset", "build", "split"]

@@ -14,6 +14,8 @@ from typing import Sequence
 import flax.linen as nn
 import jax.numpy as jnp
 
+from .features import NOW
+
 
 @dataclass(frozen=True)
 class ModelConfig:
@@ -48,7 +50,7 @@ def make(cfg: ModelConfig) -> MLP:
 def base(x, residual: bool):
     """(M,) what the network's output is added to: the current total c_d + c_f + c_b at i (residual), else 0."""
     x = jnp.asarray(x, jnp.float32)
-    return x[:, 7:10].sum(axis=1) if residual else jnp.zeros(x.shape[0], jnp.float32)
+    return x[:, NOW].sum(axis=1) if residual else jnp.zeros(x.shape[0], jnp.float32)
 
 
 def predict(model: MLP, params, norm: dict, x, residual: bool = False) -> jnp.ndarray:
