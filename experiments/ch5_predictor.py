@@ -39,14 +39,17 @@ def _machines(ms: list) -> str:
                         for m in ms) or "no timed part"
 
 
-def gain_table(events: dict, horizons: list[int], bins: int = 5) -> list[str]:
+def gain_table(events: dict, horizons: list[int], bins: int = 5, at_minima: bool = False) -> list[str]:
     """Markdown rows: per horizon, the measured gain (`rtcjax.predict.evaluate.measured_gain`) by bin of the
-    helped rows' current total cost."""
+    helped rows' current total cost. ``at_minima``: help asked at local minima only, against the autonomous rows
+    where the planner was stuck (and restarted)."""
     lines = []
     for H in horizons:
-        auto, human = build([events["auto"]], horizon=H), build([events["human"]], horizon=H, human=True)
+        auto = build([events["auto"]], horizon=H, stuck_only=at_minima)
+        human = build([events["human"]], horizon=H, human=True, reasons={"local-minimum"} if at_minima else None)
         g = measured_gain(auto, human, bins)
-        cells = " | ".join("–" if b["gain"] is None else f"{b['gain']:+.1f} ({b['lo']:.0f}–{b['hi']:.0f})" for b in g)
+        cells = " | ".join("–" if b["gain"] is None else f"{b['gain']:+.1f} ({b['lo']:.0f}–{b['hi']:.0f})" for b in g) \
+            or " | ".join(["–"] * bins)   # no helped row at this horizon
         lines.append(f"| {H} | {len(auto.y)} / {len(human.y)} | {cells} |")
     return lines
 
@@ -175,6 +178,14 @@ def main() -> None:
         "| horizon (iterations) | rows auto / helped | " + " | ".join(f"gain, cost quintile {q + 1}" for q in range(5)) + " |",
         "|---:|---:|" + "---:|" * 5,
         *gain_table({k: ev for k, (_, ev) in data.items()}, horizons),
+        "",
+        "The same **at local minima only**: help the robot asked for at a local minimum (OR-HITL's and PGF's case) "
+        "against the autonomous rows where the planner was stuck, and restarted.",
+        "",
+        "| horizon (iterations) | rows auto (stuck) / helped (local minimum) | "
+        + " | ".join(f"gain, cost quintile {q + 1}" for q in range(5)) + " |",
+        "|---:|---:|" + "---:|" * 5,
+        *gain_table({k: ev for k, (_, ev) in data.items()}, horizons, at_minima=True),
         "",
         f"![predicted vs actual]({scatter_png})",
         "",

@@ -29,7 +29,7 @@ so a split by group puts no problem in both training and validation.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Collection, NamedTuple
 
 import numpy as np
 
@@ -73,8 +73,13 @@ def _row(s: dict[int, dict], i: int) -> list[float]:
     return [float(s[i]["n_objects"])] + [float(s[j][t]) for j in (i - 2, i - 1, i) for t in TERMS]
 
 
-def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -> Dataset:
-    """The φ_auto (``human=False``) or φ_human dataset of the event logs ``runs`` (one list of events a run)."""
+def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False, reasons: Collection[str] | None = None,
+          stuck_only: bool = False) -> Dataset:
+    """The φ_auto (``human=False``) or φ_human dataset of the event logs ``runs`` (one list of events a run).
+
+    ``reasons``: φ_human from the helps of requests with these reasons only ("local-minimum", "sampled", …; None:
+    all). ``stuck_only``: φ_auto rows only at the iterations where the planner found itself at a local minimum (the
+    event's ``stuck``; it restarts there), the state in which OR-HITL asks, to set beside help given there."""
     xs, ys, gs = [], [], []
     for run, events in enumerate(runs):
         events = final_attempts(events)   # an order a resume restarted: its last attempt only
@@ -84,7 +89,7 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
         for e, end in request_endings(events):
             if end != "refused":
                 asked.setdefault((run, e["order"]), []).append(int(e["iteration"]))
-            if end == "answered":
+            if end == "answered" and (reasons is None or e.get("reason") in reasons):
                 helped.setdefault((run, e["order"]), []).append(int(e["iteration"]))
         for key, s in series.items():
             gid = hash(key) & 0x7FFFFFFF
@@ -102,7 +107,8 @@ def build(runs: list[list[dict]], horizon: int = HORIZON, human: bool = False) -
             if human:
                 points = [i for i in marks if ok(i)]
             else:   # autonomous stretches only: no request (unless refused) between i − 2 and i + horizon
-                points = [i for i in sorted(s) if ok(i) and not any(i - 2 <= m <= i + horizon for m in near)]
+                points = [i for i in sorted(s) if ok(i) and (s[i].get("stuck") or not stuck_only)
+                          and not any(i - 2 <= m <= i + horizon for m in near)]
             for i in points:
                 xs.append(_row(s, i))
                 ys.append(target(i))

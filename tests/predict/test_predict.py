@@ -40,6 +40,18 @@ def test_feature_rows_from_a_hand_written_log():
     np.testing.assert_array_equal(hum.y, [950.0])
 
 
+def test_help_by_reason_and_autonomous_rows_at_local_minima_only():
+    """``reasons`` keeps the helps of those requests; ``stuck_only`` the autonomous rows where the planner was stuck."""
+    ev = log()   # order 8's help came from a local-minimum request at iteration 3
+    assert len(build([ev], human=True, reasons={"local-minimum"}).y) == 1
+    assert len(build([ev], human=True, reasons={"sampled"}).y) == 0
+    stuck = [{**e, "stuck": e["type"] == "iteration" and e["order"] == 7 and e["iteration"] == 4} for e in ev]
+    all_rows, at_minima = build([stuck]), build([stuck], stuck_only=True)
+    assert len(all_rows.y) == 2 and len(at_minima.y) == 1
+    np.testing.assert_array_equal(at_minima.x, all_rows.x[1:])   # the row of iteration 4
+    assert len(build([ev], stuck_only=True).y) == 0   # a log without the field: no iteration was stuck
+
+
 def test_an_order_solved_before_the_horizon_has_its_final_cost_as_target_and_a_refused_bid_is_no_help():
     ev = [it(9, i, 800 - 100 * i) for i in range(1, 7)]          # solved at iteration 6 (total 200 → its plan)
     assert len(build([ev]).y) == 0                                  # no outcome: the cost 10 on is unknown
