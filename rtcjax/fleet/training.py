@@ -28,6 +28,9 @@ from ..predict.model import ModelConfig
 from ..predict.train import Predictor, TrainConfig, train
 
 THESIS_RMSE = {"auto": 58.6, "human": 157.5}
+MIN_START_S = 60.0   # wall s a kind needs to be worth starting in a call that already generated the other kind:
+# the fleet's set-up alone took 40 s on an H100 (Session 39: a φ_human part begun with little of --part-s left
+# set up, then paused with no order done)
 
 
 class GenerationPaused(Exception):
@@ -41,6 +44,15 @@ class GenerationPaused(Exception):
 
 def _parts(events: list[dict]) -> int:
     return sum(e["type"] == "part" for e in events)
+
+
+def _orders_done(folder: Path) -> int:
+    """Orders with an outcome in ``folder/events.jsonl`` (0: none yet), counted without parsing the log."""
+    f = Path(folder) / "events.jsonl"
+    if not f.exists():
+        return 0
+    with open(f, "rb") as fh:
+        return sum(b'"type": "outcome"' in line for line in fh)
 
 
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
@@ -162,24 +174,27 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
     """Generate, train and evaluate in one process; returns the report (also ``out/report.json``).
 
     ``part_s``: wall seconds for this call's data generation (both kinds together); when they run out first,
-    `GenerationPaused` (the finished orders are kept, and the same call continues them). Training is not bounded.
+    `GenerationPaused` (the finished orders are kept, and the same call continues them). A kind not finished is
+    not begun in a call that generated orders of the other kind already and has less than `MIN_START_S` left (its
+    set-up would use the rest and pause with nothing done). Training is not bounded.
     ``hardware``: the machine, as the caller describes it (`rtcjax.bench.rollout.hardware`), for the report.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data, logs = {}, {}
     t0 = time.perf_counter()
+    worked = False   # whether this call generated orders already (then a kind needs MIN_START_S to begin)
     for kind, n in (("auto", auto_orders), ("human", human_orders)):
         left = None if part_s is None else part_s - (time.perf_counter() - t0)
-        if left is not None and left <= 0:
-            done = generation_walls(out / "data" / kind)["orders"] if (out / "data" / kind / "events.jsonl").exists() else 0
-            if done < n:
-                raise GenerationPaused(kind, done, n)
+        done = _orders_done(out / "data" / kind)
+        if left is not None and done < n and (left <= 0 or (worked and left < MIN_START_S)):
+            raise GenerationPaused(kind, done, n)
         events = generate(out, kind, n, seed, robots, time_limit, backend, preset,
                           progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
                           planning_clock_s=planning_clock_s, sample_help=sample_help,
                           part_s=None if left is None else max(left, 1e-3), hardware=hardware)
         logs[kind] = events
+        worked = worked or sum(e["type"] == "outcome" for e in events) > done
         data[kind] = build([events], human=(kind == "human"))
     metas, scatter, train_s = {}, {}, {}
     for kind, ds in data.items():

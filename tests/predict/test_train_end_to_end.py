@@ -10,6 +10,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from rtcjax.cli import app
@@ -71,7 +72,7 @@ def test_rtc_train_stopped_by_an_error_in_generation_says_so_and_exits_4(tmp_pat
     assert "same command" in r.output and "Traceback" not in r.output
 
 
-def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp_path):
+def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp_path, monkeypatch):
     """`--part-s` ends the generation at the end of a fleet step (exit 3, nothing trained); the same command
     continues it. The report sums each kind's parts' wall, and says when a part left no wall (killed)."""
     from rtcjax.fleet.training import generation_walls
@@ -87,6 +88,18 @@ def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp
     first = [json.loads(x) for x in (out / "data" / "auto" / "parts.jsonl").read_text().splitlines()]
     assert len(first) == 1 and first[0]["complete"] is False and first[0]["wall_s"] > 0
     assert first[0]["hardware"]["cores"] >= 1   # each part logs the machine it ran on
+
+    # a call that finishes φ_auto with less than MIN_START_S left does not begin φ_human (its set-up would use
+    # the rest and pause with nothing done): it pauses before it, and φ_human has no part yet
+    from rtcjax.bench.rollout import hardware
+    from rtcjax.fleet import training
+    monkeypatch.setattr(training, "MIN_START_S", 1e9)
+    with pytest.raises(training.GenerationPaused) as e:
+        training.run(out, ORDERS, ORDERS, 4, SEED, "native", ROBOTS, LIMIT_S, planning_clock_s=0.2, sample_help=1.0,
+                     preset=PRESET, part_s=1e8, hardware=hardware())
+    assert (e.value.kind, e.value.done) == ("human", 0) and not (out / "data" / "human").exists()
+    assert training._orders_done(out / "data" / "auto") == ORDERS
+    monkeypatch.undo()
 
     r = CliRunner().invoke(app, ["train", *ARGS, "--out", str(out)])
     assert r.exit_code == 0, r.output
