@@ -46,13 +46,18 @@ def _parts(events: list[dict]) -> int:
     return sum(e["type"] == "part" for e in events)
 
 
-def _orders_done(folder: Path) -> int:
-    """Orders with an outcome in ``folder/events.jsonl`` (0: none yet), counted without parsing the log."""
+def _count(folder: Path, type_: str) -> int:
+    """Events of ``type_`` in ``folder/events.jsonl`` (0: no log yet), counted without parsing the log."""
     f = Path(folder) / "events.jsonl"
     if not f.exists():
         return 0
+    key = f'"type": "{type_}"'.encode()
     with open(f, "rb") as fh:
-        return sum(b'"type": "outcome"' in line for line in fh)
+        return sum(key in line for line in fh)
+
+
+def _orders_done(folder: Path) -> int:
+    return _count(folder, "outcome")
 
 
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
@@ -76,7 +81,7 @@ def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, tim
                           operators=R if human else 1, time_limit=time_limit, backend=backend,
                           planning_clock_s=planning_clock_s, sample_help=sample_help if human else 0.1)
     resume = (folder / "config.json").exists()
-    before = _parts(EventLog.read(folder / "events.jsonl")) if resume else 0
+    before = _count(folder, "part") if resume else 0
     summary, t = None, time.perf_counter()
     try:
         summary = run_warehouse(cfg, folder, resume=resume, progress=progress, part_s=part_s)
