@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from ..scene.random import PRESETS
 from .common import _fail, _load_scene, _output
 
 PICTURE_SUFFIXES = (".png", ".svg", ".pdf")  # what `rtc scene render` writes
@@ -16,7 +17,7 @@ app = typer.Typer(no_args_is_help=True, help="Make, check, draw and export scene
 
 @app.command("random")
 def scene_random(
-    preset: str = typer.Option("ch4", help="ch3, ch4, ch4-boxes or ch5"),
+    preset: str = typer.Option("ch4", help=f"one of {', '.join(PRESETS)}"),
     seed: int = typer.Option(0, help="random seed (same seed, same scene)"),
     objects: Optional[int] = typer.Option(None, "--objects", help="override the preset's object count"),
     out: Path = typer.Option(..., "-o", "--out", help="scene JSON to write"),
