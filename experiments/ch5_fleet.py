@@ -110,13 +110,23 @@ def paired(a: dict, b: dict, key: str) -> tuple[float, float]:
     return (statistics.fmean(d) if d else float("nan")), ci95(d)
 
 
+def scale(args) -> str:
+    """What ran, in words: orders per fleet size of the sweep and per --big cell ("Reduced scale" below 1 500)."""
+    sizes = [x for x in args.sizes.split(",") if x.strip()]
+    big = [x for x in args.big.split(",") if x]
+    parts = ([f"{args.orders} per fleet size of {', '.join(sizes)} robots"] if sizes else []) + \
+        ([f"{args.big_orders} (at least one a robot) per cell of {', '.join(big)} robots:operators"] if big else [])
+    small = (sizes and args.orders < 1500) or (big and args.big_orders < 1500)
+    return ("Reduced scale: " if small else "Thesis scale: ") + "; ".join(parts)
+
+
 def write(args, cells: dict) -> None:
     keys = sorted({(r, h) for (_, r, h) in cells}, key=lambda k: (k[0], k[1]))
     lines = [
         "# PGF vs OR-HITL as the fleet grows, one operator (thesis Fig. 5.5)",
         "",
-        f"**Reduced scale** (a shared 2-core CPU): {args.orders} `{args.preset}` orders per fleet size (the same orders for every "
-        f"size and planner; thesis: 1 500), {args.time_limit:g} s per order, seed {args.seed}. Planning time: "
+        f"**{scale(args)}** `{args.preset}` orders (the same orders for every size and planner; thesis: 1 500 per size), "
+        f"{args.time_limit:g} s per order, seed {args.seed}. Planning time: "
         + (f"**{args.planning_clock:g} s (simulated) per batched planning call**, charged to every robot in it: each "
            "robot as if on its own processor (the thesis ran on 96 vCPUs), so results do not depend on this machine's load"
            if args.planning_clock else "measured wall time")
