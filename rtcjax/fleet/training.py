@@ -56,10 +56,6 @@ def _count(folder: Path, type_: str) -> int:
         return sum(key in line for line in fh)
 
 
-def _orders_done(folder: Path) -> int:
-    return _count(folder, "outcome")
-
-
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
              preset: str = "ch5", progress: Callable | None = None, planning_clock_s: float | None = None,
              sample_help: float = 0.1, part_s: float | None = None, hardware: dict | None = None) -> list[dict]:
@@ -191,7 +187,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
     worked = False   # whether this call generated orders already (then a kind needs MIN_START_S to begin)
     for kind, n in (("auto", auto_orders), ("human", human_orders)):
         left = None if part_s is None else part_s - (time.perf_counter() - t0)
-        done = _orders_done(out / "data" / kind)
+        done = _count(out / "data" / kind, "outcome") if left is not None else 0   # only a part needs it
         if left is not None and done < n and (left <= 0 or (worked and left < MIN_START_S)):
             raise GenerationPaused(kind, done, n)
         events = generate(out, kind, n, seed, robots, time_limit, backend, preset,

@@ -98,7 +98,7 @@ def test_rtc_train_in_parts_exits_3_continues_and_reports_what_the_data_cost(tmp
         training.run(out, ORDERS, ORDERS, 4, SEED, "native", ROBOTS, LIMIT_S, planning_clock_s=0.2, sample_help=1.0,
                      preset=PRESET, part_s=1e8, hardware=hardware())
     assert (e.value.kind, e.value.done) == ("human", 0) and not (out / "data" / "human").exists()
-    assert training._orders_done(out / "data" / "auto") == ORDERS
+    assert training._count(out / "data" / "auto", "outcome") == ORDERS
     monkeypatch.undo()
 
     r = CliRunner().invoke(app, ["train", *ARGS, "--out", str(out)])
