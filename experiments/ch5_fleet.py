@@ -173,7 +173,7 @@ def write(args, cells: dict) -> None:
         dt, ct = paired(op, oo, "total_time_s")
         plan = "lower" if dp + cp < 0 else "higher" if dp - cp > 0 else "n.s."
         b, c, pval = mcnemar(op, oo)
-        succ = (f"{'more' if b > c else 'fewer' if c > b else 'equal'} (only it {b}, OR-only {c}, exact p = {pval:.2f})")
+        succ = (f"{'more' if b > c else 'fewer' if c > b else 'equal'} (only it {b}, OR-only {c}, exact p {'< 0.001' if pval < 0.001 else f'= {pval:.3f}'})")
         sig_fewer, sig_more = c > b and pval < 0.05, b > c and pval < 0.05
         who = "PGF" if pk.startswith("pgf") else label(pk)
         verdict = (f"{who} better" if plan == "lower" and not sig_fewer and b >= c
