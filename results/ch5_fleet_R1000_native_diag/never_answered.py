@@ -6,6 +6,8 @@ queued, as with one operator for 1 000 robots. --plan-while-queued, 30 s orders,
 
     python results/ch5_fleet_R1000_native_diag/never_answered.py /tmp/r24 pgf,or-hitl-adaptive,autonomous
     python results/ch5_fleet_R1000_native_diag/compare.py /tmp/r24 pgf,or-hitl-adaptive,autonomous
+
+orders_0_23/: the same with orders 0–23 (unselected) in place of chosen.json's: CH = list(range(24)).
 """
 import dataclasses, json, os, sys, time
 from pathlib import Path
