@@ -27,7 +27,7 @@ import numpy as np
 from rtcjax.bench.rollout import hardware
 from rtcjax.fleet.training import THESIS_RMSE, generate, generation_walls, plot_learning, plot_scatter
 from rtcjax.predict.evaluate import current_total, measured_gain
-from rtcjax.predict.features import build, split
+from rtcjax.predict.features import HORIZON, build, split
 from rtcjax.predict.model import ModelConfig
 from rtcjax.predict.train import Predictor, TrainConfig, train
 from rtcjax.sweep.results import hardware_line
@@ -39,14 +39,18 @@ def _machines(ms: list) -> str:
                         for m in ms) or "no timed part"
 
 
-def gain_table(events: dict, horizons: list[int], bins: int = 5, at_minima: bool = False) -> list[str]:
+def gain_table(events: dict, horizons: list[int], bins: int = 5, at_minima: bool = False,
+               built: dict | None = None) -> list[str]:
     """Markdown rows: per horizon, the measured gain (`rtcjax.predict.evaluate.measured_gain`) by bin of the
     helped rows' current total cost. ``at_minima``: help asked at local minima only, against the autonomous rows
-    where the planner was stuck (and restarted)."""
+    where the planner was stuck (and restarted). ``built``: {kind: dataset} already built at the default horizon
+    (`features.HORIZON`) from all rows, used instead of building it again."""
     lines = []
     for H in horizons:
-        auto = build([events["auto"]], horizon=H, stuck_only=at_minima)
-        human = build([events["human"]], horizon=H, human=True, reasons={"local-minimum"} if at_minima else None)
+        known = built if (built and H == HORIZON and not at_minima) else {}
+        auto = known["auto"] if "auto" in known else build([events["auto"]], horizon=H, stuck_only=at_minima)
+        human = known["human"] if "human" in known else build([events["human"]], horizon=H, human=True,
+                                                              reasons={"local-minimum"} if at_minima else None)
         g = measured_gain(auto, human, bins)
         cells = " | ".join("–" if b["gain"] is None else f"{b['gain']:+.1f} ({b['lo']:.0f}–{b['hi']:.0f})" for b in g) \
             or " | ".join(["–"] * bins)   # no helped row at this horizon
@@ -177,7 +181,7 @@ def main() -> None:
         "",
         "| horizon (iterations) | rows auto / helped | " + " | ".join(f"gain, cost quintile {q + 1}" for q in range(5)) + " |",
         "|---:|---:|" + "---:|" * 5,
-        *gain_table({k: ev for k, (_, ev) in data.items()}, horizons),
+        *gain_table({k: ev for k, (_, ev) in data.items()}, horizons, built={k: ds for k, (ds, _) in data.items()}),
         "",
         "The same **at local minima only**: help the robot asked for at a local minimum (OR-HITL's and PGF's case) "
         "against the autonomous rows where the planner was stuck, and restarted.",
