@@ -45,7 +45,8 @@ object a line, appended and fsynced after every step; fields ``v`` (schema),
   features read an order's last attempt only).
 
 A killed run resumes from its log (``resume=True``): finished orders are kept,
-never re-run; unfinished ones start again from scratch.
+never re-run; unfinished ones start again from scratch, each on its robot from the simulated time it began
+there (`resume_slots`), so a resume keeps the run's timeline.
 """
 
 from __future__ import annotations
@@ -345,6 +346,35 @@ def _prepare(cfg: WarehouseConfig, out: Path, resume: bool) -> list[dict]:
     return []
 
 
+def resume_slots(robots: int, R: int, pending: list[int], events: list[dict]) -> tuple[list[int], list[int], np.ndarray]:
+    """The fleet's R robots of a run (or a resumed run): (robot ids, first orders, each one's start s, simulated).
+
+    A fresh run: robots 0 … R−1 take the first R orders at 0 s. A resume (``events``: the earlier parts' log)
+    gives each order that was under way when the run stopped back to its robot, from the simulated time it began
+    there (the end of that robot's last finished order), so a resumed run's timeline is the uninterrupted one's,
+    not a new shift begun after it; the other slots go to the robots free earliest, with the next orders."""
+    ends: dict[int, float] = {}
+    for ev in events:
+        if ev["type"] == "outcome":
+            ends[ev["robot"]] = max(ends.get(ev["robot"], 0.0), ev["end_s"])
+    todo = set(pending)
+    on: dict[int, int] = {}   # pending order → the robot it was last seen on (its iterations, requests, knots, stop)
+    for ev in events:
+        if ev.get("order") in todo and ev.get("robot") is not None and ev["type"] != "operator":
+            on[ev["order"]] = int(ev["robot"])
+    busy: dict[int, int] = {}   # robot → its order under way (a robot seen on two: the later one)
+    for o, r in on.items():
+        if r < robots:
+            busy[r] = o
+    taken = sorted(busy)[:R]
+    idle = sorted((r for r in range(robots) if r not in busy), key=lambda r: (ends.get(r, 0.0), r))
+    ids = sorted(taken + idle[:R - len(taken)])
+    started = {busy[r] for r in taken}
+    rest = iter(i for i in pending if i not in started)
+    first = [busy[r] if r in busy else next(rest) for r in ids]
+    return ids, first, np.array([ends.get(r, 0.0) for r in ids])
+
+
 def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Callable[[str], None] | None = None,
                   progress: Callable[[dict], None] | None = None, clock: Callable[[], float] = time.perf_counter,
                   person=None, part_s: float | None = None, planner_settings: dict | None = None) -> dict:
@@ -412,13 +442,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
     failed: Exception | None = None   # what stopped the fleet part-way, if anything
     if pending:
         R = min(cfg.robots, len(pending))
-        # a robot resumes its timeline where its last logged order ended
-        base = np.zeros(R)
-        for ev in finished.values():
-            if ev["robot"] < R:
-                base[ev["robot"]] = max(base[ev["robot"]], ev["end_s"])
-        queue = list(pending)
-        first = [queue.pop(0) for _ in range(R)]
+        ids, first, base = resume_slots(cfg.robots, R, pending, events)
+        begun = set(first)
+        queue = [i for i in pending if i not in begun]
         if cfg.preset == "ch4-boxes":   # the fleet's layout covers its first scenes
             layout = Layout.covering([order_scene(cfg.preset, cfg.seed, i) for i in first])
         else:
@@ -436,8 +462,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         show_progress = cfg.operator == "console" and hasattr(person, "progress")
         if cfg.operator == "console" and hasattr(person, "update"):
             def on_update(r, phase, scene, plan):
-                if show_progress:   # a console for fleets: the row names the order too
-                    person.update(r, phase, scene, plan, order=int(run.orders[r]))
+                if show_progress:   # a console for fleets: the row names the order too (r: the robot's id)
+                    person.update(r, phase, scene, plan, order=int(run.orders[slot_of[r]]))
                 else:
                     person.update(r, phase, scene, plan)
         if cfg.operator == "console" and hasattr(person, "set_allocator"):
@@ -445,7 +471,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         elog = EventLog(out / "events.jsonl")
         elog.write("part", part=sum(e["type"] == "part" for e in events), orders_done=len(finished))
         pool = OperatorPool(cfg.operators)
-        pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=int(r), start_s=start, end_s=end)
+        slot_of = {rid: k for k, rid in enumerate(ids)}
+        pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=ids[r], start_s=start, end_s=end)
         counts = {"orders": len(finished), "successes": sum(bool(e["success"]) for e in finished.values()),
                   "total": cfg.orders}
         run = None
@@ -462,7 +489,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         def on_finish(r, res):
             start = float(run.base_s[r])
             d = res.to_json()
-            elog.write("outcome", robot=int(r), order=int(run.orders[r]), start_s=start, end_s=start + res.total_time_s, **d)
+            elog.write("outcome", robot=ids[r], order=int(run.orders[r]), start_s=start, end_s=start + res.total_time_s, **d)
             counts["orders"] += 1
             counts["successes"] += bool(res.success)
             now = time.perf_counter() - t_wall
@@ -470,20 +497,20 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
 
         def on_effect(run_, e):
             r = getattr(e, "robot", None)
-            o = int(run_.orders[r]) if r is not None else None
+            o, rid = (int(run_.orders[r]), ids[r]) if r is not None else (None, None)
             if isinstance(e, S.Iterated):
-                elog.write("iteration", robot=r, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
+                elog.write("iteration", robot=rid, order=o, iteration=e.iteration, mean_cost=e.mean_cost, stuck=e.stuck,
                            planning_s=e.planning_s, n_objects=len(run_.bm.scenes[r].objects), task=e.task, **e.breakdown)
             elif isinstance(e, S.Ask):
-                elog.write("request", robot=r, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
+                elog.write("request", robot=rid, order=o, reason=e.reason, iteration=e.iteration, t_s=run_.now_s(r), gain=e.gain)
             elif isinstance(e, S.Withdraw):
-                elog.write("withdrawn", robot=r, order=o, iteration=run_.asked_iteration.get(r), reason=e.reason,
+                elog.write("withdrawn", robot=rid, order=o, iteration=run_.asked_iteration.get(r), reason=e.reason,
                            t_s=run_.now_s(r))
             elif isinstance(e, S.Execute):
-                elog.write("knot", robot=r, order=o, t_s=run_.now_s(r), control=np.asarray(e.control, float).round(6).tolist())
+                elog.write("knot", robot=rid, order=o, t_s=run_.now_s(r), control=np.asarray(e.control, float).round(6).tolist())
 
         def on_answer(r, action, human_s, queued_s, inputs, failed):
-            elog.write("answer", robot=int(r), order=int(run.orders[r]), human_s=human_s, queued_s=queued_s,
+            elog.write("answer", robot=ids[r], order=int(run.orders[r]), human_s=human_s, queued_s=queued_s,
                        t_s=run.asked_at.get(r, 0.0) + queued_s + human_s,
                        action=None if action is None else action.to_json(), inputs=inputs, failed=failed)
 
@@ -509,7 +536,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             bm = make_batch_model(scenes, layout, DEFAULT_TIMESTEP, shapes=DEFAULT_SHAPES, models=[m for _, m in built])
             del built
             run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
-                           bm=bm, operator=operator, orders=first, pool=pool,
+                           bm=bm, operator=operator, orders=first, robot_ids=ids, pool=pool,
                            allocator=allocator,
                            on_finish=on_finish, on_effect=on_effect, on_update=on_update, gain=gain,
                            on_progress=person.progress if show_progress else None, devices=devices)
@@ -536,9 +563,9 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         def on_window(w):   # PGF: a bidding window closed
             its = run.fs.robots.iterations
             for r in w.losers:   # iteration: the bid's; close_iteration: the robot's when the window closed
-                elog.write("refused", robot=int(r), order=int(run.orders[r]), iteration=int(run.asked_iteration[r]),
+                elog.write("refused", robot=ids[r], order=int(run.orders[r]), iteration=int(run.asked_iteration[r]),
                            close_iteration=int(its[r]), waited_s=w.waits[r], close_s=w.close_s)
-            elog.write("granted", robot=int(w.winner), order=int(run.orders[w.winner]),
+            elog.write("granted", robot=ids[w.winner], order=int(run.orders[w.winner]),
                        iteration=int(run.asked_iteration[w.winner]), close_iteration=int(its[w.winner]),
                        waited_s=w.waits[w.winner], close_s=w.close_s, bidders=len(w.waits))
 
@@ -564,7 +591,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             builds.close()
             work["built_in_place"] = builds.in_place
             for r in np.nonzero(S.active(run.fs))[0]:   # mid-order when the part ended: where each robot got to
-                elog.write("stopped", robot=int(r), order=int(run.orders[r]), start_s=float(run.base_s[r]),
+                elog.write("stopped", robot=ids[r], order=int(run.orders[r]), start_s=float(run.base_s[r]),
                            t_s=run.now_s(int(r)))
             elog.close()
             work.update(run.work())

@@ -16,7 +16,8 @@ import pytest
 from rtcjax.dynamics import make_batch_model, rollout
 from rtcjax.fleet.solve import WALL_PARTS, FleetRun, OperatorPool, fcfs
 from rtcjax.fleet.report import phase_spans
-from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, WarehouseError, order_scene, rohe, run_warehouse
+from rtcjax.fleet.warehouse import (EventLog, WarehouseConfig, WarehouseError, order_scene, resume_slots, rohe,
+                                    run_warehouse)
 from rtcjax.human.simulated import SimulatedOperator
 from rtcjax.optim import initial
 from rtcjax.optim.phases import FAILURES
@@ -171,15 +172,28 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
             "--planner", "or-hitl-adaptive", "--operator", "simulated", "--backend", "native", "--out", str(out)]
     p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and p.poll() is None:
+    def logged():   # the complete lines written so far
         log = out / "events.jsonl"
-        if log.exists() and log.read_text().count('"type": "outcome"') >= 2:
-            break
-        time.sleep(0.05)
+        lines = log.read_text().split("\n")[:-1] if log.exists() else []
+        return [json.loads(x) for x in lines if x.strip()]
+
+    while time.monotonic() < deadline and p.poll() is None:
+        ev = logged()
+        ended = {e["order"] for e in ev if e["type"] == "outcome"}
+        if len(ended) >= 2 and any(e.get("order") is not None and e["order"] not in ended for e in ev):
+            break   # two orders done and another under way
+        time.sleep(0.02)
     p.send_signal(signal.SIGKILL)
     p.wait(10)
-    done = [e["order"] for e in EventLog.read(out / "events.jsonl") if e["type"] == "outcome"]
+    killed = EventLog.read(out / "events.jsonl")
+    done = [e["order"] for e in killed if e["type"] == "outcome"]
     assert 2 <= len(done) < 6
+    ends = {}
+    for e in killed:
+        if e["type"] == "outcome":
+            ends[e["robot"]] = max(ends.get(e["robot"], 0.0), e["end_s"])
+    # the orders under way: those with events (iterations, knots, requests) but no outcome
+    under_way = {e["order"]: e["robot"] for e in killed if e.get("order") is not None and e["order"] not in done}
     r = rtc(*args[3:], "--resume", "--part-s", "0.000001", cwd=tmp_path)     # one more part: exit 3, resumable
     assert r.returncode == 3 and "--resume to continue" in r.stdout, (r.returncode, r.stdout, r.stderr)
     r = rtc(*args[3:], "--resume", cwd=tmp_path)
@@ -190,6 +204,40 @@ def test_a_killed_run_resumes_without_losing_or_repeating_an_order(run, tmp_path
     assert sorted(e["order"] for e in outs) == list(range(6))      # none lost, none repeated
     s = json.loads((out / "summary.json").read_text())
     assert s["successes"] == uninterrupted["successes"] and s["orders"] == 6 and s["resumed"] is True
+    # an order under way at the kill ran again on its robot from the simulated time it began there: the resumed
+    # run keeps the uninterrupted timeline (each robot's orders back to back from 0 s), not a new shift after it
+    by_order = {e["order"]: e for e in final_attempts(events) if e["type"] == "outcome"}
+    assert under_way
+    for o, robot in under_way.items():
+        assert by_order[o]["robot"] == robot and by_order[o]["start_s"] == pytest.approx(ends.get(robot, 0.0))
+    for robot in {e["robot"] for e in outs}:
+        mine = sorted((e for e in by_order.values() if e["robot"] == robot), key=lambda e: e["start_s"])
+        assert mine[0]["start_s"] == 0.0
+        assert all(b["start_s"] == pytest.approx(a["end_s"]) for a, b in zip(mine, mine[1:]))
+    assert s["makespan_s"] <= uninterrupted["makespan_s"] + CFG.time_limit
+
+
+def test_a_resume_gives_each_order_under_way_back_to_its_robot_from_where_it_began():
+    """`resume_slots` on hand-written logs: robot ids, first orders and their simulated start s."""
+    def out(o, r, end):
+        return {"type": "outcome", "order": o, "robot": r, "end_s": end}
+
+    def it(o, r):
+        return {"type": "iteration", "order": o, "robot": r}
+
+    op = {"type": "operator", "robot": 0, "operator": 0, "start_s": 1.0, "end_s": 2.0}   # names no order
+    log = [out(0, 0, 4.0), out(1, 1, 3.0), it(2, 2), it(3, 1), it(4, 0), op]
+    ids, first, base = resume_slots(3, 3, [2, 3, 4, 5], log)
+    assert (ids, first, base.tolist()) == ([0, 1, 2], [4, 3, 2], [4.0, 3.0, 0.0])
+    # fewer orders left than robots: the fleet is the robots under way, then those free earliest
+    ids, first, base = resume_slots(3, 2, [2, 5], log[:3] + [out(3, 1, 5.0), out(4, 0, 9.0)])
+    assert (ids, first, base.tolist()) == ([1, 2], [5, 2], [5.0, 0.0])
+    # killed before a pending order logged anything: robots by the time they came free, not by id
+    log = [out(0, 0, 5.0), out(1, 1, 2.0), out(2, 2, 7.0)]
+    assert resume_slots(3, 1, [3], log)[0] == [1] and resume_slots(3, 1, [3], log)[2].tolist() == [2.0]
+    # a fresh run: robots 0 … R−1 with the first orders at 0 s
+    ids, first, base = resume_slots(4, 4, list(range(9)), [])
+    assert (ids, first, base.tolist()) == ([0, 1, 2, 3], [0, 1, 2, 3], [0.0] * 4)
 
 
 def test_a_run_in_parts_ends_like_one_run(run, tmp_path):
