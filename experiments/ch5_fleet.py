@@ -110,6 +110,17 @@ def paired(a: dict, b: dict, key: str) -> tuple[float, float]:
     return (statistics.fmean(d) if d else float("nan")), ci95(d)
 
 
+def judge(who: str, plan: str, b: int, c: int, pval: float) -> str:
+    """The verdict on planner ``who`` against OR-HITL: planning time "lower"/"higher"/"n.s." (paired CI), orders only
+    it solved ``b``, only OR-HITL ``c``, McNemar ``pval``. Better: no worse on either, better on one; worse: the
+    reverse; mixed: better on one, worse on the other."""
+    t = {"lower": 1, "higher": -1}.get(plan, 0)
+    s = (1 if b > c else -1) if pval < 0.05 and b != c else 0
+    if t == s == 0:
+        return "no significant difference"
+    return f"{who} better" if min(t, s) >= 0 else f"{who} worse" if max(t, s) <= 0 else "mixed"
+
+
 def scale(args) -> str:
     """What ran, in words: orders per fleet size of the sweep and per --big cell ("Reduced scale" below 1 500)."""
     sizes = [x for x in args.sizes.split(",") if x.strip()]
@@ -137,7 +148,7 @@ def write(args, cells: dict) -> None:
            "costs its order no queue; the queued column gives, in brackets, the seconds requests queued while their "
            "robots planned on." if args.plan_while_queued else ""),
         "",
-        f"Hardware: {hardware_line()}.",
+        f"Hardware: {args.hardware or hardware_line()}.",
         "",
         "| robots | operators | planner | success (95 % CI) | planning s / order (95 % CI) | total s / order | human s / order "
         "| queued s / order | answered requests | bids | mean iteration of answered requests | first help at iteration "
@@ -174,13 +185,8 @@ def write(args, cells: dict) -> None:
         plan = "lower" if dp + cp < 0 else "higher" if dp - cp > 0 else "n.s."
         b, c, pval = mcnemar(op, oo)
         succ = (f"{'more' if b > c else 'fewer' if c > b else 'equal'} (only it {b}, OR-only {c}, exact p {'< 0.001' if pval < 0.001 else f'= {pval:.3f}'})")
-        sig_fewer, sig_more = c > b and pval < 0.05, b > c and pval < 0.05
         who = "PGF" if pk.startswith("pgf") else label(pk)
-        verdict = (f"{who} better" if plan == "lower" and not sig_fewer and b >= c
-                   else f"{who} worse" if plan == "higher" or sig_fewer
-                   else "no significant difference" if plan == "n.s." and not sig_more
-                   else "mixed")
-        verdict += f": planning {plan}; successes {succ}"
+        verdict = f"{judge(who, plan, b, c, pval)}: planning {plan}; successes {succ}"
         lines.append(f"| {r} | {h} | {label(pk)} | {dp:+.1f} ± {cp:.1f} | {dt:+.1f} ± {ct:.1f} | {sp['successes']} vs {so['successes']} "
                      f"| {verdict} |")
     lines += ["", f"Thesis: {THESIS_TREND}; PGF asked at iteration 6 on average, OR-HITL at 25.", "",
@@ -204,28 +210,58 @@ def plot(args, cells: dict) -> None:
     for p, colour in zip(kinds, ("tab:blue", "tab:green", "tab:purple", "tab:red")):
         if p == "or-hitl-adaptive":
             colour = "tab:orange"
-        pts = sorted((r, s) for (q, r, h), (s, _) in cells.items() if q == p and h == 1)
-        if not pts:
+        # x: robots per operator; one operator's cells joined by a line, cells of several operators (--big R:H)
+        # as open squares named R:H
+        cell = sorted((r / h, r, h, s) for (q, r, h), (s, _) in cells.items() if q == p)
+        if p == "autonomous":   # it asks no one: its one run serves every operator count (a line if it is alone)
+            cell = [c for c in cell if c[2] == 1]
+            if len(cell) == 1:
+                _, r, _, s = cell[0]
+                axes[0].axhline(s["optimisation_time_s"]["mean"], color=colour, ls=":", label=f"{label(p)}, {r} robots")
+                axes[1].axhline(100 * s["success_rate"], color=colour, ls=":", label=f"{label(p)}, {r} robots")
+                continue
+        if not cell:
             continue
-        x = np.array([r for r, _ in pts])
-        m = np.array([s["optimisation_time_s"]["mean"] for _, s in pts])
-        c = np.nan_to_num(np.array([s["optimisation_time_s"]["ci95"] for _, s in pts]))
-        axes[0].plot(x, m, "o-", color=colour, label=label(p))
-        axes[0].fill_between(x, m - c, m + c, color=colour, alpha=0.2)
-        rate = np.array([s["success_rate"] for _, s in pts])
-        wl = np.array([wilson(s["successes"], s["orders"]) for _, s in pts])
-        axes[1].plot(x, 100 * rate, "o-", color=colour, label=label(p))
-        axes[1].fill_between(x, 100 * wl[:, 0], 100 * wl[:, 1], color=colour, alpha=0.2)
-        axes[2].plot(x, [s["request_iteration_mean"] for _, s in pts], "o-", color=colour, label=f"{label(p)} (ours)")
+        for ax, y, e in (
+                (axes[0], lambda s: s["optimisation_time_s"]["mean"],
+                 lambda s: np.nan_to_num(s["optimisation_time_s"]["ci95"])),
+                (axes[1], lambda s: 100 * s["success_rate"], None),
+                (axes[2], lambda s: s["request_iteration_mean"], None)):
+            one = [(x, s) for x, _, h, s in cell if h == 1]
+            name = label(p) if ax is not axes[2] else f"{label(p)} (ours)"
+            if one:
+                x = np.array([x for x, _ in one])
+                m = np.array([y(s) for _, s in one])
+                ax.plot(x, m, "o-", color=colour, label=name)
+                if e is not None:
+                    c = np.array([e(s) for _, s in one])
+                    ax.fill_between(x, m - c, m + c, color=colour, alpha=0.2)
+                elif ax is axes[1]:
+                    wl = np.array([wilson(s["successes"], s["orders"]) for _, s in one])
+                    ax.fill_between(x, 100 * wl[:, 0], 100 * wl[:, 1], color=colour, alpha=0.2)
+            for x, r, h, s in cell:
+                if h == 1:
+                    continue
+                lo, hi = (100 * np.array(wilson(s["successes"], s["orders"])) if ax is axes[1] else
+                          (y(s) - e(s), y(s) + e(s)) if e is not None else (y(s), y(s)))
+                ax.errorbar([x], [y(s)], yerr=[[y(s) - lo], [hi - y(s)]], fmt="s", mfc="none", color=colour,
+                            label=None if one else name)
+                ax.annotate(f"{r}:{h}", (x, y(s)), textcoords="offset points", xytext=(5, 4), fontsize=7, color=colour)
         if p in THESIS_ASK:
             axes[2].axhline(THESIS_ASK[p], color=colour, ls="--", lw=1, label=f"{label(p)} (thesis: {THESIS_ASK[p]})")
-    axes[0].set(xlabel="robots (one operator)", ylabel="planning time per order (s)", title="Planning time, 95 % CI")
-    axes[1].set(xlabel="robots (one operator)", ylabel="success (%)", title="Success, 95 % CI (Wilson)")
-    axes[2].set(xlabel="robots (one operator)", ylabel="iteration", title="Mean iteration of answered requests")
+    xs = [r / h for (_, r, h) in cells]
+    if xs and max(xs) / min(xs) > 50:
+        for ax in axes:
+            ax.set_xscale("log")
+    axes[0].set(xlabel="robots per operator", ylabel="planning time per order (s)", title="Planning time, 95 % CI")
+    axes[1].set(xlabel="robots per operator", ylabel="success (%)", title="Success, 95 % CI (Wilson)")
+    axes[2].set(xlabel="robots per operator", ylabel="iteration", title="Mean iteration of answered requests")
     for ax in axes:
         ax.legend(fontsize=8)
-    fig.suptitle(f"PGF vs OR-HITL, simulated operator, {args.orders} {args.preset} orders per size (thesis Fig. 5.5: "
-                 "PGF better up to 20 robots, equal at 30)", fontsize=10)
+    n = ", ".join(([f"{args.orders} {args.preset} orders per one-operator size"] if args.sizes else []) +
+                  ([f"{args.big_orders} per R:H cell"] if args.big else []))
+    fig.suptitle(f"PGF vs OR-HITL, simulated operator, {n} (thesis Fig. 5.5: PGF better up to 20 robots, equal at 30)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(args.out / f"{args.name}.png", dpi=110)
     plt.close(fig)
@@ -251,6 +287,8 @@ def main() -> None:
     ap.add_argument("--help-at", default="", help="K[,K…]: or-hitl-early cells, one ask at goal-task iteration K "
                     "(beyond the thesis; folders end in -kK)")
     ap.add_argument("--only-finished", action="store_true", help="run nothing: tabulate the cells already finished")
+    ap.add_argument("--hardware", default="", help="the report's hardware line (default: this machine's; with "
+                    "--only-finished, say where the cells ran)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--preset", default="ch5", help="scene preset of the orders (rtcjax.scene.random.PRESETS); the "
                     "predictor must have been trained on it")
