@@ -79,9 +79,11 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated,
-                          plan_while_queued=pq, help_at=help_at)
+                          plan_while_queued=pq, help_at=help_at,
+                          max_help=args.max_help if planner != "autonomous" else None)
     folder = (args.out / "warehouse"
-              / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{'-pq' if pq else ''}{args.tag}")
+              / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{'-pq' if pq else ''}"
+                 f"{f'-m{args.max_help}' if args.max_help is not None and planner != 'autonomous' else ''}{args.tag}")
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     if not done and args.only_finished:
@@ -146,7 +148,10 @@ def write(args, cells: dict) -> None:
         "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served."
         + (" **Robots plan on while their requests queue** (`--plan-while-queued`, beyond the thesis): a request "
            "costs its order no queue; the queued column gives, in brackets, the seconds requests queued while their "
-           "robots planned on." if args.plan_while_queued else ""),
+           "robots planned on." if args.plan_while_queued else "")
+        + (f" **At most {args.max_help} human inputs an order** (`--max-help`, beyond the thesis): then its robot "
+           "asks no more, restarts as autonomous does and gives up a push it is stuck on." if args.max_help is not None
+           else ""),
         "",
         f"Hardware: {args.hardware or hardware_line()}.",
         "",
@@ -293,6 +298,8 @@ def main() -> None:
     ap.add_argument("--preset", default="ch5", help="scene preset of the orders (rtcjax.scene.random.PRESETS); the "
                     "predictor must have been trained on it")
     ap.add_argument("--name", default="ch5_fleet")
+    ap.add_argument("--max-help", type=int, default=None, help="human inputs an order may get, for every asking planner "
+                    "(beyond the thesis; run folders end in -mN)")
     ap.add_argument("--plan-while-queued", action="store_true", help="robots plan on while their requests queue "
                     "(beyond the thesis; run folders end in -pq)")
     args = ap.parse_args()

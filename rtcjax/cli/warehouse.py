@@ -41,6 +41,9 @@ def warehouse_cmd(
     plan_while_queued: bool = typer.Option(False, "--plan-while-queued", help="a robot whose request waits for a busy "
                                            "operator plans on (as autonomous) and withdraws it if it finds a plan first "
                                            "(simulated operators; beyond the thesis)"),
+    max_help: int = typer.Option(None, "--max-help", help="human inputs an order may get; after them its robot asks "
+                                 "no more, restarts as autonomous and gives up a push it is stuck on (default: no cap, as "
+                                 "the thesis; beyond it)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -68,7 +71,8 @@ def warehouse_cmd(
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices,
                               planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
-                              sample_help=sample_help, help_at=help_at, gate_minima=gate_minima, plan_while_queued=plan_while_queued)
+                              sample_help=sample_help, help_at=help_at, gate_minima=gate_minima, plan_while_queued=plan_while_queued,
+                              max_help=max_help)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

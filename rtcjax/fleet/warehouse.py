@@ -120,6 +120,7 @@ class WarehouseConfig:
     help_at: int = 6                  # or-hitl-early: the goal-task iteration of the one early request
     gate_minima: bool = False         # pgf: a local minimum bids only above bid_threshold too, else restarts
     plan_while_queued: bool = False   # a robot whose request queues plans on until an operator takes it
+    max_help: int | None = None       # human inputs an order may get, then it plans on as autonomous (None: no cap)
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -157,6 +158,9 @@ class WarehouseConfig:
                                  f"{self.bid_window}")
         if not 0.0 <= self.sample_help <= 1.0:
             raise WarehouseError(f"--sample-help must be a probability in [0, 1], got {self.sample_help}")
+        if self.max_help is not None and (isinstance(self.max_help, bool) or not isinstance(self.max_help, int)
+                                          or self.max_help < 0):
+            raise WarehouseError(f"--max-help must be a whole number of human inputs ≥ 0, got {self.max_help!r}")
         if self.help_at < 1:
             raise WarehouseError(f"--help-at must be an iteration ≥ 1, got {self.help_at}")
         if self.world not in ("planar", "3d"):
@@ -452,7 +456,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
         planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
                                      "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
                                      "sample_help": cfg.sample_help, "help_at": cfg.help_at, "gate_minima": cfg.gate_minima,
-                                     "plan_while_queued": cfg.plan_while_queued, **settings})
+                                     "plan_while_queued": cfg.plan_while_queued, "max_help": cfg.max_help, **settings})
         allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None

@@ -85,6 +85,9 @@ class PlannerConfig:
     gate_minima: bool = False          # pgf: at a local minimum (goal task) bid only above bid_threshold, else restart
     plan_while_queued: bool = False    # a robot that asked plans on (as autonomous, restarts too) until an operator
                                        # takes its request; a feasible plan found meanwhile withdraws the request
+    max_help: int | None = None        # human inputs an order may get (None: no cap, as the thesis); once it has them the
+                                       # robot asks no more: it restarts at local minima as autonomous does and drops
+                                       # a push it is stuck on for its goal (beyond the thesis; Session 41)
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -97,6 +100,9 @@ class PlannerConfig:
             raise ValueError(f"bid_window must be a non-negative number of seconds, got {self.bid_window}")
         if not 0.0 <= self.sample_help <= 1.0:
             raise ValueError(f"sample_help must be a probability in [0, 1], got {self.sample_help}")
+        if self.max_help is not None and (isinstance(self.max_help, bool) or not isinstance(self.max_help, int)
+                                          or self.max_help < 0):
+            raise ValueError(f"max_help must be a whole number of answers ≥ 0 or None, got {self.max_help!r}")
         if self.help_at < 1:
             raise ValueError(f"help_at must be an iteration ≥ 1, got {self.help_at}")
         if self.n_knots < 2:   # a push's first knots reach the pre-push pose, the rest push (initial.push)

@@ -422,6 +422,15 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
             if rb.asking[r]:   # plan_while_queued: it asked already and plans on as autonomous does, restarts included
                 restarts[r] = rb.minima[r] >= cfg.restart_patience
                 continue
+            if cfg.max_help is not None and rb.inputs[r] >= cfg.max_help and pol.ask is not None:
+                # its help is spent: it plans on as autonomous does; a push it is stuck on is given up for the goal
+                if fs.actions[r] is not None and stuck[r] and rb.phase_iters[r] >= cfg.ask_min_iterations:
+                    rb.reason[r] = REASONS.index("local-minimum")
+                    _push_failed(fs, rb, r, effects)
+                    fs = _take(fleet, fs, rb, r, None)
+                else:
+                    restarts[r] = rb.minima[r] >= cfg.restart_patience
+                continue
             if pol.ask == "sampled" and reaching[r] and draws[r] < cfg.sample_help and rb.phase_iters[r] >= 3:   # a row
                 asks[r], rb.reason[r] = True, REASONS.index("sampled")
             elif (pol.ask == "early" and reaching[r] and rb.first_help[r] < 0 and rb.inputs[r] == 0

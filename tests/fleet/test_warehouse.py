@@ -361,6 +361,7 @@ def test_an_archived_log_reads_the_same_resumes_and_a_damaged_one_is_a_clear_err
     (["--sample-help", "2"], "--sample-help must be a probability"),
     (["--help-at", "0"], "--help-at must be an iteration"),
     (["--operator", "console", "--plan-while-queued"], "for simulated operators only"),
+    (["--max-help", "-1"], "--max-help must be a whole number of human inputs"),
 ])
 def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("warehouse", "--out", tmp_path / "w", *args, cwd=tmp_path)
@@ -548,3 +549,20 @@ def test_orders_built_in_worker_processes_give_the_run_built_in_this_one(monkeyp
     with pytest.raises(WarehouseError, match="RTC_BUILD_PROCS"):
         run_warehouse(cfg, tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
+
+
+def test_max_help_reaches_the_planner_and_the_run_folder(tmp_path, monkeypatch):
+    """--max-help: the warehouse's planners get the cap (`rtcjax.optim.step`'s tests show what it does) and the run
+    folder records it, so a resume with another cap is refused."""
+    import rtcjax.fleet.warehouse as W
+
+    got = []
+    real = W.load
+    monkeypatch.setattr(W, "load", lambda name, over: got.append(real(name, over)) or got[-1])
+    cfg = WarehouseConfig(robots=1, orders=1, preset="ch4", seed=3, planner="or-hitl-adaptive", backend="native",
+                          max_help=2)
+    s = run_warehouse(cfg, tmp_path / "w")
+    assert got and got[0].max_help == 2 and s["config"]["max_help"] == 2
+    assert json.loads((tmp_path / "w" / "config.json").read_text())["max_help"] == 2
+    with pytest.raises(WarehouseError, match="max_help differ"):
+        run_warehouse(WarehouseConfig(**{**cfg.__dict__, "max_help": 3}), tmp_path / "w", resume=True)

@@ -189,3 +189,50 @@ def test_an_operator_who_never_answers_costs_the_robot_its_time_limit_not_the_fl
     assert walled.first_help_iteration is not None and walled.human_time_s > 0
     assert walled.total_time_s == pytest.approx(3.0, abs=0.5)
     assert time.monotonic() - t0 < 30
+
+
+def _asks_and_restarts(cfg, answer, steps=120):
+    """WALLED (never solvable) on its own: every Ask answered at once with ``answer``; (asks, restarts, reports)."""
+    bm = make_batch_model([WALLED])
+    fleet = S.Fleet.make(bm, cfg, "native")
+    fs = S.init(fleet, bm.initial_state(), [1], 0)
+    clock, asks, reports = ticking(), 0, []
+    for _ in range(steps):
+        fs, eff = S.step(fleet, fs, clock)
+        for e in eff:
+            if isinstance(e, S.Ask):
+                asks += 1
+                fs, more = S.answer(fleet, fs, 0, answer, 1.0, 1)
+                eff = eff + more
+        reports += [e for e in eff if isinstance(e, S.Report)]
+        assert fs.robots.phase[0] in (Phase.PLANNING, Phase.WAITING)   # walled in: no plan to execute, ever
+    return fs, asks, reports
+
+
+def test_an_order_with_its_help_spent_asks_no_more_and_restarts_as_autonomous():
+    """max_help: after that many answered inputs the robot plans on as autonomous does (restarts at repeated local
+    minima); without the cap the same robot keeps asking."""
+    base = {"time_limit": 1e6, "ask_min_iterations": 2}
+    goal = HighLevelAction("goal")
+    _, uncapped, _ = _asks_and_restarts(load("or-hitl-adaptive", base), goal)
+    fs, capped, _ = _asks_and_restarts(load("or-hitl-adaptive", {**base, "max_help": 2}), goal)
+    assert uncapped > 4 and capped == 2
+    assert fs.robots.inputs[0] == 2 and fs.robots.restarts[0] >= 2 and fs.robots.phase[0] == Phase.PLANNING
+    _, none, _ = _asks_and_restarts(load("or-hitl-adaptive", {**base, "max_help": 0}), goal)
+    assert none == 0
+
+
+def test_a_push_the_robot_is_stuck_on_after_its_last_input_is_given_up_for_the_goal():
+    """The last input is a push of a 1000 kg box it cannot move: at its next local minimum the push is reported
+    failed and the robot goes back to its goal (the reach), asking no one."""
+    base = {"time_limit": 1e6, "ask_min_iterations": 2, "max_help": 1}
+    fs, asks, reports = _asks_and_restarts(load("or-hitl-adaptive", base), HighLevelAction("f", 0.30, 0.0))
+    assert asks == 1 and fs.robots.inputs[0] == 1
+    assert [r.outcome for r in reports][:1] == ["failed: the push could not be planned"]
+    assert fs.actions[0] is None and fs.robots.failed_inputs[0] == 1
+
+
+def test_max_help_must_be_a_whole_number_of_inputs():
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="max_help must be a whole number"):
+            PlannerConfig(max_help=bad)
