@@ -47,7 +47,8 @@
 #                     1000:1,1000:100: 1 000 robots, one simulated operator, and one per 10) × C5_N (1000: one order a
 #                     robot, all at once) ch5 orders of C5_LIMIT (30) s, planning clock 0.2 s, C5_PLANNERS (default
 #                     pgf,or-hitl-adaptive,autonomous; PGF with results/ch5_predictor_gpu/ckpt),
-#                     --plan-while-queued, on mjx-warp, C5_EXTRA (more arguments, e.g. "--max-help 2"), for at most
+#                     C5_PQ (default --plan-while-queued; C5_PQ= drops it), on mjx-warp, C5_EXTRA (more arguments,
+#                     e.g. "--max-help 2"), for at most
 #                     C5_S (540) s (each cell resumes on a later call
 #                     on the warm machine); $OUT/ch5big.log and $OUT/ch5big.tgz: the table, its plot, and each cell's
 #                     summary, report and outcome events (its full event log stays on the machine)
@@ -156,7 +157,7 @@ ch5big)
   C5=/root/c5; mkdir -p "$C5"
   stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor results/ch5_predictor_gpu/ckpt --sizes "" \
     --big "${C5_BIG:-1000:1,1000:100}" --big-orders "${C5_N:-1000}" --planners "${C5_PLANNERS:-pgf,or-hitl-adaptive,autonomous}" \
-    --plan-while-queued --backend mjx-warp --time-limit "${C5_LIMIT:-30}" --planning-clock 0.2 --out "$C5" --name ch5_fleet_R1000 ${C5_EXTRA:-} \
+    ${C5_PQ---plan-while-queued} --backend mjx-warp --time-limit "${C5_LIMIT:-30}" --planning-clock 0.2 --out "$C5" --name ch5_fleet_R1000 ${C5_EXTRA:-} \
     > "$OUT/ch5big.log" 2>&1
   tr '\r' '\n' < "$OUT/ch5big.log" | quiet /dev/stdin 12
   # the outcomes alone of each cell's event log (the paired statistics' input), beside its summary and report
