@@ -153,4 +153,4 @@ def test_keys_survive_warehouse_fields_added_later():
     assert sorted(c.key for c in parse(BASE).cells) == [
         "18f40c281f636e4a", "4028a5d8b8e68706", "8d5ca6f66f122ef6", "95f5677c3a6b507f", "98b92ae64dc0bdc1",
         "99578018be6a13a8", "b50aa245c1558b60", "b57b4a2264bb4da3"]
-    assert all("gate_minima" not in c.config for c in parse(BASE).cells)
+    assert all("gate_minima" not in c.config and "max_help" not in c.config for c in parse(BASE).cells)
