@@ -4,19 +4,14 @@ report (the operator labelled simulated, the thesis beside it) and plot, and a r
 from __future__ import annotations
 
 import csv
-import importlib.util
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.experiments import load_experiment
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("ch3_grtc", ROOT / "experiments" / "ch3_grtc.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_experiment("ch3_grtc")
 
 
 @pytest.mark.parametrize("argv, msg", [

@@ -4,19 +4,14 @@ group of two writes both modes' rows and a report with the operator labelled sim
 from __future__ import annotations
 
 import csv
-import importlib.util
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.experiments import load_experiment
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("ch3_parallel", ROOT / "experiments" / "ch3_parallel.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_experiment("ch3_parallel")
 
 
 @pytest.mark.parametrize("argv, msg", [

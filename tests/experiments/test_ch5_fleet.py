@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.experiments import load_experiment
 
 
 @pytest.fixture(scope="module")
 def ch5():
-    spec = importlib.util.spec_from_file_location("ch5_fleet", ROOT / "experiments" / "ch5_fleet.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_experiment("ch5_fleet")
 
 
 @pytest.mark.parametrize("plan,b,c,p,want", [
