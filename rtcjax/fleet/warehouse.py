@@ -364,7 +364,7 @@ def resume_slots(robots: int, R: int, pending: list[int], events: list[dict]) ->
     todo = set(pending)
     on: dict[int, int] = {}   # pending order → the robot it was last seen on (its iterations, requests, knots, stop)
     for ev in events:
-        if ev.get("order") in todo and ev.get("robot") is not None and ev["type"] != "operator":
+        if ev.get("order") in todo and ev.get("robot") is not None:
             on[ev["order"]] = int(ev["robot"])
     busy: dict[int, int] = {}   # robot → its order under way (a robot seen on two: the later one)
     for o, r in on.items():

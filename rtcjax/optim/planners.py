@@ -102,7 +102,7 @@ class PlannerConfig:
             raise ValueError(f"sample_help must be a probability in [0, 1], got {self.sample_help}")
         if self.max_help is not None and (isinstance(self.max_help, bool) or not isinstance(self.max_help, int)
                                           or self.max_help < 0):
-            raise ValueError(f"max_help must be a whole number of answers ≥ 0 or None, got {self.max_help!r}")
+            raise ValueError(f"max_help must be a whole number of human inputs ≥ 0 or None, got {self.max_help!r}")
         if self.help_at < 1:
             raise ValueError(f"help_at must be an iteration ≥ 1, got {self.help_at}")
         if self.n_knots < 2:   # a push's first knots reach the pre-push pose, the rest push (initial.push)
