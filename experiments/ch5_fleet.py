@@ -74,16 +74,16 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
     if planner == "autonomous":
         ops = 1
     pq = args.plan_while_queued and planner != "autonomous"
+    cap = args.max_help if planner != "autonomous" else None   # the autonomous planner asks no one
     cfg = WarehouseConfig(robots=robots, orders=orders, preset=args.preset, seed=args.seed, planner=planner, operators=ops,
                           time_limit=args.time_limit, backend=args.backend,
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated,
-                          plan_while_queued=pq, help_at=help_at,
-                          max_help=args.max_help if planner != "autonomous" else None)
+                          plan_while_queued=pq, help_at=help_at, max_help=cap)
     folder = (args.out / "warehouse"
               / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{'-pq' if pq else ''}"
-                 f"{f'-m{args.max_help}' if args.max_help is not None and planner != 'autonomous' else ''}{args.tag}")
+                 f"{'' if cap is None else f'-m{cap}'}{args.tag}")
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     if not done and args.only_finished:
@@ -227,28 +227,25 @@ def plot(args, cells: dict) -> None:
                 continue
         if not cell:
             continue
-        for ax, y, e in (
+        one = [(x, s) for x, _, h, s in cell if h == 1]
+        for ax, y, band in (   # per panel: the value and its 95 % band (None: no band)
                 (axes[0], lambda s: s["optimisation_time_s"]["mean"],
-                 lambda s: np.nan_to_num(s["optimisation_time_s"]["ci95"])),
-                (axes[1], lambda s: 100 * s["success_rate"], None),
+                 lambda s: (lambda m, c: (m - c, m + c))(s["optimisation_time_s"]["mean"],
+                                                         np.nan_to_num(s["optimisation_time_s"]["ci95"]))),
+                (axes[1], lambda s: 100 * s["success_rate"],
+                 lambda s: tuple(100 * np.array(wilson(s["successes"], s["orders"])))),
                 (axes[2], lambda s: s["request_iteration_mean"], None)):
-            one = [(x, s) for x, _, h, s in cell if h == 1]
             name = label(p) if ax is not axes[2] else f"{label(p)} (ours)"
             if one:
                 x = np.array([x for x, _ in one])
-                m = np.array([y(s) for _, s in one])
-                ax.plot(x, m, "o-", color=colour, label=name)
-                if e is not None:
-                    c = np.array([e(s) for _, s in one])
-                    ax.fill_between(x, m - c, m + c, color=colour, alpha=0.2)
-                elif ax is axes[1]:
-                    wl = np.array([wilson(s["successes"], s["orders"]) for _, s in one])
-                    ax.fill_between(x, 100 * wl[:, 0], 100 * wl[:, 1], color=colour, alpha=0.2)
+                ax.plot(x, [y(s) for _, s in one], "o-", color=colour, label=name)
+                if band is not None:
+                    lo, hi = np.array([band(s) for _, s in one]).T
+                    ax.fill_between(x, lo, hi, color=colour, alpha=0.2)
             for x, r, h, s in cell:
                 if h == 1:
                     continue
-                lo, hi = (100 * np.array(wilson(s["successes"], s["orders"])) if ax is axes[1] else
-                          (y(s) - e(s), y(s) + e(s)) if e is not None else (y(s), y(s)))
+                lo, hi = band(s) if band is not None else (y(s), y(s))
                 ax.errorbar([x], [y(s)], yerr=[[y(s) - lo], [hi - y(s)]], fmt="s", mfc="none", color=colour,
                             label=None if one else name)
                 ax.annotate(f"{r}:{h}", (x, y(s)), textcoords="offset points", xytext=(5, 4), fontsize=7, color=colour)
