@@ -48,10 +48,13 @@
 #                     robot, all at once) ch5 orders of C5_LIMIT (30) s, planning clock 0.2 s, C5_PLANNERS (default
 #                     pgf,or-hitl-adaptive,autonomous; PGF with results/ch5_predictor_gpu/ckpt),
 #                     C5_PQ (default --plan-while-queued; C5_PQ= drops it), on mjx-warp, C5_EXTRA (more arguments,
-#                     e.g. "--max-help 2"), for at most
-#                     C5_S (540) s (each cell resumes on a later call
+#                     e.g. "--max-help 2"); C5_SIZES (e.g. 1,5,10,20,30): Fig. 5.5's one-operator sizes as operator
+#                     teams (--teams: ceil(C5_N/s) fleets of each size s side by side, one run a planner; C5_BIG= then
+#                     drops the --big cells), C5_NAME the table's name (default ch5_fleet_R1000),
+#                     for at most C5_S (540) s (each cell resumes on a later call
 #                     on the warm machine); $OUT/ch5big.log and $OUT/ch5big.tgz: the table, its plot, and each cell's
-#                     summary, report and outcome events (its full event log stays on the machine)
+#                     summary, report, outcome events and events but iterations and knots (events_lite.jsonl; its
+#                     full event log stays on the machine)
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
 # stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s). SAVE_CACHE=1 brings
 # the compiled kernels back (cache.part*: copy them into .wc/, stash them with one more call; gpu_env.sh restores them).
@@ -154,15 +157,21 @@ train)
   # the generated data (event logs, parts' walls) in pieces of 15 MB: train again on the CPU from them
   tar czf - -C "$TD" data | split -b 15M - "$OUT/train_data.tgz.part";;
 ch5big)
-  C5=/root/c5; mkdir -p "$C5"
-  stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor results/ch5_predictor_gpu/ckpt --sizes "" \
-    --big "${C5_BIG:-1000:1,1000:100}" --big-orders "${C5_N:-1000}" --planners "${C5_PLANNERS:-pgf,or-hitl-adaptive,autonomous}" \
-    ${C5_PQ---plan-while-queued} --backend mjx-warp --time-limit "${C5_LIMIT:-30}" --planning-clock 0.2 --out "$C5" --name ch5_fleet_R1000 ${C5_EXTRA:-} \
+  C5=/root/c5; mkdir -p "$C5"; NAME=${C5_NAME:-ch5_fleet_R1000}
+  stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor results/ch5_predictor_gpu/ckpt \
+    --sizes "${C5_SIZES:-}" ${C5_SIZES:+--teams --orders "${C5_N:-1000}"} \
+    --big "${C5_BIG-1000:1,1000:100}" --big-orders "${C5_N:-1000}" --planners "${C5_PLANNERS:-pgf,or-hitl-adaptive,autonomous}" \
+    ${C5_PQ---plan-while-queued} --backend mjx-warp --time-limit "${C5_LIMIT:-30}" --planning-clock 0.2 --out "$C5" --name "$NAME" ${C5_EXTRA:-} \
     > "$OUT/ch5big.log" 2>&1
   tr '\r' '\n' < "$OUT/ch5big.log" | quiet /dev/stdin 12
   # the outcomes alone of each cell's event log (the paired statistics' input), beside its summary and report
-  for d in "$C5"/warehouse/*/; do grep '"type": "outcome"' "$d/events.jsonl" > "$d/outcomes.jsonl" 2>/dev/null; done
-  (cd "$C5" && tar czf "$OUT/ch5big.tgz" $(ls ch5_fleet_R1000.* 2>/dev/null) $(ls warehouse/*/{summary.json,report.md,outcomes.jsonl,*.png} 2>/dev/null));;
+  # and events_lite.jsonl: every event but the iterations and knots (requests, answers, windows, bookings, outcomes), enough
+  # for experiments/ch5_fleet.py --only-finished to tabulate the cell again (renamed events.jsonl)
+  for d in "$C5"/warehouse/*/; do
+    grep '"type": "outcome"' "$d/events.jsonl" > "$d/outcomes.jsonl" 2>/dev/null
+    grep -v '"type": "iteration"\|"type": "knot"' "$d/events.jsonl" > "$d/events_lite.jsonl" 2>/dev/null
+  done
+  (cd "$C5" && tar czf "$OUT/ch5big.tgz" $(ls "$NAME".* 2>/dev/null) $(ls warehouse/*/{config.json,summary.json,report.md,outcomes.jsonl,events_lite.jsonl,*.png} 2>/dev/null));;
 esac; done
 # SAVE_CACHE=1: Warp's kernel cache back as $OUT/cache.part0, 1, … (15 MiB each); SAVE_CACHE=all: the JAX cache
 # with it. At most 8 files come back from a call, so the stages keep their own files few (the warehouse: one tar a

@@ -21,6 +21,11 @@ after every run (a killed sweep continues where it stopped).
 ``--plan-while-queued`` (beyond the thesis): a robot whose request waits for the busy operator plans on and
 withdraws the request if it solves first (run folders end in ``-pq``; the autonomous cell is shared).
 
+``--teams`` runs every one-operator size s of ``--sizes`` as G_s = ⌈orders / (s · team-orders)⌉ fleets of s robots and
+one operator each, all of them side by side in one batched warehouse a planner (`rtc warehouse --teams`; each robot
+takes ``--team-orders`` orders, default one, every fleet starting together; folders end in ``-t``), and tabulates each
+size from its fleets' robots: the thesis's 1 500 orders for each of five sizes in two runs of ~7 500 robots.
+
 Thesis scale: --sizes 1,5,10,20,30 --orders 1500 --big 100:1,100:10,1000:1,1000:100 --big-orders 1500 --time-limit 180.
 """
 
@@ -34,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, ci95, run_warehouse
+from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, ci95, run_warehouse, summarise
 from rtcjax.sweep.results import hardware_line
 
 PLANNERS = ("pgf", "or-hitl-adaptive")
@@ -68,11 +73,12 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 
 def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = "", threshold: float | None = None,
-             gated: bool = False, help_at: int = HELP_AT):
+             gated: bool = False, help_at: int = HELP_AT, teams: tuple = ()):
     """(summary, {order: outcome}) of one warehouse cell, run or resumed as needed (None, None: --only-finished and
-    not finished). The autonomous planner asks no one: its one-operator run serves every operator count."""
+    not finished). The autonomous planner asks no one: its one-operator run serves every operator count.
+    ``teams``: robots per operator team (`WarehouseConfig.teams`; (): one pool)."""
     if planner == "autonomous":
-        ops = 1
+        ops, teams = 1, ()
     pq = args.plan_while_queued and planner != "autonomous"
     cap = args.max_help if planner != "autonomous" else None   # the autonomous planner asks no one
     cfg = WarehouseConfig(robots=robots, orders=orders, preset=args.preset, seed=args.seed, planner=planner, operators=ops,
@@ -80,9 +86,9 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated,
-                          plan_while_queued=pq, help_at=help_at, max_help=cap)
+                          plan_while_queued=pq, help_at=help_at, max_help=cap, teams=teams)
     folder = (args.out / "warehouse"
-              / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{tag}{'-pq' if pq else ''}"
+              / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{'-t' if teams else ''}{tag}{'-pq' if pq else ''}"
                  f"{'' if cap is None else f'-m{cap}'}{args.tag}")
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
@@ -92,6 +98,28 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
     outs = {e["order"]: e for e in EventLog.read(folder / "events.jsonl") if e["type"] == "outcome"}
     s["folder"] = str(folder)
     return s, outs
+
+
+def team_sizes(args, sizes: list[int]) -> tuple:
+    """``--teams``: robots per operator team, G_s teams of each size s in turn (robot ids in that order)."""
+    return tuple(x for r in sizes for x in [r] * math.ceil(args.orders / (r * args.team_orders)))
+
+
+def split_by_size(summary: dict, teams: tuple) -> dict:
+    """``--teams``: {size: (summary, outcomes)} of the robots in fleets of each size (a one-pool run, the autonomous
+    planner's, is split by the same robot ids), summarised from the run's events as `summarise` does the run's."""
+    folder = Path(summary["folder"])
+    cfg = WarehouseConfig(**json.loads((folder / "config.json").read_text()))
+    size = np.repeat(teams, teams)   # robot id -> the size of its team
+    events = EventLog.read(folder / "events.jsonl")
+    out = {}
+    for r in sorted(set(teams)):
+        mine = set(np.nonzero(size == r)[0].tolist())
+        ev = [e for e in events if e.get("robot") in mine]
+        s = summarise(cfg, ev, summary["wall_s_last_part"])
+        s["folder"] = f"{folder} (robots in fleets of {r})"
+        out[r] = (s, {e["order"]: e for e in ev if e["type"] == "outcome"})
+    return out
 
 
 def mcnemar(a: dict, b: dict) -> tuple[int, int, float]:
@@ -146,6 +174,11 @@ def write(args, cells: dict) -> None:
         + ". **The operator is simulated** (privileged look-ahead, lognormal response time, median 2.5 s, booked in "
         f"simulated time). PGF: predictors `{args.predictor}`, bid threshold {args.bid_threshold:g}, 2 s bidding window in "
         "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served."
+        + (f" **Each one-operator size s ran as G = ⌈{args.orders} / (s · {args.team_orders})⌉ fleets of s robots and one "
+           f"operator each, all sizes side by side in one batched warehouse a planner** (`--teams`): {args.team_orders} "
+           "order(s) a robot, every fleet starting together, each fleet's robots queueing and bidding for their own "
+           "operator only; a size's row is its fleets' robots (its orders differ from the other sizes'; the planners "
+           "share them), its wall the whole run's." if args.teams else "")
         + (" **Robots plan on while their requests queue** (`--plan-while-queued`, beyond the thesis): a request "
            "costs its order no queue; the queued column gives, in brackets, the seconds requests queued while their "
            "robots planned on." if args.plan_while_queued else "")
@@ -297,12 +330,21 @@ def main() -> None:
     ap.add_argument("--name", default="ch5_fleet")
     ap.add_argument("--max-help", type=int, default=None, help="human inputs an order may get, for every asking planner "
                     "(beyond the thesis; run folders end in -mN)")
+    ap.add_argument("--teams", action="store_true", help="run every --sizes s as ceil(orders/(s*team-orders)) fleets of "
+                    "s robots and one operator each, all side by side in one batched warehouse a planner (folders end in -t)")
+    ap.add_argument("--team-orders", type=int, default=1, help="--teams: orders each robot takes in turn")
     ap.add_argument("--plan-while-queued", action="store_true", help="robots plan on while their requests queue "
                     "(beyond the thesis; run folders end in -pq)")
     args = ap.parse_args()
     cells = {}
-    plan = [(int(r), 1, args.orders) for r in args.sizes.split(",") if r.strip()]   # --sizes "": the --big cells only
-    plan += [(int(r), int(h), max(args.big_orders, int(r))) for r, h in (x.split(":") for x in args.big.split(",") if x)]
+    # (robots, operators, orders, teams): --teams: every size's fleets in one run (teams: robots per operator)
+    sizes = [int(r) for r in args.sizes.split(",") if r.strip()]   # --sizes "": the --big cells only
+    if args.teams and sizes:
+        teams = team_sizes(args, sizes)
+        plan = [(sum(teams), len(teams), sum(teams) * args.team_orders, teams)]
+    else:
+        plan = [(r, 1, args.orders, ()) for r in sizes]
+    plan += [(int(r), int(h), max(args.big_orders, int(r)), ()) for r, h in (x.split(":") for x in args.big.split(",") if x)]
     runs = [(p, "", None, False, HELP_AT) for p in args.planners.split(",")]
     runs += [(EARLY, f"-k{int(k)}", None, False, int(k)) for k in filter(None, args.help_at.split(","))]
     for spec in filter(None, args.pgf_variants.split(",")):
@@ -310,13 +352,16 @@ def main() -> None:
         tag, _, thr = spec.removesuffix(":gated").rpartition(":")
         VARIANTS["pgf" + tag] = (float(thr), gated)
         runs.append(("pgf", tag, float(thr), gated, HELP_AT))
-    for r, h, n in plan:
+    for r, h, n, teams in plan:
         for p, tag, thr, gated, k in runs:
-            s, outs = run_cell(args, p, r, h, n, tag, thr, gated, k)
+            s, outs = run_cell(args, p, r, h, n, tag, thr, gated, k, teams=teams)
             if s is None:
                 continue
             p = p + tag
-            cells[(p, r, h)] = (s, outs)
+            if teams:
+                cells.update({(p, size, 1): c for size, c in split_by_size(s, teams).items()})
+            else:
+                cells[(p, r, h)] = (s, outs)
             print(f"{p:18s} R={r:4d} H={h:3d}: {s['successes']}/{s['orders']}, planning {s['optimisation_time_s']['mean']:.1f} s, "
                   f"asks at {s['request_iteration_mean']:.1f}, wall {s['wall_s_last_part']:.0f} s", flush=True)
             write(args, cells)

@@ -44,6 +44,10 @@ def warehouse_cmd(
     max_help: int = typer.Option(None, "--max-help", help="human inputs an order may get; after them its robot asks "
                                  "no more, restarts as autonomous and gives up a push it is stuck on (default: no cap, as "
                                  "the thesis; beyond it)"),
+    teams: str = typer.Option(None, "--teams", help="operator teams: each operator serves its own robots only, as "
+                              "independent fleets of one operator side by side in one batched run; 'even' (R/H robots "
+                              "each) or SIZExCOUNT items in robot order, e.g. 1x10,5x4 (--robots 30 --operators 14); "
+                              "default: every operator serves every robot"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -59,20 +63,21 @@ def warehouse_cmd(
     continues both)."""
     from tqdm import tqdm
 
-    from ..fleet.warehouse import WarehouseConfig, WarehouseError, WarehouseStopped, run_warehouse
+    from ..fleet.warehouse import WarehouseConfig, WarehouseError, WarehouseStopped, parse_teams, run_warehouse
 
     _check_backend(backend)
     if part_s is not None and not (part_s > 0 and part_s < float("inf")):
         _fail(f"--part-s must be a positive number of seconds, got {part_s}")
     mm = parse_mismatch(mismatch)
     try:
+        team_sizes = parse_teams(teams, robots, max(operators, 1))
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
                               operator=operator, allocator=allocator, time_limit=time_limit, help_after=help_after, world_noise=world_noise,
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices,
                               planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
                               sample_help=sample_help, help_at=help_at, gate_minima=gate_minima, plan_while_queued=plan_while_queued,
-                              max_help=max_help)
+                              max_help=max_help, teams=team_sizes)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

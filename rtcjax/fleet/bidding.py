@@ -8,7 +8,8 @@ refused and plans on. Every bidder waited from its bid to the close (the thesis'
 robots wait t_window for others to join) — unless no other robot is left to join (a
 fleet of one): then the window closes at its last bid. Bids are only made above the planner's
 threshold or at a local minimum (`rtcjax.optim.step`), so a lone local-minimum robot
-wins its own window.
+wins its own window. With operator teams (`rtcjax.fleet.solve.OperatorPool`) each team
+bids for its own operator: a bid joins only a window of its robot's ``team``.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ class Window:
     open_s: float
     close_s: float
     bids: dict = field(default_factory=dict)   # robot -> (t, gain)
+    team: int = 0                              # the operator team the window bids for
 
 
 @dataclass(frozen=True)
@@ -46,13 +48,17 @@ class Bidding:
         """Robots whose bid waits in an open window."""
         return {r for w in self.windows for r in w.bids}
 
-    def bid(self, robot: int, t: float, gain: float) -> Window:
-        """Robot ``robot`` bids ``gain`` at simulated time ``t``; returns the window it joined or opened."""
+    def teams(self) -> list[int]:
+        """The teams with an open window, in order."""
+        return sorted({w.team for w in self.windows})
+
+    def bid(self, robot: int, t: float, gain: float, team: int = 0) -> Window:
+        """Robot ``robot`` (of ``team``) bids ``gain`` at simulated time ``t``; returns the window it joined or opened."""
         for w in self.windows:
-            if w.open_s <= t <= w.close_s:
+            if w.team == team and w.open_s <= t <= w.close_s:
                 w.bids[robot] = (t, gain)
                 return w
-        w = Window(t, t + self.window_s, {robot: (t, gain)})
+        w = Window(t, t + self.window_s, {robot: (t, gain)}, team)
         self.windows.append(w)
         return w
 
@@ -62,16 +68,16 @@ class Bidding:
             if w.bids.pop(robot, None) is not None and not w.bids:
                 self.windows.remove(w)
 
-    def due(self, horizon_s: float, alone: bool = False) -> list[Outcome]:
-        """Close every window whose close is at or before ``horizon_s`` (the earliest time a robot outside the
-        windows could still bid; +inf when none can), earliest close first.
+    def due(self, horizon_s: float, alone: bool = False, team: int | None = None) -> list[Outcome]:
+        """Close every window (of ``team``; None: of every team) whose close is at or before ``horizon_s`` (the
+        earliest time a robot outside the windows could still bid; +inf when none can), earliest close first.
 
         ``alone``: no robot outside the windows is left at all (a fleet of one, or the last order running):
         nobody can join, so each window closes at its last bid instead of waiting out its span.
         """
         out = []
         for w in sorted(self.windows, key=lambda w: w.close_s):
-            if w.close_s > horizon_s:
+            if w.close_s > horizon_s or (team is not None and w.team != team):
                 continue
             self.windows.remove(w)
             if alone:

@@ -277,23 +277,38 @@ class OperatorPool:
     """H operators in simulated time: a request made at simulated time t (s, on its robot's
     timeline) that takes d s is served by the operator free soonest, from max(t, free);
     the wait is the time the robot queued. Requests are served in the order the
-    allocator gives them (first-come-first-served: by request time)."""
+    allocator gives them (first-come-first-served: by request time).
 
-    def __init__(self, n: int = 1):
+    ``teams``: the operators split into that many equal teams (operator h in team h * teams // n);
+    a robot's request (``team``: its team) is served by an operator of its own team only. One team
+    (the default) is one pool that serves every robot; ``teams == n`` gives each operator its own robots:
+    independent fleets of one operator each, run side by side in one batched fleet (the thesis's Fig. 5.5
+    fleets, replicated).
+    """
+
+    def __init__(self, n: int = 1, teams: int = 1):
         if n < 1:
             raise ValueError(f"operators: need at least one, got {n}")
+        if not 1 <= teams <= n or n % teams:
+            raise ValueError(f"operator teams: need 1 to {n} teams that divide the {n} operators evenly, got {teams}")
         self.free = [0.0] * n
+        self.teams = teams
+        self.members = [[h for h in range(n) if h * teams // n == k] for k in range(teams)]
         self.busy: list[tuple[int, float, float, int]] = []   # (operator, start, end, robot)
         self.on_book: Callable | None = None                  # on_book(operator, start, end, robot)
 
-    def serve(self, t: float, d: float, robot: int) -> float:
+    def serve(self, t: float, d: float, robot: int, team: int = 0) -> float:
         """Book the request; returns its queueing time (s)."""
-        return self.serve_within(t, d, robot)[0]
+        return self.serve_within(t, d, robot, team=team)[0]
 
-    def claim(self, t: float) -> int | None:
-        """The operator free soonest at or before simulated time ``t`` (None: all busy then), held busy until
-        `release` books the help it gave (plan_while_queued: the robot's request is taken at ``t``)."""
-        free = [h for h in range(len(self.free)) if self.free[h] <= t]
+    def free_at(self, team: int = 0) -> float:
+        """Simulated time (s) at which the first operator of ``team`` is free (inf: all are with a robot)."""
+        return min(self.free[h] for h in self.members[team])
+
+    def claim(self, t: float, team: int = 0) -> int | None:
+        """The operator of ``team`` free soonest at or before simulated time ``t`` (None: all busy then), held busy
+        until `release` books the help it gave (plan_while_queued: the robot's request is taken at ``t``)."""
+        free = [h for h in self.members[team] if self.free[h] <= t]
         if not free:
             return None
         h = min(free, key=lambda i: (self.free[i], i))
@@ -307,14 +322,15 @@ class OperatorPool:
         if self.on_book is not None:
             self.on_book(h, start, start + d, robot)
 
-    def serve_within(self, t: float, d: float, robot: int, left: float = math.inf) -> tuple[float, float]:
-        """Book a request whose robot has ``left`` s of its time limit from ``t``: (queued s, helped s).
+    def serve_within(self, t: float, d: float, robot: int, left: float = math.inf,
+                     team: int = 0) -> tuple[float, float]:
+        """Book a request whose robot (of ``team``) has ``left`` s of its time limit from ``t``: (queued s, helped s).
 
         A request still queued when its robot's time runs out expires unbooked (``left``, 0):
         no operator spends time on a robot whose order is over. Help cut short by the limit
         is booked up to it. The robot's time is then up exactly when queued + helped == left.
         """
-        h = min(range(len(self.free)), key=lambda i: (max(self.free[i], t), i))
+        h = min(self.members[team], key=lambda i: (max(self.free[i], t), i))
         start = max(self.free[h], t)
         if start - t >= left:
             return max(left, 0.0), 0.0
@@ -384,12 +400,17 @@ class FleetRun:
     robot plans on; each fleet step the allocator's first request whose robot's simulated time has reached
     a free operator of ``pool`` is served (`rtcjax.optim.step.serve`); without a pool of simulated operators
     (the heuristic, one robot alone) requests are served at once.
+
+    ``team``: each robot's operator team (R ints, `OperatorPool`'s ``teams``; None: all in team 0). A robot
+    bids, queues and is served within its team only: the teams are independent fleets that share the
+    batched calls.
     """
 
     def __init__(self, scenes, cfg: PlannerConfig, backend: str = "auto", seed: int = 0, world_noise: float = 0.0,
                  world_real: str = "planar", mismatch: Mismatch | None = None, log=None, clock=time.perf_counter, bm=None,
                  operator=None, orders=None, robot_ids=None, on_update=None, on_finish=None, pool: OperatorPool | None = None,
-                 allocator=fcfs, on_effect=None, layout=None, gain=None, on_progress=None, devices: int | str = 1):
+                 allocator=fcfs, on_effect=None, layout=None, gain=None, on_progress=None, devices: int | str = 1,
+                 team=None):
         from ..dynamics.rollout import default_backend
 
         scenes = list(scenes)
@@ -407,6 +428,10 @@ class FleetRun:
         self.robot_ids = list(range(R)) if robot_ids is None else list(robot_ids)
         self.on_update, self.on_finish, self.on_effect, self.on_progress = on_update, on_finish, on_effect, on_progress
         self.pool, self.allocator = pool, allocator
+        self.team = np.zeros(R, int) if team is None else np.asarray(team, int)
+        n_teams = 1 if pool is None else pool.teams
+        if self.team.shape != (R,) or (R and not 0 <= self.team.min() <= self.team.max() < n_teams):
+            raise ValueError(f"team: need one operator team in 0..{n_teams - 1} for each of the {R} robots")
         # PGF: bids go to windows in simulated time (rtcjax.fleet.bidding); the winner's wait for its window
         self.bids = Bidding(cfg.bid_window) if cfg.policy.ask == "gain" else None
         self.window_wait: dict[int, float] = {}
@@ -538,7 +563,7 @@ class FleetRun:
                 self.asked_gain[r] = e.gain
                 self.asked_iteration[r] = e.iteration
                 if self.bids is not None:
-                    self.bids.bid(r, self.asked_at[r], e.gain)
+                    self.bids.bid(r, self.asked_at[r], e.gain, int(self.team[r]))
                     self._asks[r] = e
                 elif self.cfg.plan_while_queued:
                     self.queue[r] = e
@@ -575,11 +600,16 @@ class FleetRun:
             return
         rb, inside, queued = self.fs.robots, self.bids.bidding(), self.cfg.plan_while_queued
         live = S.active(self.fs) & (rb.phase != Phase.WAITING)
-        could = [r for r in np.nonzero(live & ~rb.asking)[0] if r not in inside]
-        if queued:   # a bidder plans on through its window: it learns the outcome once its own time reaches the close
-            could += [r for r in inside if live[r]]
-        alone = not (S.active(self.fs) & ~np.isin(np.arange(len(rb.phase)), list(inside))).any()
-        for w in self.bids.due(min((self.now_s(r) for r in could), default=float("inf")), alone):
+        outside = S.active(self.fs) & ~np.isin(np.arange(len(rb.phase)), list(inside))
+        outcomes = []
+        for k in self.bids.teams():   # each team's windows wait for its own robots only
+            mine = self.team == k
+            could = [r for r in np.nonzero(live & ~rb.asking & mine)[0] if r not in inside]
+            if queued:   # a bidder plans on through its window: it learns the outcome once its own time reaches the close
+                could += [r for r in inside if live[r] and mine[r]]
+            outcomes += self.bids.due(min((self.now_s(r) for r in could), default=float("inf")),
+                                      not (outside & mine).any(), team=k)
+        for w in sorted(outcomes, key=lambda w: w.close_s):   # stable: one team's order as `Bidding.due` gave it
             if self.on_window is not None:
                 self.on_window(w)
             for r in w.losers:   # plan_while_queued: they planned on all along, the wait costs nothing
@@ -598,22 +628,29 @@ class FleetRun:
 
     def _serve_queue(self) -> None:
         """plan_while_queued: hand queued requests to operators free by their robots' simulated time, in the
-        allocator's order (see the class docstring)."""
+        allocator's order (see the class docstring), each team's to its own operators."""
         simulated = self.pool is not None and self.desk.source == "simulated"
-        while self.queue:
-            free = min(self.pool.free) if simulated else -math.inf
+        for k in sorted({int(self.team[q]) for q in self.queue}):
+            self._serve_team(k, simulated)
+
+    def _serve_team(self, k: int, simulated: bool) -> None:
+        while True:
+            mine = [q for q in self.queue if self.team[q] == k]
+            if not mine:
+                return
+            free = self.pool.free_at(k) if simulated else -math.inf
             if free == math.inf:   # every operator is with a robot whose answer has not come yet
                 return
             # the next free operator takes the allocator's first request made before it is free (else the first
             # of all), once that robot's timeline has reached it; the others queue on behind
-            before = [q for q in self.queue if self.asked_at.get(q, 0.0) <= free] or list(self.queue)
+            before = [q for q in mine if self.asked_at.get(q, 0.0) <= free] or mine
             r = self.allocator([(q, self.asked_at.get(q, 0.0), self.asked_gain.get(q, 0.0)) for q in before])[0]
             if self.now_s(r) < free or self._left(r) <= 0:   # not there yet; or out of time (it fails next step)
                 return
             self.queue.pop(r)
             t = self.now_s(r)
             if simulated:
-                self._served[r] = (self.pool.claim(t), t)
+                self._served[r] = (self.pool.claim(t, k), t)
             self.fs, eff, ask = S.serve(self.fleet, self.fs, r, t - self.asked_at.get(r, t))
             self._handle(eff)
             self.asked_at[r] = t   # the operator's answer is booked from here
@@ -632,7 +669,8 @@ class FleetRun:
                 left = self._left(r, queued)
                 served = self._served.pop(r, None)   # plan_while_queued: (operator, t) that took the request
                 if self.pool is not None and served is None:
-                    q, helped = self.pool.serve_within(self.asked_at.get(r, 0.0) + queued, human_s, r, left)
+                    q, helped = self.pool.serve_within(self.asked_at.get(r, 0.0) + queued, human_s, r, left,
+                                                       int(self.team[r]))
                 else:
                     q, helped = 0.0, min(human_s, max(left, 0.0))
                     if served is not None:   # book the help its operator gave

@@ -17,7 +17,9 @@ same simulated time (`OperatorPool`): a request made at time t that takes d s
 is served by the operator free soonest, from max(t, free); requests of one
 step are served in the order the allocator gives (`fcfs`: first come, first
 served — the thesis's OR-HITL rule; the predictor issue's PGF allocator plugs
-in the same way).
+in the same way). With operator teams (``teams``) the pool splits: each
+operator serves only its own team's robots, and each team bids and queues on
+its own, as independent fleets that share the batched calls.
 
 Event log (``events.jsonl`` in the run folder, schema `SCHEMA`): one JSON
 object a line, appended and fsynced after every step; fields ``v`` (schema),
@@ -121,6 +123,9 @@ class WarehouseConfig:
     gate_minima: bool = False         # pgf: a local minimum bids only above bid_threshold too, else restarts
     plan_while_queued: bool = False   # a robot whose request queues plans on until an operator takes it
     max_help: int | None = None       # human inputs an order may get, then it plans on as autonomous (None: no cap)
+    teams: tuple = ()                 # robots per operator team, in robot-id order (H sizes summing to R): operator h
+                                      # serves its team's robots only, H independent fleets of one operator side by
+                                      # side in one batched fleet (`parse_teams`); (): every operator serves every robot
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -143,6 +148,13 @@ class WarehouseConfig:
             raise WarehouseError(f"--orders ({self.orders}) must be at least --robots ({self.robots})")
         if self.operators < 1:
             raise WarehouseError(f"--operators must be at least 1, got {self.operators}")
+        try:   # a list, from a config.json
+            object.__setattr__(self, "teams", tuple(int(x) for x in self.teams))
+        except (TypeError, ValueError):
+            raise WarehouseError(f"--teams: need robots per operator team as whole numbers, got {self.teams!r}") from None
+        if self.teams and (len(self.teams) != self.operators or sum(self.teams) != self.robots or min(self.teams) < 1):
+            raise WarehouseError(f"--teams: need {self.operators} teams (one an operator) of at least one robot, "
+                                 f"{self.robots} robots in all; got {len(self.teams)} teams of {sum(self.teams)}")
         if self.seed < 0:
             raise WarehouseError(f"--seed must be a non-negative integer, got {self.seed}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
@@ -172,9 +184,33 @@ class WarehouseConfig:
         if self.backend == "native" and self.devices not in (1, "all"):   # "all" of one device is fine: checked at the run
             raise WarehouseError(f"--devices {self.devices} needs backend mjx or mjx-warp (native runs on the host's threads)")
 
+    def team_of(self) -> np.ndarray | None:
+        """Each robot id's operator team (R ints; None: one pool serves every robot)."""
+        if not self.teams:
+            return None
+        return np.searchsorted(np.cumsum(self.teams), np.arange(self.robots), side="right")
+
     def same_run(self, other: "WarehouseConfig") -> bool:
         """Whether ``other`` continues this run (the backend and the devices may differ)."""
         return _run_fields(self) == _run_fields(other)
+
+
+def parse_teams(spec: str | None, robots: int, operators: int) -> tuple:
+    """``--teams``: "even" (R/H robots an operator) or "SxG[,SxG…]" (G teams of S robots each, in robot-id order);
+    None or "": () (one pool). Raises `WarehouseError` for anything else."""
+    if not spec:
+        return ()
+    if spec == "even":
+        if robots % operators:
+            raise WarehouseError(f"--teams even: the {robots} robots do not split evenly over {operators} operators")
+        return (robots // operators,) * operators
+    out = []
+    for item in spec.split(","):
+        size, x, count = item.strip().partition("x")
+        if not (x and size.isdigit() and count.isdigit()):
+            raise WarehouseError(f"--teams: {item.strip()!r} is not SIZExCOUNT (e.g. 5x60: 60 teams of 5 robots)")
+        out += [int(size)] * int(count)
+    return tuple(out)
 
 
 def _run_fields(cfg: WarehouseConfig) -> dict:
@@ -474,7 +510,8 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             person.set_allocator(allocator)   # the page's queue in the order this run serves requests
         elog = EventLog(out / "events.jsonl")
         elog.write("part", part=sum(e["type"] == "part" for e in events), orders_done=len(finished))
-        pool = OperatorPool(cfg.operators)
+        pool = OperatorPool(cfg.operators, len(cfg.teams) or 1)
+        team = None if not cfg.teams else cfg.team_of()[ids]   # by robot id: a resume keeps each robot's team
         slot_of = {rid: k for k, rid in enumerate(ids)}
         pool.on_book = lambda h, start, end, r: elog.write("operator", operator=h, robot=ids[r], start_s=start, end_s=end)
         counts = {"orders": len(finished), "successes": sum(bool(e["success"]) for e in finished.values()),
@@ -541,7 +578,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             del built
             run = FleetRun(scenes, planner, cfg.backend, cfg.seed, cfg.world_noise, cfg.world, mm, log=None, clock=clock,
                            bm=bm, operator=operator, orders=first, robot_ids=ids, pool=pool,
-                           allocator=allocator,
+                           allocator=allocator, team=team,
                            on_finish=on_finish, on_effect=on_effect, on_update=on_update, gain=gain,
                            on_progress=person.progress if show_progress else None, devices=devices)
         except BaseException:

@@ -100,7 +100,8 @@ class Spec:
 
 # WarehouseConfig fields added after sweeps were first run, with their defaults: left out of a cell's config
 # (and so of its key) at the default, so a sweep begun before a field existed resumes as the same sweep
-ADDED_DEFAULTS = {"gate_minima": False, "plan_while_queued": False, "help_at": 6, "max_help": None}
+ADDED_DEFAULTS = {"gate_minima": False, "plan_while_queued": False, "help_at": 6, "max_help": None,
+                  "teams": ()}
 
 
 def cell_key(kind: str, config: dict) -> str:

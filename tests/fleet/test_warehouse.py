@@ -362,6 +362,8 @@ def test_an_archived_log_reads_the_same_resumes_and_a_damaged_one_is_a_clear_err
     (["--help-at", "0"], "--help-at must be an iteration"),
     (["--operator", "console", "--plan-while-queued"], "for simulated operators only"),
     (["--max-help", "-1"], "--max-help must be a whole number of human inputs"),
+    (["--teams", "6by1"], "is not SIZExCOUNT"),
+    (["--operators", "2", "--teams", "2x2"], "--teams: need 2 teams (one an operator) of at least one robot, 6 robots"),
 ])
 def test_warehouse_bad_inputs_exit_2_with_one_line(tmp_path, args, message):
     r = rtc("warehouse", "--out", tmp_path / "w", *args, cwd=tmp_path)
