@@ -228,7 +228,8 @@ def write(args, cells: dict) -> None:
         lines.append(f"| {r} | {h} | {label(pk)} | {dp:+.1f} ± {cp:.1f} | {dt:+.1f} ± {ct:.1f} | {sp['successes']} vs {so['successes']} "
                      f"| {verdict} |")
     lines += ["", f"Thesis: {THESIS_TREND}; PGF asked at iteration 6 on average, OR-HITL at 25.", "",
-              f"![PGF vs OR-HITL]({args.name}.png)", "", "Runs: " + ", ".join(f"`{s['folder']}`" for s, _ in cells.values()),
+              f"![PGF vs OR-HITL]({args.name}.png)", "",
+              "Runs: " + ", ".join(f"`{f}`" for f in dict.fromkeys(s["folder"].split(" (robots in")[0] for s, _ in cells.values())),
               "", "Thesis scale (a 16-core host, predictors trained at thesis scale):", "", "```",
               "python experiments/ch5_fleet.py --predictor results/ch5_predictor_full/ckpt --sizes 1,5,10,20,30 --orders 1500 "
               "--big 100:1,100:10,1000:1,1000:100 --big-orders 1500 --time-limit 180 --planning-clock 0.2 --name ch5_fleet_full",
@@ -268,6 +269,8 @@ def plot(args, cells: dict) -> None:
                 (axes[1], lambda s: 100 * s["success_rate"],
                  lambda s: tuple(100 * np.array(wilson(s["successes"], s["orders"])))),
                 (axes[2], lambda s: s["request_iteration_mean"], None)):
+            if ax is axes[2] and p == "autonomous":   # it asks no one
+                continue
             name = label(p) if ax is not axes[2] else f"{label(p)} (ours)"
             if one:
                 x = np.array([x for x, _ in one])
