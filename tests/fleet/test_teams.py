@@ -108,3 +108,17 @@ def test_a_warehouse_of_teams_books_each_operator_on_its_own_robots_only(tmp_pat
     ops = [e for e in EventLog.read(tmp_path / "run" / "events.jsonl") if e["type"] == "operator"]
     assert s["orders"] == 4 and {e["operator"] for e in ops} == {0, 1}
     assert all(e["operator"] == e["robot"] // 2 for e in ops)
+
+
+def test_a_teams_configuration_survives_its_config_file_and_another_split_is_another_run(tmp_path):
+    import json
+    from dataclasses import asdict
+
+    from rtcjax.fleet.warehouse import _prepare
+
+    cfg = WarehouseConfig(robots=6, orders=6, operators=3, teams=(1, 2, 3))
+    back = WarehouseConfig(**json.loads(json.dumps(asdict(cfg))))   # config.json holds a list
+    assert back.teams == (1, 2, 3) and back.same_run(cfg)
+    _prepare(cfg, tmp_path / "run", resume=False)
+    with pytest.raises(WarehouseError, match="teams differ"):
+        _prepare(WarehouseConfig(robots=6, orders=6, operators=3, teams=(2, 2, 2)), tmp_path / "run", resume=True)
