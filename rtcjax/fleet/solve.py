@@ -432,6 +432,7 @@ class FleetRun:
         n_teams = 1 if pool is None else pool.teams
         if self.team.shape != (R,) or (R and not 0 <= self.team.min() <= self.team.max() < n_teams):
             raise ValueError(f"team: need one operator team in 0..{n_teams - 1} for each of the {R} robots")
+        self._team_robots = {int(k): np.nonzero(self.team == k)[0] for k in np.unique(self.team)}   # team -> its robots
         # PGF: bids go to windows in simulated time (rtcjax.fleet.bidding); the winner's wait for its window
         self.bids = Bidding(cfg.bid_window) if cfg.policy.ask == "gain" else None
         self.window_wait: dict[int, float] = {}
@@ -603,12 +604,11 @@ class FleetRun:
         outside = S.active(self.fs) & ~np.isin(np.arange(len(rb.phase)), list(inside))
         outcomes = []
         for k in self.bids.teams():   # each team's windows wait for its own robots only
-            mine = self.team == k
-            could = [r for r in np.nonzero(live & ~rb.asking & mine)[0] if r not in inside]
-            if queued:   # a bidder plans on through its window: it learns the outcome once its own time reaches the close
-                could += [r for r in inside if live[r] and mine[r]]
+            mine = self._team_robots[k]
+            # a bidder that plans on through its window (queued) learns the outcome once its own time reaches the close
+            could = [r for r in mine[live[mine]] if (queued and r in inside) or (not rb.asking[r] and r not in inside)]
             outcomes += self.bids.due(min((self.now_s(r) for r in could), default=float("inf")),
-                                      not (outside & mine).any(), team=k)
+                                      not outside[mine].any(), team=k)
         for w in sorted(outcomes, key=lambda w: w.close_s):   # stable: one team's order as `Bidding.due` gave it
             if self.on_window is not None:
                 self.on_window(w)
