@@ -4,7 +4,8 @@
 kind = "warehouse"          # or "solve"
 name = "ch4_warehouse"      # the report's title (default: the file's stem)
 backend = "native"          # auto, native, mjx, mjx-warp
-# warehouse only: allocator = "fcfs", predictor = "ckpt/" (planner pgf), world = "planar"
+# warehouse only: allocator = "fcfs", predictor = "ckpt/" (planner pgf), world = "planar",
+#   teams = "even" (each operator serves its own robots/operators robots; `rtc warehouse --teams`)
 
 [grid]                      # every axis a value or a list; the cells are their product
 planners = ["or-hitl-adaptive", "autonomous", "or-hitl-fixed:5"]   # name[:help_after s]
@@ -39,8 +40,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 KINDS = ("warehouse", "solve")
-TOP = {"kind", "name", "backend", "allocator", "predictor", "world", "grid", "resources"}
-WAREHOUSE_ONLY_TOP = {"allocator", "predictor"}
+TOP = {"kind", "name", "backend", "allocator", "predictor", "world", "teams", "grid", "resources"}
+WAREHOUSE_ONLY_TOP = {"allocator", "predictor", "teams"}
 GRID = {"planners", "presets", "scenes", "robots", "orders", "operators", "noises", "seeds", "time_limits"}
 WAREHOUSE_ONLY_GRID = {"robots", "orders", "operators"}
 RESOURCES = {"cpus": 1.0, "gpus": 0.0, "retries": 3}
@@ -178,7 +179,7 @@ def parse(text: str, base: Path = Path("."), name: str = "sweep") -> Spec:
     kind = raw.get("kind")
     if kind not in KINDS:
         raise SpecError(f"kind: expected one of {', '.join(KINDS)}, got {kind!r}")
-    for k in ("name", "backend", "allocator", "predictor", "world"):
+    for k in ("name", "backend", "allocator", "predictor", "world", "teams"):
         if k in raw and not isinstance(raw[k], str):
             raise SpecError(f"{k}: expected a string, got {raw[k]!r}")
     if kind == "solve" and WAREHOUSE_ONLY_TOP & set(raw):
@@ -238,7 +239,7 @@ def _resources(r) -> Resources:
 
 
 def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, limits) -> list[Cell]:
-    from ..fleet.warehouse import WarehouseConfig, WarehouseError
+    from ..fleet.warehouse import WarehouseConfig, WarehouseError, parse_teams
 
     presets = _typed(_list(grid, "presets", "ch4"), "presets", "str")
     robots = _typed(_list(grid, "robots", 6), "robots", "int")
@@ -258,7 +259,8 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
             cfg = WarehouseConfig(robots=r, orders=n, preset=preset, seed=seed, planner=planner, operators=h,
                                   allocator=raw.get("allocator", "fcfs"), time_limit=limit,
                                   help_after=help_after or 20.0, world_noise=noise, world=world, backend=backend,
-                                  predictor=predictor if planner == "pgf" else None)
+                                  predictor=predictor if planner == "pgf" else None,
+                                  teams=parse_teams(raw.get("teams"), r, max(h, 1)))
         except WarehouseError as e:
             raise SpecError(str(e).replace("--", "")) from None
         conf = asdict(cfg)

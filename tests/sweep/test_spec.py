@@ -36,6 +36,18 @@ def test_the_grid_is_the_product_of_its_axes_and_keys_are_stable():
     assert parse(BASE + "[resources]\ncpus = 2\ngpus = 0.5\nretries = 1\n").identity() == s.identity()
 
 
+def test_a_warehouse_sweep_splits_its_operators_into_teams_and_keeps_the_old_keys_without():
+    text = BASE.replace("robots = [1, 2]", "robots = [4]\noperators = [1, 2]")
+    teamed = parse('teams = "even"\n' + text)
+    assert sorted(c.config["teams"] for c in teamed.cells) == [(2, 2)] * 4 + [(4,)] * 4
+    assert not {c.key for c in teamed.cells} & {c.key for c in parse(text).cells}
+    assert all("teams" not in c.config for c in parse(text).cells)          # the default is left out of the key
+    with pytest.raises(SpecError, match="do not split evenly"):
+        parse('teams = "even"\n' + text.replace("operators = [1, 2]", "operators = [3]"))
+    with pytest.raises(SpecError, match="only a warehouse sweep takes it"):
+        parse('kind = "solve"\nteams = "even"\n[grid]\nplanners = ["autonomous"]\npresets = ["ch4"]\n')
+
+
 def test_a_solve_sweep_takes_scene_folders_and_keys_their_content(tmp_path):
     folder = tmp_path / "scenes"
     folder.mkdir()
