@@ -127,7 +127,9 @@ def test_a_reach_asked_again_from_the_same_state_goes_on_with_its_restart_schedu
     # the goal is walled off: every reach ends unsolved at its limit, after several trees of Luby's schedule (unit 2)
     cfg = grtc.GRTCConfig(**{**SMALL.__dict__, "reach": rrt.RRTConfig(batch=16, m=4, capacity=512, goal_bias=0.1,
                                                                       restart=2)})
-    run = grtc.Runner(WALLED, cfg, jax.random.key(0))
+    # a clock of ticks, not the wall: each reading advances 10 ms, so the searches' lengths do not depend on the machine's load
+    ticks = iter(range(10**9))
+    run = grtc.Runner(WALLED, cfg, jax.random.key(0), clock=lambda: 0.01 * next(ticks))
     first = run.plan(P.reach_problem(run.prop, run.x), 0.5, "reach")
     assert not first.solved and first.restarts >= 2 and first.last_tree == 1 + first.restarts, first.summary()
     again = run.plan(P.reach_problem(run.prop, run.x), 0.5, "reach")
