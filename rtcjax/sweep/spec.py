@@ -5,7 +5,7 @@ kind = "warehouse"          # or "solve"
 name = "ch4_warehouse"      # the report's title (default: the file's stem)
 backend = "native"          # auto, native, mjx, mjx-warp
 # warehouse only: allocator = "fcfs", predictor = "ckpt/" (planner pgf), world = "planar",
-#   teams = "even" (each operator serves its own robots/operators robots; `rtc warehouse --teams`)
+#   teams = "even" or "SIZExCOUNT,…" (each operator team serves its own robots; `rtc warehouse --teams`)
 
 [grid]                      # every axis a value or a list; the cells are their product
 planners = ["or-hitl-adaptive", "autonomous", "or-hitl-fixed:5"]   # name[:help_after s]

@@ -44,6 +44,10 @@ def test_a_warehouse_sweep_splits_its_operators_into_teams_and_keeps_the_old_key
     assert all("teams" not in c.config for c in parse(text).cells)          # the default is left out of the key
     with pytest.raises(SpecError, match="do not split evenly"):
         parse('teams = "even"\n' + text.replace("operators = [1, 2]", "operators = [3]"))
+    uneven = parse('teams = "1x1,3x1"\n' + text.replace("operators = [1, 2]", "operators = [2]"))
+    assert {c.config["teams"] for c in uneven.cells} == {(1, 3)}         # SIZExCOUNT, as rtc warehouse --teams
+    with pytest.raises(SpecError, match="SIZExCOUNT"):
+        parse('teams = "4 robots"\n' + text)
     with pytest.raises(SpecError, match="only a warehouse sweep takes it"):
         parse('kind = "solve"\nteams = "even"\n[grid]\nplanners = ["autonomous"]\npresets = ["ch4"]\n')
 
