@@ -4,7 +4,9 @@
 #                     (plan_warp.json/.log), and the same R on native, all host cores (plan_native.json/.log)
 #   STAGES=fleets     the plan stage's fleets alone (no baselines), R = PLAN_R, on each of FLEET_BACKENDS (default
 #                     "mjx-warp native"), each for at most FLEET_S (150) s: plan_fleet_<backend>.json/.log, with the
-#                     wall seconds by which 50/90/99/100 % of the robots had finished (how much of the wall is the tail)
+#                     wall seconds by which 50/90/99/100 % of the robots had finished (how much of the wall is the tail);
+#                     FLEET_NOISE (m/s, default 0) gives every World velocity noise, so that native's plans, too, meet
+#                     a model error (with 0 they hold exactly; benchmarks/RESULTS.md Session 43): files then end _n<noise>
 #   STAGES=tail       after STAGES=fleets in the same call: the mjx-warp fleet's TAIL_N (16) slowest robots' ch4 scenes
 #                     solved again as one fleet on mjx-warp and on native, at most TAIL_ITERS (300) iterations, TAIL_S
 #                     (150) s each: $OUT/tail.md (parity_table.py), whether the tail is the scenes' or the GPU's
@@ -80,9 +82,10 @@ latency)
   done;;
 fleets)
   for be in ${FLEET_BACKENDS:-mjx-warp native}; do
+    f=plan_fleet_$be${FLEET_NOISE:+_n$FLEET_NOISE}
     stage "fleet-$be" "${FLEET_S:-150}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" --backend "$be" \
-      --no-baseline --time-limit 60 --out "$OUT/plan_fleet_$be.json" > "$OUT/plan_fleet_$be.log" 2>&1
-    quiet "$OUT/plan_fleet_$be.log" 6
+      --no-baseline --time-limit 60 --world-noise "${FLEET_NOISE:-0}" --out "$OUT/$f.json" > "$OUT/$f.log" 2>&1
+    quiet "$OUT/$f.log" 6
   done;;
 tail)
   # the GPU fleet's slowest robots (STAGES=fleets' per_robot) solved again as one fleet on each backend, bounded by

@@ -52,6 +52,7 @@ class PlanRow:
     setup_s: float | None = None           # of wall_s: building the fleet before its first step (models, worlds)
     done_by_s: dict | None = None          # fleet rows: {"50": s, "90": s, "99": s, "100": s}, robots finished by then
     per_robot: list | None = None          # fleet rows, JSON only: each robot's scene seed, outcome and finish (s)
+    world_noise: float = 0.0               # the Worlds' velocity-noise std (m/s); 0: a World is the planner's model
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -62,14 +63,18 @@ def _timed(fn) -> tuple[float, object]:
 
 def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, preset: str = "ch4", seed: int = 0,
         baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None,
-        baseline_max: int | None = None, devices: int = 1, progress: bool = False) -> list[PlanRow]:
-    """The rows of every fleet size (and its baseline); ``progress``: a bar of robots done on stderr per fleet."""
+        baseline_max: int | None = None, devices: int = 1, progress: bool = False, world_noise: float = 0.0) -> list[PlanRow]:
+    """The rows of every fleet size (and its baseline); ``progress``: a bar of robots done on stderr per fleet.
+
+    ``world_noise`` (m/s): the Worlds' velocity noise. With 0 a World steps the planner's own model, so on
+    ``native`` a plan holds in it exactly, while a JAX backend's plans (float32) meet a small model error at
+    every knot; a noisy World gives every backend a model error (benchmarks/RESULTS.md, Session 43)."""
     cfg = load("autonomous", {"time_limit": time_limit})
     warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
     rows: list[PlanRow] = []
     for R in robots:
         scenes = [random_scene(preset, s) for s in range(R)]
-        solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices)                 # compile this shape
+        solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices, world_noise=world_noise)                 # compile this shape
         stats: dict = {}
         bar = _bar(progress, R, f"R={R} fleet")
         ends: dict[int, float] = {}   # robot → wall s from the fleet's start at which it finished
@@ -81,22 +86,24 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
 
         t0 = time.perf_counter()
         wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices,
-                                               on_finish=finished))
+                                               on_finish=finished, world_noise=world_noise))
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
         fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(list(ends.values()), R)
+        fleet.world_noise = world_noise
         # robot r plans the scene of seed r: which scenes make the tail, to rerun them alone or on another backend
         fleet.per_robot = [{"seed": r, "success": bool(x.success), "failure": x.failure, "iterations": int(x.iterations),
                             "restarts": int(x.restarts), "planning_time_s": float(x.planning_time_s),
                             "done_s": ends.get(r)} for r, x in enumerate(res)]
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
-            f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"
+            + (f" (world noise {world_noise:g} m/s)" if world_noise else "")
+            + f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"
             f" {stats.get('setup_s', 0):.2f} s set-up)")
         if on_row is not None and baseline:   # a run killed during the baseline keeps the fleet's row
             on_row(rows)
         if baseline:
-            solve(scenes[0], warm, backend=backend, seed=seed)                 # compile the one-robot shape
+            solve(scenes[0], warm, backend=backend, seed=seed, world_noise=world_noise)   # compile the one-robot shape
             one_stats: dict = {"rollouts": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0}
 
             subset = scenes[: baseline_max or R]
@@ -105,7 +112,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
                 out = []
                 for s in subset:
                     st: dict = {}
-                    out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st)[0])
+                    out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st, world_noise=world_noise)[0])
                     one_stats["rollouts"] += st["rollouts"]
                     for k in ("call_s", "calls", "worlds_run"):
                         one_stats[k] += st[k]
@@ -114,6 +121,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
             w1, res1 = _timed(one_by_one)
             single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"], one_stats["call_s"],
                           one_stats["calls"], one_stats["worlds_run"])
+            single.world_noise = world_noise
             fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
             rows.append(single)
             log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{len(subset)} solved in {w1:7.2f} s")
@@ -168,7 +176,8 @@ def table(rows: list[PlanRow]) -> str:
         su = "" if r.setup_s is None else f"{r.setup_s:.2f}"
         wc = "" if r.worlds_per_call is None else f"{r.worlds_per_call:,.0f} ({r.run_per_call:,.0f})"
         db = "" if not r.done_by_s else " / ".join("—" if v is None else f"{v:.1f}" for v in r.done_by_s.values())
-        lines.append(f"| {r.robots} | {r.backend} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
+        be = r.backend + (f", world noise {r.world_noise:g} m/s" if r.world_noise else "")
+        lines.append(f"| {r.robots} | {be} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
                      f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {su} | {wc} | {db} | {sp} |")
     return "\n".join(lines)
 

@@ -21,3 +21,13 @@ def test_a_fleet_row_times_its_robots_finishing_within_its_wall():
     assert " / ".join(f"{v:.1f}" for v in d.values()) in table(rows)
     assert [x["seed"] for x in r.per_robot] == [0, 1, 2] and max(x["done_s"] for x in r.per_robot) == d["100"]
     assert sum(x["success"] for x in r.per_robot) == r.solved
+
+
+def test_a_noisy_world_reaches_every_robot_of_the_fleet_and_is_named_in_its_row():
+    # the same 3 problems in Worlds with 0.1 m/s velocity noise: the plans no longer hold as planned
+    exact = run(robots=(3,), backend="native", time_limit=5.0, baseline=False, log=lambda s: None)
+    noisy = run(robots=(3,), backend="native", time_limit=5.0, baseline=False, log=lambda s: None, world_noise=0.1)
+    outcome = lambda row: [(x["success"], x["iterations"], x["failure"]) for x in row.per_robot]   # noqa: E731
+    assert exact[0].world_noise == 0.0 and noisy[0].world_noise == 0.1
+    assert outcome(noisy[0]) != outcome(exact[0])
+    assert "native, world noise 0.1 m/s" in table(noisy) and "world noise" not in table(exact)
