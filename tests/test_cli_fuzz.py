@@ -68,6 +68,7 @@ CASES = [
     ("bench plan --robots x", "--robots: expected comma-separated integers"),
     ("bench plan --preset ch9", "unknown preset"),
     ("bench plan --world-noise -0.1", "--world-noise must be a non-negative number"),
+    ("bench plan --seed -1", "--seed must be non-negative"),
     ("demo --samples 0", "--samples must be at least 1"),
     ("train --generate-auto 0 --out t", "--generate-auto must be at least 1"),
     ("train --epochs x --out t", "Invalid value for '--epochs'"),

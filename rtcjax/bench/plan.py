@@ -53,6 +53,7 @@ class PlanRow:
     done_by_s: dict | None = None          # fleet rows: {"50": s, "90": s, "99": s, "100": s}, robots finished by then
     per_robot: list | None = None          # fleet rows, JSON only: each robot's scene seed, outcome and finish (s)
     world_noise: float = 0.0               # the Worlds' velocity-noise std (m/s); 0: a World is the planner's model
+    seed: int = 0                          # the planners' (and the world noise's) seed; problem r is ch4 seed r
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -90,7 +91,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
         fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(list(ends.values()), R)
-        fleet.world_noise = world_noise
+        fleet.world_noise, fleet.seed = world_noise, seed
         # robot r plans the scene of seed r: which scenes make the tail, to rerun them alone or on another backend
         fleet.per_robot = [{"seed": r, "success": bool(x.success), "failure": x.failure, "iterations": int(x.iterations),
                             "restarts": int(x.restarts), "planning_time_s": float(x.planning_time_s),
@@ -121,7 +122,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
             w1, res1 = _timed(one_by_one)
             single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"], one_stats["call_s"],
                           one_stats["calls"], one_stats["worlds_run"])
-            single.world_noise = world_noise
+            single.world_noise, single.seed = world_noise, seed
             fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
             rows.append(single)
             log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{len(subset)} solved in {w1:7.2f} s")

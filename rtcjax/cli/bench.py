@@ -72,6 +72,7 @@ def bench_plan(
     baseline: bool = typer.Option(True, "--baseline/--no-baseline", help="also solve the R problems one at a time"),
     baseline_max: Optional[int] = typer.Option(None, help="the one-at-a-time baseline solves at most this many of the R problems"),
     devices: str = typer.Option("1", help="local devices (GPUs) the fleet's robots are split over: all or N (mjx, mjx-warp)"),
+    seed: int = typer.Option(0, help="seed of the planners' draws and the world noise (≥ 0); the problems stay seeds 0 … R−1"),
     world_noise: float = typer.Option(0.0, help="the Worlds' velocity-noise std (m/s, thesis: 0.02); 0: each World is the "
                                             "planner's model, which native's plans meet exactly and a JAX backend's do not"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
@@ -97,9 +98,11 @@ def bench_plan(
     on_row = None if out is None else (lambda rows: bp.write_json(out, rows, hw))
     if baseline_max is not None and baseline_max < 1:
         _fail(f"--baseline-max must be at least 1, got {baseline_max}")
+    if seed < 0:
+        _fail(f"--seed must be non-negative, got {seed}")
     if not (0.0 <= world_noise < float("inf")):
         _fail(f"--world-noise must be a non-negative number of m/s, got {world_noise}")
-    rows = bp.run(sizes, backend, time_limit, preset, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max,
+    rows = bp.run(sizes, backend, time_limit, preset, seed=seed, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max,
                   devices=n_devices, progress=True, world_noise=world_noise)
     if as_json:
         from dataclasses import asdict

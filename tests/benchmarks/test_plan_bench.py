@@ -28,6 +28,6 @@ def test_a_noisy_world_reaches_every_robot_of_the_fleet_and_is_named_in_its_row(
     exact = run(robots=(3,), backend="native", time_limit=5.0, baseline=False, log=lambda s: None)
     noisy = run(robots=(3,), backend="native", time_limit=5.0, baseline=False, log=lambda s: None, world_noise=0.1)
     outcome = lambda row: [(x["success"], x["iterations"], x["failure"]) for x in row.per_robot]   # noqa: E731
-    assert exact[0].world_noise == 0.0 and noisy[0].world_noise == 0.1
+    assert exact[0].world_noise == 0.0 and noisy[0].world_noise == 0.1 and exact[0].seed == 0
     assert outcome(noisy[0]) != outcome(exact[0])
     assert "native, world noise 0.1 m/s" in table(noisy) and "world noise" not in table(exact)
