@@ -93,8 +93,10 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(list(ends.values()), R)
         fleet.world_noise, fleet.seed = world_noise, seed
         # robot r plans the scene of seed r: which scenes make the tail, to rerun them alone or on another backend
+        # replans: plans found anew after part of an earlier one ran (its rest no longer held in the World)
         fleet.per_robot = [{"seed": r, "success": bool(x.success), "failure": x.failure, "iterations": int(x.iterations),
-                            "restarts": int(x.restarts), "planning_time_s": float(x.planning_time_s),
+                            "restarts": int(x.restarts), "replans": int(x.replanning_iterations),
+                            "planning_time_s": float(x.planning_time_s), "execution_time_s": float(x.execution_time_s),
                             "done_s": ends.get(r)} for r, x in enumerate(res)]
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"

@@ -21,6 +21,7 @@ def test_a_fleet_row_times_its_robots_finishing_within_its_wall():
     assert " / ".join(f"{v:.1f}" for v in d.values()) in table(rows)
     assert [x["seed"] for x in r.per_robot] == [0, 1, 2] and max(x["done_s"] for x in r.per_robot) == d["100"]
     assert sum(x["success"] for x in r.per_robot) == r.solved
+    assert all(x["replans"] >= 0 and x["execution_time_s"] > 0 for x in r.per_robot if x["success"])
 
 
 def test_a_noisy_world_reaches_every_robot_of_the_fleet_and_is_named_in_its_row():
