@@ -15,6 +15,10 @@ counts its tail again: the same scenes and order ids, planned on `native`, execu
 Planning time is a simulated clock (``--clock`` s per batched call, `rtcjax.fleet.warehouse.call_clock`), so the
 numbers depend on the seeds only, not on this machine's load; each robot stops after ``--max-iterations``.
 
+Session 43 (2-core CPU; `benchmarks/cpu_tail_mismatch.md`): every World error but a 0.1 % mass error lengthens
+native's tail (19 → 24–47 of 256), but with new robots, not the GPU's; across planner seeds native's tail over all
+1 024 scenes is 16–21 robots, of which two seeds share 2–5, against mjx-warp's 32: a higher rate, not a set of scenes.
+
 Printed: a table per condition (solved, execution failures, robots with ≥ 20 iterations, of them the GPU-only
 and native-only tail scenes of Session 42), and the hardware.
 
@@ -135,7 +139,8 @@ def main() -> int:
         res = solve_fleet(scenes, cfg, backend="native", seed=a.seed, world_noise=noise, mismatch=mm,
                           clock=call_clock(a.clock))
         wall = time.perf_counter() - t
-        per = {s: {"success": bool(r.success), "failure": r.failure, "iterations": int(r.iterations)} for s, r in zip(seeds, res)}
+        per = {s: {"success": bool(r.success), "failure": r.failure, "iterations": int(r.iterations),
+                   "restarts": int(r.restarts), "replans": int(r.replanning_iterations)} for s, r in zip(seeds, res)}
         out["conditions"][cond] = {"per_robot": per, "wall_s": wall}
         print(f"  {cond}: {wall:.0f} s", flush=True)
 
