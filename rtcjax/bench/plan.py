@@ -72,10 +72,11 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
     every knot; a noisy World gives every backend a model error (benchmarks/RESULTS.md, Session 43)."""
     cfg = load("autonomous", {"time_limit": time_limit})
     warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
+    same = dict(backend=backend, seed=seed, world_noise=world_noise)   # every solve of the run: fleets, baselines, warm-ups
     rows: list[PlanRow] = []
     for R in robots:
         scenes = [random_scene(preset, s) for s in range(R)]
-        solve_fleet(scenes, warm, backend=backend, seed=seed, devices=devices, world_noise=world_noise)                 # compile this shape
+        solve_fleet(scenes, warm, devices=devices, **same)                 # compile this shape
         stats: dict = {}
         bar = _bar(progress, R, f"R={R} fleet")
         ends: dict[int, float] = {}   # robot → wall s from the fleet's start at which it finished
@@ -86,8 +87,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
                 bar(robot, result)
 
         t0 = time.perf_counter()
-        wall, res = _timed(lambda: solve_fleet(scenes, cfg, backend=backend, seed=seed, stats=stats, devices=devices,
-                                               on_finish=finished, world_noise=world_noise))
+        wall, res = _timed(lambda: solve_fleet(scenes, cfg, stats=stats, devices=devices, on_finish=finished, **same))
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
         fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(list(ends.values()), R)
@@ -106,7 +106,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         if on_row is not None and baseline:   # a run killed during the baseline keeps the fleet's row
             on_row(rows)
         if baseline:
-            solve(scenes[0], warm, backend=backend, seed=seed, world_noise=world_noise)   # compile the one-robot shape
+            solve(scenes[0], warm, **same)                 # compile the one-robot shape
             one_stats: dict = {"rollouts": 0, "call_s": 0.0, "calls": 0, "worlds_run": 0}
 
             subset = scenes[: baseline_max or R]
@@ -115,7 +115,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
                 out = []
                 for s in subset:
                     st: dict = {}
-                    out.append(solve_fleet([s], cfg, backend=backend, seed=seed, stats=st, world_noise=world_noise)[0])
+                    out.append(solve_fleet([s], cfg, stats=st, **same)[0])
                     one_stats["rollouts"] += st["rollouts"]
                     for k in ("call_s", "calls", "worlds_run"):
                         one_stats[k] += st[k]

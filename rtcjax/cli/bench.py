@@ -82,7 +82,7 @@ def bench_plan(
     from ..bench import plan as bp
     from ..bench.rollout import hardware
     from ..scene.random import PRESETS
-    from .common import _check_backend, _devices
+    from .common import _check_backend, _check_world_noise, _devices
 
     sizes = _positive_ints(robots, "--robots")
     _check_backend(backend)
@@ -100,8 +100,7 @@ def bench_plan(
         _fail(f"--baseline-max must be at least 1, got {baseline_max}")
     if seed < 0:
         _fail(f"--seed must be non-negative, got {seed}")
-    if not (0.0 <= world_noise < float("inf")):
-        _fail(f"--world-noise must be a non-negative number of m/s, got {world_noise}")
+    _check_world_noise(world_noise)
     rows = bp.run(sizes, backend, time_limit, preset, seed=seed, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max,
                   devices=n_devices, progress=True, world_noise=world_noise)
     if as_json:

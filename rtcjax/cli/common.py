@@ -78,6 +78,12 @@ def _load_scene(path: Path):
 
 
 
+def _check_world_noise(world_noise: float) -> None:
+    """Fail with one line unless ``world_noise`` (the Worlds' velocity-noise std, m/s) is a finite number ≥ 0."""
+    if not (world_noise >= 0 and world_noise < float("inf")):
+        _fail(f"--world-noise must be a non-negative number (m/s), got {world_noise}")
+
+
 def _check_backend(backend: str) -> None:
     """Fail with one line on an unknown backend, or on mjx-warp without warp-lang."""
     from ..dynamics import BACKENDS

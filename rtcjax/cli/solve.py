@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from .common import _check_backend, _devices, _fail, _load_scene, _output, _serve_console
+from .common import _check_backend, _check_world_noise, _devices, _fail, _load_scene, _output, _serve_console
 
 
 def _writable_file(path: Path | None, option: str) -> None:
@@ -123,8 +123,7 @@ def solve_cmd(
         _fail(f"--seed must be a non-negative integer, got {seed}")
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(f"--time-limit must be a positive number of seconds, got {time_limit}")
-    if not (world_noise >= 0 and world_noise < float("inf")):
-        _fail(f"--world-noise must be a non-negative number (m/s), got {world_noise}")
+    _check_world_noise(world_noise)
     if world not in ("planar", "3d"):
         _fail(f"--world must be planar or 3d, got {world!r}")
     if max_iterations is not None and max_iterations < 0:
