@@ -117,7 +117,7 @@ def split_by_size(summary: dict, teams: tuple) -> dict:
         mine = set(np.nonzero(size == r)[0].tolist())
         ev = [e for e in events if e.get("robot") in mine]
         s = summarise(cfg, ev, summary["wall_s_last_part"])
-        s["folder"] = f"{folder} (robots in fleets of {r})"
+        s["folder"], s["run"] = f"{folder} (robots in fleets of {r})", str(folder)
         out[r] = (s, {e["order"]: e for e in ev if e["type"] == "outcome"})
     return out
 
@@ -229,7 +229,7 @@ def write(args, cells: dict) -> None:
                      f"| {verdict} |")
     lines += ["", f"Thesis: {THESIS_TREND}; PGF asked at iteration 6 on average, OR-HITL at 25.", "",
               f"![PGF vs OR-HITL]({args.name}.png)", "",
-              "Runs: " + ", ".join(f"`{f}`" for f in dict.fromkeys(s["folder"].split(" (robots in")[0] for s, _ in cells.values())),
+              "Runs: " + ", ".join(f"`{f}`" for f in dict.fromkeys(s.get("run", s["folder"]) for s, _ in cells.values())),
               "", "Thesis scale (a 16-core host, predictors trained at thesis scale):", "", "```",
               "python experiments/ch5_fleet.py --predictor results/ch5_predictor_full/ckpt --sizes 1,5,10,20,30 --orders 1500 "
               "--big 100:1,100:10,1000:1,1000:100 --big-orders 1500 --time-limit 180 --planning-clock 0.2 --name ch5_fleet_full",

@@ -70,7 +70,7 @@ def warehouse_cmd(
         _fail(f"--part-s must be a positive number of seconds, got {part_s}")
     mm = parse_mismatch(mismatch)
     try:
-        team_sizes = parse_teams(teams, robots, max(operators, 1))
+        team_sizes = parse_teams(teams, robots, operators)
         cfg = WarehouseConfig(robots=robots, orders=orders, preset=preset, seed=seed, planner=planner, operators=operators,
                               operator=operator, allocator=allocator, time_limit=time_limit, help_after=help_after, world_noise=world_noise,
                               world=world, predictor=predictor, mass_scale=mm.mass_scale if mm else 1.0,

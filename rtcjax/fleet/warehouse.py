@@ -200,6 +200,8 @@ def parse_teams(spec: str | None, robots: int, operators: int) -> tuple:
     None or "": () (one pool). Raises `WarehouseError` for anything else."""
     if not spec:
         return ()
+    if operators < 1:
+        raise WarehouseError(f"--operators must be at least 1, got {operators}")
     if spec == "even":
         if robots % operators:
             raise WarehouseError(f"--teams even: the {robots} robots do not split evenly over {operators} operators")

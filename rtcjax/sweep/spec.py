@@ -260,7 +260,7 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
                                   allocator=raw.get("allocator", "fcfs"), time_limit=limit,
                                   help_after=help_after or 20.0, world_noise=noise, world=world, backend=backend,
                                   predictor=predictor if planner == "pgf" else None,
-                                  teams=parse_teams(raw.get("teams"), r, max(h, 1)))
+                                  teams=parse_teams(raw.get("teams"), r, h))
         except WarehouseError as e:
             raise SpecError(str(e).replace("--", "")) from None
         conf = asdict(cfg)

@@ -78,6 +78,8 @@ def test_teams_are_refused_where_they_cannot_be():
         parse_teams("5by2", 10, 2)
     with pytest.raises(WarehouseError, match="evenly"):
         parse_teams("even", 5, 2)
+    with pytest.raises(WarehouseError, match="--operators must be at least 1"):   # not a division by zero
+        parse_teams("even", 4, 0)
     assert parse_teams("1x2,3x1", 5, 3) == (1, 1, 3) and parse_teams("even", 6, 2) == (3, 3) and parse_teams(None, 6, 2) == ()
     assert list(WarehouseConfig(robots=5, orders=5, operators=3, teams=[1, 1, 3]).team_of()) == [0, 1, 2, 2, 2]
 
