@@ -96,7 +96,7 @@ def main() -> int:
     from rtcjax.bench.rollout import hardware
     from rtcjax.fleet.solve import solve_fleet
     from rtcjax.fleet.warehouse import call_clock
-    from rtcjax.optim.planners import load
+    from rtcjax.optim.planners import load, parse_settings
     from rtcjax.scene.random import random_scene
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -108,6 +108,8 @@ def main() -> int:
     ap.add_argument("--clock", type=float, default=0.2, help="simulated s per batched planning call")
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a planner setting beyond the autonomous defaults (repeatable; e.g. restart_growth=1.5)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--seeds-table", type=Path, default=None, metavar="DIR",
                     help="print the tail of every planner seed from DIR's seed<S>_<A>-<B>.json (--range runs) beside "
@@ -126,13 +128,15 @@ def main() -> int:
         control = [s for s in sorted(nat) if s not in tail][: a.control]
         seeds = sorted(tail | set(control))
     scenes = [random_scene("ch4", s) for s in seeds]
-    cfg = load("autonomous", {"time_limit": a.time_limit, "max_iterations": a.max_iterations})
+    settings = parse_settings(a.set)
+    cfg = load("autonomous", {**settings, "time_limit": a.time_limit, "max_iterations": a.max_iterations})
     g, n, b = ([x for x in group if x in seeds] for group in (g, n, b))
     print(f"{len(seeds)} ch4 scenes: {len(g)} GPU-only tail, {len(n)} native-only tail, {len(b)} both, "
           f"{len(control)} {'others' if a.range else 'control'} (no tail on either); planner seed {a.seed}; native planner, {a.max_iterations} iterations at most, "
-          f"{a.clock} s a planning call (simulated clock), {a.time_limit} s limit", flush=True)
+          f"{a.clock} s a planning call (simulated clock), {a.time_limit} s limit"
+          + "".join(f", {k}={v}" for k, v in settings.items()), flush=True)
 
-    out: dict = {"seeds": seeds, "gpu_only": g, "native_only": n, "both": b, "conditions": {}}
+    out: dict = {"settings": settings, "seeds": seeds, "gpu_only": g, "native_only": n, "both": b, "conditions": {}}
     for cond in a.conditions.split(","):
         noise, mm = parse(cond)
         t = time.perf_counter()

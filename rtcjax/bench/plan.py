@@ -54,6 +54,7 @@ class PlanRow:
     per_robot: list | None = None          # fleet rows, JSON only: each robot's scene seed, outcome and finish (s)
     world_noise: float = 0.0               # the Worlds' velocity-noise std (m/s); 0: a World is the planner's model
     seed: int = 0                          # the planners' (and the world noise's) seed; problem r is ch4 seed r
+    settings: dict | None = None           # planner settings beyond the autonomous defaults (`rtc bench plan --set`)
 
 
 def _timed(fn) -> tuple[float, object]:
@@ -64,14 +65,16 @@ def _timed(fn) -> tuple[float, object]:
 
 def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, preset: str = "ch4", seed: int = 0,
         baseline: bool = True, log: Callable[[str], None] = print, on_row: Callable | None = None,
-        baseline_max: int | None = None, devices: int = 1, progress: bool = False, world_noise: float = 0.0) -> list[PlanRow]:
+        baseline_max: int | None = None, devices: int = 1, progress: bool = False, world_noise: float = 0.0,
+        settings: dict | None = None) -> list[PlanRow]:
     """The rows of every fleet size (and its baseline); ``progress``: a bar of robots done on stderr per fleet.
 
     ``world_noise`` (m/s): the Worlds' velocity noise. With 0 a World steps the planner's own model, so on
     ``native`` a plan holds in it exactly, while a JAX backend's plans (float32) meet a small model error at
     every knot; a noisy World gives every backend a model error (benchmarks/RESULTS.md, Session 43)."""
-    cfg = load("autonomous", {"time_limit": time_limit})
-    warm = load("autonomous", {"time_limit": time_limit, "max_iterations": 1})
+    settings = dict(settings or {})   # e.g. restart_growth (`PlannerConfig`); the same for fleets and baselines
+    cfg = load("autonomous", {**settings, "time_limit": time_limit})
+    warm = load("autonomous", {**settings, "time_limit": time_limit, "max_iterations": 1})
     same = dict(backend=backend, seed=seed, world_noise=world_noise)   # every solve of the run: fleets, baselines, warm-ups
     rows: list[PlanRow] = []
     for R in robots:
@@ -91,7 +94,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         fleet = _row(R, backend, "fleet", res, wall, stats["rollouts"], stats.get("call_s"), stats.get("calls"),
                      stats.get("worlds_run"))
         fleet.devices, fleet.setup_s, fleet.done_by_s = devices, stats.get("setup_s"), done_by(list(ends.values()), R)
-        fleet.world_noise, fleet.seed = world_noise, seed
+        fleet.world_noise, fleet.seed, fleet.settings = world_noise, seed, settings or None
         # robot r plans the scene of seed r: which scenes make the tail, to rerun them alone or on another backend
         # replans: plans found anew after part of an earlier one ran (its rest no longer held in the World)
         fleet.per_robot = [{"seed": r, "success": bool(x.success), "failure": x.failure, "iterations": int(x.iterations),
@@ -101,6 +104,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
         rows.append(fleet)
         log(f"R={R:5d} {backend:8s} fleet          {fleet.solved}/{R} solved in {wall:7.2f} s"
             + (f" (world noise {world_noise:g} m/s)" if world_noise else "")
+            + (f" ({', '.join(f'{k}={v}' for k, v in settings.items())})" if settings else "")
             + f" ({stats.get('steps', 0)} fleet steps, {stats['rollouts']:,} rollouts, {stats.get('call_s', 0):.2f} s in calls,"
             f" {stats.get('setup_s', 0):.2f} s set-up)")
         if on_row is not None and baseline:   # a run killed during the baseline keeps the fleet's row
@@ -124,7 +128,7 @@ def run(robots=(1, 4, 16), backend: str = "native", time_limit: float = 60.0, pr
             w1, res1 = _timed(one_by_one)
             single = _row(len(subset), backend, "one-at-a-time", res1, w1, one_stats["rollouts"], one_stats["call_s"],
                           one_stats["calls"], one_stats["worlds_run"])
-            single.world_noise, single.seed = world_noise, seed
+            single.world_noise, single.seed, single.settings = world_noise, seed, settings or None
             fleet.speedup = fleet.solved_per_s / single.solved_per_s if single.solved_per_s > 0 else None
             rows.append(single)
             log(f"R={R:5d} {backend:8s} one-at-a-time  {single.solved}/{len(subset)} solved in {w1:7.2f} s")
@@ -179,7 +183,8 @@ def table(rows: list[PlanRow]) -> str:
         su = "" if r.setup_s is None else f"{r.setup_s:.2f}"
         wc = "" if r.worlds_per_call is None else f"{r.worlds_per_call:,.0f} ({r.run_per_call:,.0f})"
         db = "" if not r.done_by_s else " / ".join("—" if v is None else f"{v:.1f}" for v in r.done_by_s.values())
-        be = r.backend + (f", world noise {r.world_noise:g} m/s" if r.world_noise else "")
+        be = r.backend + (f", world noise {r.world_noise:g} m/s" if r.world_noise else "") \
+            + "".join(f", {k}={v}" for k, v in (r.settings or {}).items())
         lines.append(f"| {r.robots} | {be} | {r.devices} | {r.mode} | {r.solved}/{r.robots} | {r.wall_s:.2f} | {r.solved_per_s:.2f} | "
                      f"{r.median_planning_s:.3f} | {r.rollouts_per_s:,.0f} | {ic} | {su} | {wc} | {db} | {sp} |")
     return "\n".join(lines)

@@ -75,6 +75,8 @@ def bench_plan(
     seed: int = typer.Option(0, help="seed of the planners' draws and the world noise (≥ 0); the problems stay seeds 0 … R−1"),
     world_noise: float = typer.Option(0.0, help="the Worlds' velocity-noise std (m/s, thesis: 0.02); 0: each World is the "
                                             "planner's model, which native's plans meet exactly and a JAX backend's do not"),
+    settings: list[str] = typer.Option([], "--set", help="a planner setting KEY=VALUE beyond the autonomous defaults "
+                                       "(repeatable; e.g. restart_growth=1.5, restart_fresh_every=2)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
     out: Optional[Path] = typer.Option(None, "--out", help="also write the JSON here, rewritten after every fleet size"),
 ):
@@ -82,7 +84,7 @@ def bench_plan(
     from ..bench import plan as bp
     from ..bench.rollout import hardware
     from ..scene.random import PRESETS
-    from .common import _check_backend, _check_world_noise, _devices
+    from .common import _check_backend, _check_world_noise, _devices, _planner_settings
 
     sizes = _positive_ints(robots, "--robots")
     _check_backend(backend)
@@ -101,8 +103,9 @@ def bench_plan(
     if seed < 0:
         _fail(f"--seed must be non-negative, got {seed}")
     _check_world_noise(world_noise)
+    overrides = _planner_settings(settings)
     rows = bp.run(sizes, backend, time_limit, preset, seed=seed, baseline=baseline, log=log, on_row=on_row, baseline_max=baseline_max,
-                  devices=n_devices, progress=True, world_noise=world_noise)
+                  devices=n_devices, progress=True, world_noise=world_noise, settings=overrides)
     if as_json:
         from dataclasses import asdict
 

@@ -84,6 +84,22 @@ def _check_world_noise(world_noise: float) -> None:
         _fail(f"--world-noise must be a non-negative number (m/s), got {world_noise}")
 
 
+def _planner_settings(pairs, own=("time_limit",), planner: str = "autonomous") -> dict:
+    """``--set KEY=VALUE`` pairs → `PlannerConfig` overrides, checked against ``planner``'s config; one line and
+    exit 2 for a malformed pair, an unknown key or value, or a key with its own option (``own``)."""
+    from ..optim.planners import load, parse_settings
+
+    try:
+        overrides = parse_settings(pairs)
+        for key in own:
+            if key in overrides:
+                raise ValueError(f"{key} has its own option (--{key.replace('_', '-')})")
+        load(planner, overrides)
+    except ValueError as e:
+        _fail(f"--set: {e}")
+    return overrides
+
+
 def _check_backend(backend: str) -> None:
     """Fail with one line on an unknown backend, or on mjx-warp without warp-lang."""
     from ..dynamics import BACKENDS

@@ -44,7 +44,7 @@ nothing but the help it may come too late to give.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Callable
 
 import numpy as np
@@ -75,6 +75,12 @@ class PlannerConfig:
     stall: StallConfig = field(default_factory=StallConfig)
     restart_scale: float = 3.0         # noise multiple for a restart after a local minimum
     restart_patience: int = 4          # local minima in a row before a restart
+    restart_growth: float = 1.0        # beyond the thesis: the order's i-th restart (i = 0, 1, …) perturbs with
+                                       # restart_scale × restart_growth**i, at most restart_scale_max (1: the thesis's)
+    restart_scale_max: float = 12.0    # cap of a growing restart's noise multiple
+    restart_fresh_every: int = 0       # beyond the thesis: every m-th restart of an order starts from the task's
+                                       # straight-line trajectory from the robot's current state (perturbed as a
+                                       # restart), not from the best so far (0: never, the thesis's)
     help_after: float = 20.0           # s of planning without success before or-hitl-fixed asks (Fixed z)
     ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
     n_knots: int = N_KNOTS             # knots per trajectory (0.375 s each: 3 s)
@@ -103,6 +109,14 @@ class PlannerConfig:
         if self.max_help is not None and (isinstance(self.max_help, bool) or not isinstance(self.max_help, int)
                                           or self.max_help < 0):
             raise ValueError(f"max_help must be a whole number of human inputs ≥ 0 or None, got {self.max_help!r}")
+        if not (self.restart_growth >= 1.0 and np.isfinite(self.restart_growth)):
+            raise ValueError(f"restart_growth must be a finite factor ≥ 1, got {self.restart_growth}")
+        if not (self.restart_scale_max >= self.restart_scale and np.isfinite(self.restart_scale_max)):
+            raise ValueError(f"restart_scale_max must be finite and ≥ restart_scale ({self.restart_scale}), "
+                             f"got {self.restart_scale_max}")
+        if isinstance(self.restart_fresh_every, bool) or not isinstance(self.restart_fresh_every, int) \
+                or self.restart_fresh_every < 0:
+            raise ValueError(f"restart_fresh_every must be a whole number ≥ 0 (0: never), got {self.restart_fresh_every!r}")
         if self.help_at < 1:
             raise ValueError(f"help_at must be an iteration ≥ 1, got {self.help_at}")
         if self.n_knots < 2:   # a push's first knots reach the pre-push pose, the rest push (initial.push)
@@ -153,4 +167,35 @@ def load(name: str, overrides: dict | None = None) -> PlannerConfig:
     return replace(cfg, **overrides)
 
 
-__all__ = ["Policy", "PlannerConfig", "PLANNERS", "default_config", "load"]
+def parse_settings(pairs) -> dict:
+    """``["key=value", …]`` → overrides for `load`: each value read as its `PlannerConfig` field's type
+    (int, float, bool: true/false, None: none); an unknown key, a nested setting or a bad value is a ValueError."""
+    types = {f.name: type(f.default) for f in fields(PlannerConfig)
+             if f.name != "planner" and f.default is not MISSING}   # not the nested cost, opt, stall configs
+    out: dict = {}
+    for pair in pairs or ():
+        key, eq, val = str(pair).partition("=")
+        key, val = key.strip(), val.strip()
+        if not eq or not key:
+            raise ValueError(f"planner setting {pair!r} is not KEY=VALUE")
+        if key not in types:
+            raise ValueError(f"unknown planner setting {key!r}; known: {', '.join(sorted(types))}")
+        kind = types[key]
+        try:
+            if val.lower() == "none":
+                v = None
+            elif kind is bool:
+                if val.lower() not in ("true", "false"):
+                    raise ValueError
+                v = val.lower() == "true"
+            elif kind is int or (kind is type(None) and val.lstrip("-").isdigit()):
+                v = int(val)
+            else:
+                v = float(val)
+        except ValueError:
+            raise ValueError(f"planner setting {key}: {val!r} is not a {kind.__name__}") from None
+        out[key] = v
+    return out
+
+
+__all__ = ["Policy", "PlannerConfig", "PLANNERS", "default_config", "load", "parse_settings"]

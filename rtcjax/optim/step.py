@@ -56,6 +56,7 @@ from .trajopt import OptState, perturb, restart, robot_keys, start
 _start = jax.jit(start)
 _restart = jax.jit(restart)
 _perturb = jax.jit(perturb, static_argnums=(2, 3))
+_perturb_each = jax.jit(perturb, static_argnums=(3,))   # a noise multiple per robot (PlannerConfig.restart_growth)
 _stall_init = jax.jit(stall_init)
 # or-hitl-sampled: one uniform draw per robot from its key (folded, so the draw consumes no key)
 _draws = jax.jit(jax.vmap(lambda k: jax.random.uniform(jax.random.fold_in(k, 0x5A3))))
@@ -310,20 +311,47 @@ def _time_failure(rb: Robots, r: int) -> str:
 def _take(fleet: Fleet, fs: FleetState, rb: Robots, r: int, action) -> FleetState:
     """Robot r starts a fresh optimisation of ``action`` (a push, or None / the goal: reach)."""
     bm, cfg, n = fleet.bm, fleet.cfg, fleet.n
-    x, scene = rb.x[r], bm.scenes[r]
-    pose = bm.robot_pose(x)
+    scene = bm.scenes[r]
     if action is None or action.is_reach(scene):
         task = C.with_reach(fs.task, r)
-        rb.traj[r] = initial.reach(pose, bm.object_poses(x)[bm.goal_slot[r], :2], n, fleet.dt)
         action = None
     else:
         i = scene.names.index(action.object)
         slot = int(bm.slots[r][i])
         tol = cfg.cost.push_tol_cylinder if scene.objects[i].shape == "cylinder" else cfg.cost.push_tol_box
         task = C.with_push(fs.task, r, slot, (action.x, action.y), tol)
-        rb.traj[r] = initial.push(pose, bm.object_poses(x)[slot, :2], (action.x, action.y), n, fleet.dt)
+    rb.traj[r] = _straight(fleet, task, rb.x[r], r, action)
     rb.phase[r], rb.fresh[r], rb.restart[r], rb.deadline[r], rb.phase_iters[r] = int(Phase.PLANNING), True, False, -1, 0
     return fs._replace(task=task, actions=_set(fs.actions, r, action))
+
+
+def _straight(fleet: Fleet, task: C.Task, x, r: int, action) -> np.ndarray:
+    """(n, 4) robot r's straight-line trajectory (thesis §4.4.5) from state x for its task: the reach to its goal,
+    or the push of ``action`` (its object in slot task.push_slot[r])."""
+    bm, pose = fleet.bm, fleet.bm.robot_pose(x)
+    if action is None:
+        return initial.reach(pose, bm.object_poses(x)[bm.goal_slot[r], :2], fleet.n, fleet.dt)
+    slot = int(np.asarray(task.push_slot)[r])
+    return initial.push(pose, bm.object_poses(x)[slot, :2], (action.x, action.y), fleet.n, fleet.dt)
+
+
+def _restart_means(fleet: Fleet, fs: FleetState, rb: Robots, opt: OptState, keys, restarts: np.ndarray):
+    """(means (R, n, 4), new keys) of the ``restarts`` (R,) bool robots: the best so far perturbed with
+    restart_scale (the thesis's); with restart_fresh_every every m-th restart of an order starts from the
+    task's straight line from the current state instead, and with restart_growth the noise grows per restart."""
+    cfg = fleet.cfg
+    base = opt.best
+    if cfg.restart_fresh_every:
+        anew = restarts & ((rb.restarts + 1) % cfg.restart_fresh_every == 0)
+        if anew.any():
+            line = np.asarray(base).copy()
+            for r in np.nonzero(anew)[0]:
+                line[r] = _straight(fleet, fs.task, rb.x[r], r, fs.actions[r])
+            base = jnp.where(jnp.asarray(anew)[:, None, None], jnp.asarray(line, jnp.float32), base)
+    if cfg.restart_growth == 1.0:
+        return _perturb(keys, base, cfg.restart_scale, cfg.opt, restarts)
+    scale = np.minimum(cfg.restart_scale * cfg.restart_growth ** rb.restarts.astype(float), cfg.restart_scale_max)
+    return _perturb_each(keys, base, jnp.asarray(scale, jnp.float32), cfg.opt, restarts)
 
 
 @jax.jit
@@ -448,7 +476,7 @@ def step(fleet: Fleet, fs: FleetState, clock: Callable[[], float]) -> tuple[Flee
             elif pol.restarts and rb.minima[r] >= cfg.restart_patience:
                 restarts[r] = True
         if restarts.any():   # the perturbed means are drawn now; the next call rolls them out
-            u, keys = _perturb(keys, opt.best, cfg.restart_scale, cfg.opt, restarts)
+            u, keys = _restart_means(fleet, fs, rb, opt, keys, restarts)
             rb.traj[restarts] = np.asarray(u)[restarts]
             rb.restart[restarts] = True
             rb.minima[restarts] = 0
@@ -670,6 +698,8 @@ def warm_up(fleet: Fleet, fs: FleetState) -> None:
     bd, ok = fleet.core.warm_up(rb.x, fs.opt, fs.stall, fs.keys, fs.task, n)
     _start(rb.traj, bd, ok, none, fs.opt)
     u, _ = _perturb(fs.keys, fs.opt.best, fleet.cfg.restart_scale, fleet.cfg.opt, none)
+    if fleet.cfg.restart_growth != 1.0:
+        _perturb_each(fs.keys, fs.opt.best, jnp.full(R, fleet.cfg.restart_scale, jnp.float32), fleet.cfg.opt, none)
     _restart(fs.opt, u, bd, ok, none)
     _stall_init(fs.opt.mean_cost, none, fs.stall)
     if fleet.policy.ask == "sampled":

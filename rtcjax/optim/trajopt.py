@@ -159,10 +159,13 @@ def tell(state: OptState, cand, bd: C.Breakdown, ok, cfg: OptConfig, active) -> 
     return OptState(mean, mean_cost, best, cost, brk, succ, it)
 
 
-def perturb(keys, controls, scale: float, cfg: OptConfig, robots):
-    """(controls (R, n, 4) perturbed with cfg's std × ``scale``, new keys): a restart's new means."""
+def perturb(keys, controls, scale, cfg: OptConfig, robots):
+    """(controls (R, n, 4) perturbed with cfg's std × ``scale`` (a number, or (R,) one a robot), new keys):
+    a restart's new means."""
     keys, sub = split_keys(keys, robots)
-    eps = jax.vmap(lambda k: jax.random.normal(k, controls.shape[1:]))(sub) * cfg.std * scale
+    eps = jax.vmap(lambda k: jax.random.normal(k, controls.shape[1:]))(sub) * cfg.std
+    scale = jnp.asarray(scale, jnp.float32)
+    eps = eps * (scale[:, None, None] if scale.ndim else scale)
     return clamp(controls + eps), keys
 
 

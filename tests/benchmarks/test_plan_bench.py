@@ -32,3 +32,16 @@ def test_a_noisy_world_reaches_every_robot_of_the_fleet_and_is_named_in_its_row(
     assert exact[0].world_noise == 0.0 and noisy[0].world_noise == 0.1 and exact[0].seed == 0
     assert outcome(noisy[0]) != outcome(exact[0])
     assert "native, world noise 0.1 m/s" in table(noisy) and "world noise" not in table(exact)
+
+
+def test_planner_settings_reach_every_robot_of_the_fleet_and_are_named_in_its_row():
+    # at most one optimiser iteration a robot: a robot that needs more fails where it succeeded before
+    kw = dict(robots=(3,), backend="native", time_limit=20.0, baseline=False, log=lambda s: None)
+    plain, capped = run(**kw), run(**kw, settings={"max_iterations": 1})
+    assert plain[0].settings is None and capped[0].settings == {"max_iterations": 1}
+    assert any(x["iterations"] > 1 for x in plain[0].per_robot), "the test needs a robot that iterates"
+    for p, c in zip(plain[0].per_robot, capped[0].per_robot):
+        assert c["iterations"] <= 1
+        assert (c["success"], c["failure"]) == ((p["success"], p["failure"]) if p["iterations"] <= 1
+                                                 else (False, "optimisation"))
+    assert "native, max_iterations=1" in table(capped) and "max_iterations" not in table(plain)

@@ -236,3 +236,18 @@ def test_max_help_must_be_a_whole_number_of_inputs():
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="max_help must be a whole number"):
             PlannerConfig(max_help=bad)
+
+
+def test_planner_settings_from_text_take_their_fields_types_and_refuse_what_they_cannot_be():
+    from rtcjax.optim.planners import parse_settings
+
+    got = parse_settings(["restart_growth=1.5", "restart_fresh_every=2", "gate_minima=TRUE", "max_help=3",
+                          "max_iterations=none", " bid_window = 0.5 "])
+    assert got == {"restart_growth": 1.5, "restart_fresh_every": 2, "gate_minima": True, "max_help": 3,
+                   "max_iterations": None, "bid_window": 0.5}
+    assert type(got["restart_fresh_every"]) is int and type(got["max_help"]) is int
+    assert load("pgf", got).restart_growth == 1.5
+    for bad, words in [(["cost=1"], "unknown planner setting 'cost'"), (["=1"], "not KEY=VALUE"),
+                       (["help_at=2.5"], "not a int"), (["plan_while_queued=1"], "not a bool")]:
+        with pytest.raises(ValueError, match=words):
+            parse_settings(bad)
