@@ -61,6 +61,9 @@ def test_solve_prints_a_line_per_iteration_when_it_must_optimise(tmp_path):
         (["SCENE", "--world-noise", "-0.1"], "--world-noise must be a non-negative"),
         (["SCENE", "--backend", "gpu"], "unknown backend 'gpu'"),
         (["SCENE", "--render", "x.mp4"], "must end in .gif or .png"),
+        (["SCENE", "--set", "restart_fresh_every=-1"], "--set: restart_fresh_every must be a whole number"),
+        (["SCENE", "--set", "time_limit=9"], "--set: time_limit has its own option (--time-limit)"),
+        (["SCENE", "--planner", "rrt", "--set", "restart_growth=2"], "--set is for the trajectory-optimisation planners"),
     ],
 )
 def test_bad_inputs_give_one_line_and_status_2(scene_file, tmp_path, args, message):

@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from .common import _check_backend, _check_world_noise, _devices, _fail, _load_scene, _output, _serve_console
+from .common import _check_backend, _check_world_noise, _devices, _fail, _load_scene, _output, _planner_settings, _serve_console
 
 
 def _writable_file(path: Path | None, option: str) -> None:
@@ -98,6 +98,8 @@ def solve_cmd(
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
     costs: str = typer.Option("ch4", help="cost preset: ch4 or ch5"),
+    settings: list[str] = typer.Option([], "--set", help="trajectory-optimisation planners: a planner setting KEY=VALUE "
+                                       "(repeatable; rtcjax.optim.planners.PlannerConfig, e.g. restart_growth=1.5)"),
     out: Optional[Path] = typer.Option(None, "--out", help="folder: one <scene stem>.json per scene and summary.json"),
     json_out: Optional[Path] = typer.Option(None, "--json", help="one scene: write its result as JSON here"),
     render: Optional[Path] = typer.Option(None, "--render", help="one scene: write the executed motion here (.gif or .png)"),
@@ -176,6 +178,10 @@ def solve_cmd(
     if restart is not None and (restart < 0 or planner not in SEARCH_PLANNERS):
         _fail(f"--restart must be a whole number of iterations ≥ 0 (0: one tree) for a tree-search planner, "
               f"got {restart} for {planner}")
+    if settings and planner in SEARCH_PLANNERS:
+        _fail(f"--set is for the trajectory-optimisation planners, not the tree search {planner}")
+    overrides = _planner_settings(settings, own=("time_limit", "max_iterations", "help_after"),
+                                  planner=planner) if settings else {}
     mm = parse_mismatch(mismatch)
     _writable_file(json_out, "--json")
     _writable_file(render, "--render")
@@ -190,7 +196,7 @@ def solve_cmd(
         return _solve_search(paths, scenes, planner, time_limit, seed, backend, poor, world_noise, world, mm, low_level, quiet,
                              json_out, out, render, force_limit, batch, operator, port, try_reach,
                              GRTC_GIVE_UP if operator_give_up is None else operator_give_up, reach_limit, restart)
-    cfg = load(planner, {"time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
+    cfg = load(planner, {**overrides, "time_limit": time_limit, "max_iterations": max_iterations, "cost": CostConfig.preset(costs),
                          "opt": OptConfig(k=samples, update=update), "help_after": help_after})
     one = len(scenes) == 1
     log = None if quiet or not one else (lambda line: typer.echo(line))
