@@ -5,7 +5,7 @@
 #   plan_warp.json / .log   rtc bench plan on mjx-warp: R = 1, 16, 128, 1024 as one fleet, beside one at a time (same GPU)
 #   plan_native.json / .log rtc bench plan on native, all host cores: R = 128 (the CPU peer)
 # Stages run under one deadline (DEADLINE_S, default 570 s). warp-lang and the MuJoCo wheels travel as for
-# benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: three calls stash .wp1, .wp2 and .wp3 in /root/wst).
+# benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: one call a stash folder .stash1, .stash2, … puts warp and the wheels in /root/wst).
 set -u
 source benchmarks/gpu_env.sh   # $OUT, the deadline and stage(); wheels, warp, PYTHONPATH, $OUT/gpu.txt
 quiet() { grep -v "^Module\|^Warp\|^   \|it/s\]\|robot/s" "$1" | tail -"${2:-25}"; }

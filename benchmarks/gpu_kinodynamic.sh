@@ -19,7 +19,8 @@
 set -u
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 T0=$SECONDS; DEADLINE=${DEADLINE_S:-560}
-[ -n "${SKIP_INSTALL:-}" ] || ls .whl/ompl-*.whl > /dev/null || { echo "the OMPL wheel is missing from .whl/ (see the header)"; exit 2; }
+[ -n "${SKIP_INSTALL:-}" ] || ls .whl/ompl-*.whl "${WSTASH:-/root/wst}"/ompl-*.whl 2> /dev/null | grep -q . \
+  || { echo "the OMPL wheel is neither in .whl/ nor stashed (see the header)"; exit 2; }
 . "$(dirname "$0")/gpu_env.sh"   # installs the carried packages (the OMPL wheel with them), writes gpu.txt
 $PY -c "import ompl; from ompl import control; print('ompl', ompl.__file__)" >> "$OUT/gpu.txt" 2>&1
 cat "$OUT/gpu.txt"

@@ -8,7 +8,7 @@
 #                  native,mjx-warp; PLAN_BACKENDS overrides the choice)
 #   diag_mjx.md    the diagnosis for MJX's JAX code (default and 'highest' matmul precision), if time is left
 # Stages share one deadline (DEADLINE_S, default 560 s), so one 600 s call keeps what it measured.
-# warp-lang travels in two parts as for gpu_warp.sh (benchmarks/pack_warp.sh: three calls stash .wp1, .wp2 and .wp3 in
+# warp-lang travels in two parts as for gpu_warp.sh (benchmarks/pack_warp.sh: one call a stash folder .stash1, .stash2, … stashes them, and the wheels, in
 # $WSTASH, default /root/wst); MuJoCo wheels in .whl/. The code under test is $SRC (default this tree), put first on PYTHONPATH.
 set -u
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"

@@ -30,7 +30,8 @@
 #                     WH_PROFILE="warp" (or "native", "all") runs that backend under cProfile (the main thread:
 #                     the host's share of a fleet step) and adds profile.txt (by own time, then cumulative);
 #                     WH_TAG (e.g. _r141) suffixes the run folders and tars, so that a variant (RTC_BUCKET_RATIO=1.41:
-#                     finer buckets, rtcjax/optim/batch.py) runs fresh beside the default one on the same machine
+#                     finer buckets, rtcjax/optim/batch.py) runs fresh beside the default one on the same machine;
+#                     WH_NOISE (m/s, default 0) the Worlds' velocity noise (thesis: 0.02; give it a WH_TAG too, e.g. _n0.02)
 #   STAGES=batching   benchmarks/model_batching.py: one rollout call of MB_R (1024) robots × MB_K (4) samples on one
 #                     shared model, on each robot's own `ch4` model and with Warp's contact pool ×2 and ×4, on mjx-warp
 #                     beside native, for at most MB_S (240) s: batching.json/.log (does the fleet's call cost more than
@@ -59,7 +60,7 @@
 #                     summary, report, outcome events and events but iterations and knots (events_lite.jsonl; its
 #                     full event log stays on the machine)
 # warp-lang and the MuJoCo wheels travel as for benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: two calls
-# stash .wp1, .wp2 and .wp3 in /root/wst). Stages share one deadline (DEADLINE_S, default 570 s). SAVE_CACHE=1 brings
+# puts warp and the wheels in /root/wst, one call a stash folder .stash1, .stash2, …). Stages share one deadline (DEADLINE_S, default 570 s). SAVE_CACHE=1 brings
 # the compiled kernels back (cache.part*: copy them into .wc/, stash them with one more call; gpu_env.sh restores them).
 set -u
 # a later call on the warm machine finds the packages installed already (/tmp/site)
@@ -122,7 +123,7 @@ warehouse)
     margin=60; [ $b = warp ] && [ -z "$(ls -A /root/.cache/warp 2>/dev/null)" ] && margin=200
     stage "warehouse-$b" $((cap + margin)) python3 "${prof[@]}" -m rtcjax.cli warehouse --robots "$R" --orders "$N" --preset ch4 --seed 0 \
       --planner or-hitl-adaptive --operator simulated --operators $(( R / 10 > 0 ? R / 10 : 1 )) --backend "$be" \
-      --part-s "$cap" --out "$run" $res > "$run.log" 2>&1
+      --world-noise "${WH_NOISE:-0}" --part-s "$cap" --out "$run" $res > "$run.log" 2>&1
     quiet "$run.log" 6
     # one file a backend (a call returns at most 8): the summary, the report, its pictures and the log
     mkdir -p "$run"; cp "$run.log" "$run/log.txt"

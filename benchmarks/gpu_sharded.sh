@@ -6,7 +6,7 @@
 #                          and on SHARD_DEVICES (default all: every local GPU; e.g. 2,4); every robot's cost against 1 device
 #   warehouse.md / .json   the same with a warehouse of R = WH_R robots, WH_ORDERS orders each (autonomous, 30 s limit)
 # Stages under one deadline (DEADLINE_S, default 570 s; caps IT_S, WH_S). warp-lang and the MuJoCo wheels travel as for
-# benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: three calls stash .wp1, .wp2 and .wp3 in /root/wst; this call carries .whl).
+# benchmarks/gpu_warp.sh (benchmarks/pack_warp.sh: one call a stash folder .stash1, .stash2, … puts warp and the wheels in /root/wst).
 set -u
 source benchmarks/gpu_env.sh   # $OUT, the deadline and stage(); wheels, warp, PYTHONPATH, $OUT/gpu.txt
 BENCH=(python3 benchmarks/sharded_fleet.py --devices "${SHARD_DEVICES:-all}" --mesh-baseline --backend mjx-warp)
