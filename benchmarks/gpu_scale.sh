@@ -7,7 +7,9 @@
 #                     wall seconds by which 50/90/99/100 % of the robots had finished (how much of the wall is the tail);
 #                     FLEET_NOISE (m/s, default 0) gives every World velocity noise, so that native's plans, too, meet
 #                     a model error (with 0 they hold exactly; benchmarks/RESULTS.md Session 43): files then end _n<noise>;
-#                     FLEET_SEED (default 0) the planners' seed (the problems stay ch4 seeds 0 … R−1): files end _s<seed>
+#                     FLEET_SEED (default 0) the planners' seed (the problems stay ch4 seeds 0 … R−1): files end _s<seed>;
+#                     FLEET_SET planner settings, space separated (e.g. "restart_fresh_every=1": rtc bench plan --set),
+#                     with FLEET_TAG (e.g. _fresh1) to tell their files apart
 #   STAGES=tail       after STAGES=fleets in the same call: the mjx-warp fleet's TAIL_N (16) slowest robots' ch4 scenes
 #                     solved again as one fleet on mjx-warp and on native, at most TAIL_ITERS (300) iterations, TAIL_S
 #                     (150) s each: $OUT/tail.md (parity_table.py), whether the tail is the scenes' or the GPU's
@@ -84,9 +86,11 @@ latency)
   done;;
 fleets)
   for be in ${FLEET_BACKENDS:-mjx-warp native}; do
-    f=plan_fleet_$be${FLEET_NOISE:+_n$FLEET_NOISE}${FLEET_SEED:+_s$FLEET_SEED}
+    f=plan_fleet_$be${FLEET_NOISE:+_n$FLEET_NOISE}${FLEET_SEED:+_s$FLEET_SEED}${FLEET_TAG:-}
+    sets=(); for kv in ${FLEET_SET:-}; do sets+=(--set "$kv"); done
     stage "fleet-$be" "${FLEET_S:-150}" python3 -m rtcjax.cli bench plan --robots "${PLAN_R:-1024}" --backend "$be" \
-      --no-baseline --time-limit 60 --world-noise "${FLEET_NOISE:-0}" --seed "${FLEET_SEED:-0}" --out "$OUT/$f.json" > "$OUT/$f.log" 2>&1
+      --no-baseline --time-limit 60 --world-noise "${FLEET_NOISE:-0}" --seed "${FLEET_SEED:-0}" ${sets[@]+"${sets[@]}"} \
+      --out "$OUT/$f.json" > "$OUT/$f.log" 2>&1
     quiet "$OUT/$f.log" 6
   done;;
 tail)
