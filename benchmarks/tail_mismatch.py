@@ -92,6 +92,55 @@ def seeds_table(folder: Path) -> int:
     return 0
 
 
+def _mcnemar(b: int, c: int) -> float:
+    """Exact two-sided McNemar p for b and c discordant pairs."""
+    from math import comb
+
+    n, k = b + c, min(b, c)
+    return 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
+
+
+def compare(specs: list[str]) -> int:
+    """Planner variants side by side: ``LABEL=FILE`` (a ``--json`` output), the first the reference. For every World
+    condition the files share: per variant the robots solved, failed, with ≥ 20 iterations or failed, the iterations
+    and restarts in all, and against the reference, robot by robot on the same scenes, the orders only one solved
+    (exact McNemar p). Conditions are pooled in a last row per variant."""
+    runs = []
+    for spec in specs:
+        label, eq, path = spec.partition("=")
+        if not eq:
+            raise SystemExit(f"--compare: {spec!r} is not LABEL=FILE")
+        runs.append((label, json.loads(Path(path).read_text())["conditions"]))
+    print("| World | variant | solved | failed | ≥ 20 iterations or failed | iterations | restarts | only it : only the "
+          "reference solved (p) |")
+    print("|---|---|---:|---:|---:|---:|---:|---|")
+    ref_label, ref = runs[0]
+    pooled: dict[str, list] = {label: [0, 0, 0, 0, 0, 0, 0, 0] for label, _ in runs}
+    counted = {label: True for label, _ in runs}   # every condition recorded restarts
+    for cond in ref:
+        for label, conds in runs:
+            if cond not in conds:
+                continue
+            per, base = conds[cond]["per_robot"], ref[cond]["per_robot"]
+            if set(per) != set(base):
+                raise SystemExit(f"--compare: {label} and {ref_label} planned other scenes in {cond}")
+            solved = sum(p["success"] for p in per.values())
+            slow = sum(p["iterations"] >= 20 or not p["success"] for p in per.values())
+            its, rst = sum(p["iterations"] for p in per.values()), sum(p.get("restarts", 0) for p in per.values())
+            rst_cell = str(rst) if all("restarts" in p for p in per.values()) else "—"   # Session 43's first runs
+            only = sum(per[k]["success"] and not base[k]["success"] for k in per)
+            only_ref = sum(base[k]["success"] and not per[k]["success"] for k in per)
+            for i, v in enumerate((len(per), solved, len(per) - solved, slow, its, rst, only, only_ref)):
+                pooled[label][i] += v
+            counted[label] &= rst_cell != "—"
+            vs = "—" if label == ref_label else f"{only} : {only_ref} ({_mcnemar(only, only_ref):.3f})"
+            print(f"| {cond} | {label} | {solved}/{len(per)} | {len(per) - solved} | {slow} | {its} | {rst_cell} | {vs} |")
+    for label, (n, solved, failed, slow, its, rst, only, only_ref) in pooled.items():
+        vs = "—" if label == ref_label else f"{only} : {only_ref} ({_mcnemar(only, only_ref):.3f})"
+        print(f"| all | {label} | {solved}/{n} | {failed} | {slow} | {its} | {rst if counted[label] else '—'} | {vs} |")
+    return 0
+
+
 def main() -> int:
     from rtcjax.bench.rollout import hardware
     from rtcjax.fleet.solve import solve_fleet
@@ -114,9 +163,13 @@ def main() -> int:
     ap.add_argument("--seeds-table", type=Path, default=None, metavar="DIR",
                     help="print the tail of every planner seed from DIR's seed<S>_<A>-<B>.json (--range runs) beside "
                          "Session 42's fleets, and stop")
+    ap.add_argument("--compare", nargs="+", default=None, metavar="LABEL=FILE",
+                    help="print planner variants' --json results side by side, the first the reference, and stop")
     a = ap.parse_args()
     if a.seeds_table:
         return seeds_table(a.seeds_table)
+    if a.compare:
+        return compare(a.compare)
 
     g, n, b, nat, wrp = tails()
     tail = set(g) | set(n) | set(b)
