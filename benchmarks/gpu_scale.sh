@@ -48,7 +48,8 @@
 #                     continues it); $OUT/train.log (its progress bars give the generation rate), the data so far
 #                     ($OUT/train_data.tgz.part*: cat them | tar xz; data/<kind>/parts.jsonl holds each part's wall) and,
 #                     when it finished, $OUT/train/report.json (its "generation": the wall each kind cost) and plots;
-#                     TRAIN_PRESET (default ch5; e.g. heavy, in /root/train_heavy) and TRAIN_LIMIT (60 s) set the orders
+#                     TRAIN_PRESET (default ch5; e.g. heavy, in /root/train_heavy) and TRAIN_LIMIT (60 s) set the orders,
+#                     TRAIN_COSTS (default ch4; ch5: the thesis's ch. 5 weights with the blocker term) their planner's costs
 #   STAGES=ch5big     issue 12 §2 past the thesis's 30 robots: experiments/ch5_fleet.py's --big cells C5_BIG (default
 #                     1000:1,1000:100: 1 000 robots, one simulated operator, and one per 10) × C5_N (1000: one order a
 #                     robot, all at once) ch5 orders of C5_LIMIT (30) s, planning clock 0.2 s, C5_PLANNERS (default
@@ -159,7 +160,7 @@ train)
   TD=/root/train${TRAIN_PRESET:+_$TRAIN_PRESET}   # another preset: its own folder (a later call continues it)
   stage train "${TRAIN_S:-540}" python3 -m rtcjax.cli train --generate-auto "${TRAIN_AUTO:-4000}" \
     --generate-human "${TRAIN_HUMAN:-1500}" --robots "${TRAIN_R:-500}" --time-limit "${TRAIN_LIMIT:-60}" \
-    --planning-clock 0.2 --preset "${TRAIN_PRESET:-ch5}" --backend mjx-warp --epochs 200 --seed 0 \
+    --planning-clock 0.2 --preset "${TRAIN_PRESET:-ch5}" --costs "${TRAIN_COSTS:-ch4}" --backend mjx-warp --epochs 200 --seed 0 \
     --part-s "${TRAIN_PART_S:-$(( ${TRAIN_S:-540} - 90 ))}" --out "$TD" > "$OUT/train.log" 2>&1
   tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
   mkdir -p "$OUT/train" && cp "$TD"/report.json "$TD"/*.png "$OUT/train/" 2>/dev/null

@@ -86,10 +86,10 @@ def run_cell(args, planner: str, robots: int, ops: int, orders: int, tag: str = 
                           predictor=str(args.predictor) if planner == "pgf" else None,
                           planning_clock_s=args.planning_clock or None,
                           bid_threshold=args.bid_threshold if threshold is None else threshold, gate_minima=gated,
-                          plan_while_queued=pq, help_at=help_at, max_help=cap, teams=teams)
+                          plan_while_queued=pq, help_at=help_at, max_help=cap, teams=teams, costs=args.costs)
     folder = (args.out / "warehouse"
               / f"{args.preset}fleet-{planner}-R{robots}-H{ops}-N{orders}{'-t' if teams else ''}{tag}{'-pq' if pq else ''}"
-                 f"{'' if cap is None else f'-m{cap}'}{args.tag}")
+                 f"{'' if cap is None else f'-m{cap}'}{'' if args.costs == 'ch4' else '-c' + args.costs}{args.tag}")
     sfile = folder / "summary.json"
     done = sfile.exists() and json.loads(sfile.read_text())["orders"] == orders
     if not done and args.only_finished:
@@ -173,7 +173,10 @@ def write(args, cells: dict) -> None:
            if args.planning_clock else "measured wall time")
         + ". **The operator is simulated** (privileged look-ahead, lognormal response time, median 2.5 s, booked in "
         f"simulated time). PGF: predictors `{args.predictor}`, bid threshold {args.bid_threshold:g}, 2 s bidding window in "
-        "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served."
+        "simulated time (`rtcjax.fleet.bidding`); OR-HITL: asks at local minima, first come first served. Costs: "
+        + ("**the thesis's chapter-5 weights** (`--costs ch5`: w_g 4000, forces over 40 N, the blocker term c_b, "
+           "feasible at ≤ 20)." if args.costs == "ch5" else "chapter 4's weights (no blocker term, so the features' "
+           "c_b is 0; `--costs ch5` gives chapter 5's).")
         + (f" **Each one-operator size s ran as G = ⌈{args.orders} / (s · {args.team_orders})⌉ fleets of s robots and one "
            f"operator each, all sizes side by side in one batched warehouse a planner** (`--teams`): {args.team_orders} "
            "order(s) a robot, every fleet starting together, each fleet's robots queueing and bidding for their own "
@@ -338,6 +341,8 @@ def main() -> None:
     ap.add_argument("--team-orders", type=int, default=1, help="--teams: orders each robot takes in turn")
     ap.add_argument("--plan-while-queued", action="store_true", help="robots plan on while their requests queue "
                     "(beyond the thesis; run folders end in -pq)")
+    ap.add_argument("--costs", default="ch4", choices=["ch4", "ch5"], help="the planner's cost weights (ch5: the "
+                    "thesis's ch. 5, with the blocker term; --predictor must be trained on the same; folders end in -cch5)")
     args = ap.parse_args()
     cells = {}
     # (robots, operators, orders, teams): --teams: every size's fleets in one run (teams: robots per operator)

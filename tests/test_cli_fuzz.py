@@ -57,6 +57,8 @@ CASES = [
     ("warehouse --mismatch mass=abc --out w", "--mismatch: mass needs a number"),
     ("warehouse --out w --resume", "no config.json"),
     ("warehouse --devices 0 --out w", "--devices must be at least 1"),
+    ("warehouse --costs ch6 --out w", "unknown cost preset 'ch6'; choose one of ch4, ch5"),
+    ("train --costs thesis --out t", "--costs must be one of ch4, ch5"),
     ("warehouse --devices two --out w", "--devices must be 'all' or a positive integer"),
     ("warehouse --devices 64 --backend mjx --out w", "--devices 64: this machine has"),
     ("warehouse --devices 2 --backend native --out w", "--devices 2 needs backend mjx or mjx-warp"),

@@ -30,6 +30,8 @@ def train_cmd(
     sample_help: float = typer.Option(0.1, help="φ_human runs: probability that the operator is asked at each iteration"),
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     preset: str = typer.Option("ch5", help="scene preset of the generated orders (ch5 as the thesis; heavy, … where help matters more)"),
+    costs: str = typer.Option("ch4", help="the fleets' cost weights: ch4, or ch5 (thesis ch. 5: w_g 4000, 40 N, the "
+                              "blocker term c_b); a warehouse using the predictor must plan with the same"),
     part_s: float = typer.Option(None, "--part-s", help="stop the data generation after this many wall seconds (exit 3); "
                                  "the same command continues it"),
     out: Path = typer.Option(..., "--out", help="folder: data/, auto/, human/ (orbax checkpoints), report.json, *.png"),
@@ -51,6 +53,10 @@ def train_cmd(
 
     if preset not in PRESETS:
         _fail(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    from ..optim.costs import COST_PRESETS
+
+    if costs not in COST_PRESETS:
+        _fail(f"--costs must be one of {', '.join(COST_PRESETS)}, got {costs!r}")
     if seed < 0:
         _fail(f"--seed must be a non-negative integer, got {seed}")
     if not (0 < planning_clock < float("inf")):
@@ -78,7 +84,7 @@ def train_cmd(
         try:
             r = run(out, generate_auto, generate_human, epochs, seed, backend, robots, time_limit, gen, ep,
                     planning_clock_s=None if wall_clock else planning_clock, sample_help=sample_help, preset=preset,
-                    part_s=part_s, hardware=hardware())
+                    part_s=part_s, hardware=hardware(), costs=costs)
         finally:   # the bars end their lines before any message below
             for b in bars.values():
                 b.close()

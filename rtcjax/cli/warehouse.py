@@ -48,6 +48,8 @@ def warehouse_cmd(
                               "independent fleets of one operator side by side in one batched run; 'even' (R/H robots "
                               "each) or SIZExCOUNT items in robot order, e.g. 1x10,5x4 (--robots 30 --operators 14); "
                               "default: every operator serves every robot"),
+    costs: str = typer.Option("ch4", help="the planner's cost weights: ch4, or ch5 (thesis ch. 5: w_g 4000, forces over "
+                              "40 N, the blocker term c_b = 450 an object in the hand, feasible at ≤ 20)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),
@@ -77,7 +79,7 @@ def warehouse_cmd(
                               friction_scale=mm.friction_scale if mm else 1.0, backend=backend, devices=devices,
                               planning_clock_s=planning_clock, bid_threshold=bid_threshold, bid_window=bid_window,
                               sample_help=sample_help, help_at=help_at, gate_minima=gate_minima, plan_while_queued=plan_while_queued,
-                              max_help=max_help, teams=team_sizes)
+                              max_help=max_help, teams=team_sizes, costs=costs)
     except WarehouseError as e:
         _fail(str(e))
     bars = []

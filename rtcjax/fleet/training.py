@@ -58,9 +58,11 @@ def _count(folder: Path, type_: str) -> int:
 
 def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, time_limit: float = 60.0, backend: str = "auto",
              preset: str = "ch5", progress: Callable | None = None, planning_clock_s: float | None = None,
-             sample_help: float = 0.1, part_s: float | None = None, hardware: dict | None = None) -> list[dict]:
+             sample_help: float = 0.1, part_s: float | None = None, hardware: dict | None = None,
+             costs: str = "ch4") -> list[dict]:
     """The event log of a warehouse run producing φ_auto (``kind='auto'``) or φ_human data (in ``out/data/kind``).
 
+    ``costs``: the planner's cost preset (`WarehouseConfig.costs`; the thesis's ch. 5 data: ch5).
     ``planning_clock_s``: simulated seconds per batched planning call (`warehouse.call_clock`; None: wall time).
     ``part_s``: stop after this many wall seconds (`GenerationPaused`; the next call continues).
     ``hardware``: the machine running this part (`rtcjax.bench.rollout.hardware`), logged with its wall: data
@@ -75,7 +77,7 @@ def generate(out: Path, kind: str, orders: int, seed: int, robots: int = 16, tim
     # φ_human: an operator per robot, so the data shows what help does, not how long a request queues
     cfg = WarehouseConfig(robots=R, orders=orders, preset=preset, seed=seed + (1 if human else 0), planner=planner,
                           operators=R if human else 1, time_limit=time_limit, backend=backend,
-                          planning_clock_s=planning_clock_s, sample_help=sample_help if human else 0.1)
+                          planning_clock_s=planning_clock_s, sample_help=sample_help if human else 0.1, costs=costs)
     resume = (folder / "config.json").exists()
     before = _count(folder, "part") if resume else 0
     summary, t = None, time.perf_counter()
@@ -171,9 +173,10 @@ def plot_learning(out: Path, metas: dict, name: str = "learning.png") -> None:
 def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, backend: str = "auto", robots: int = 16,
         time_limit: float = 60.0, gen_progress: Callable | None = None, epoch_progress: Callable | None = None,
         planning_clock_s: float | None = None, sample_help: float = 0.1, preset: str = "ch5",
-        part_s: float | None = None, hardware: dict | None = None) -> dict:
+        part_s: float | None = None, hardware: dict | None = None, costs: str = "ch4") -> dict:
     """Generate, train and evaluate in one process; returns the report (also ``out/report.json``).
 
+    ``costs``: the cost preset the data's fleets plan with, recorded in both checkpoints (`predict.train.train`).
     ``part_s``: wall seconds for this call's data generation (both kinds together); when they run out first,
     `GenerationPaused` (the finished orders are kept, and the same call continues them). A kind not finished is
     not begun in a call that generated orders of the other kind already and has less than `MIN_START_S` left (its
@@ -193,7 +196,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         events = generate(out, kind, n, seed, robots, time_limit, backend, preset,
                           progress=None if gen_progress is None else (lambda c, kind=kind: gen_progress(kind, c)),
                           planning_clock_s=planning_clock_s, sample_help=sample_help,
-                          part_s=None if left is None else max(left, 1e-3), hardware=hardware)
+                          part_s=None if left is None else max(left, 1e-3), hardware=hardware, costs=costs)
         logs[kind] = events
         worked = worked or sum(e["type"] == "outcome" for e in events) > done
         data[kind] = build([events], human=(kind == "human"))
@@ -203,7 +206,8 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         tc = TrainConfig(epochs=epochs, seed=seed)
         t = time.perf_counter()
         metas[kind] = train(ds, out, kind, mc, tc,
-                            progress=None if epoch_progress is None else (lambda e, a, b, kind=kind: epoch_progress(kind, e, a, b)))
+                            progress=None if epoch_progress is None else (lambda e, a, b, kind=kind: epoch_progress(kind, e, a, b)),
+                            costs=costs)
         train_s[kind] = time.perf_counter() - t
         p = Predictor(out / kind)
         _, va = split(ds, tc.val_fraction, tc.seed)
@@ -217,7 +221,7 @@ def run(out: Path, auto_orders: int, human_orders: int, epochs: int, seed: int, 
         "orders": {"auto": auto_orders, "human": human_orders}, "seed": seed,
         "operator": "simulated (the φ_human data's help came from the simulated operator, at sampled iterations "
                     "and local minima)",
-        "planning_clock_s": planning_clock_s, "sample_help": sample_help, "preset": preset,
+        "planning_clock_s": planning_clock_s, "sample_help": sample_help, "preset": preset, "costs": costs,
         # wall s the data cost, summed over the generation's parts (each with its own set-up and compiles)
         "generation": {k: generation_walls(out / "data" / k, logs[k]) for k in data},
         "training_wall_s": train_s,   # this call's (a resumed training: its remaining epochs only)

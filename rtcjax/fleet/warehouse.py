@@ -70,6 +70,7 @@ import numpy as np
 
 from ..dynamics.sharding import DeviceError, device_count, parse_devices
 from ..optim import step as S
+from ..optim.costs import COST_PRESETS, CostConfig
 from ..optim.phases import FAILURES
 from ..optim.planners import PLANNERS, load
 from ..optim.requests import final_attempts, request_endings
@@ -123,6 +124,9 @@ class WarehouseConfig:
     gate_minima: bool = False         # pgf: a local minimum bids only above bid_threshold too, else restarts
     plan_while_queued: bool = False   # a robot whose request queues plans on until an operator takes it
     max_help: int | None = None       # human inputs an order may get, then it plans on as autonomous (None: no cap)
+    costs: str = "ch4"                # the planner's cost weights: ch4, or ch5 (thesis ch. 5: w_g 4000, forces over
+                                      # 40 N, the blocker term c_b = 450 an object in the hand, feasible at ≤ 20);
+                                      # a run folder written before the option planned with ch4
     teams: tuple = ()                 # robots per operator team, in robot-id order (H sizes summing to R): operator h
                                       # serves its team's robots only, H independent fleets of one operator side by
                                       # side in one batched fleet (`parse_teams`); (): every operator serves every robot
@@ -134,6 +138,8 @@ class WarehouseConfig:
             raise WarehouseError(f"unknown preset {self.preset!r}; choose one of {', '.join(PRESETS)}")
         if self.planner == "pgf" and not self.predictor:
             raise WarehouseError("--planner pgf needs --predictor DIR (a folder written by rtc train)")
+        if self.costs not in COST_PRESETS:
+            raise WarehouseError(f"unknown cost preset {self.costs!r}; choose one of {', '.join(COST_PRESETS)}")
         if self.allocator not in ALLOCATORS:
             raise WarehouseError(f"unknown allocator {self.allocator!r}; choose one of {', '.join(ALLOCATORS)}")
         if self.operator not in ("simulated", "console"):
@@ -220,6 +226,15 @@ def _run_fields(cfg: WarehouseConfig) -> dict:
     d = asdict(cfg)
     d.pop("backend"), d.pop("devices")
     return d
+
+
+def planner_config(cfg: WarehouseConfig, settings: dict | None = None):
+    """The `PlannerConfig` every robot of warehouse ``cfg`` plans with (``settings``: more `PlannerConfig` fields)."""
+    return load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
+                              "cost": CostConfig.preset(cfg.costs),
+                              "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
+                              "sample_help": cfg.sample_help, "help_at": cfg.help_at, "gate_minima": cfg.gate_minima,
+                              "plan_while_queued": cfg.plan_while_queued, "max_help": cfg.max_help, **(settings or {})})
 
 
 def call_clock(step_s: float) -> Callable[[], float]:
@@ -450,6 +465,9 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
             gain = Gain(Path(cfg.predictor))
         except PredictorError as e:
             raise WarehouseError(f"--predictor: {e}") from None
+        if gain.costs != cfg.costs:   # its features and targets are costs: another weighting is another scale
+            raise WarehouseError(f"--predictor: {cfg.predictor} was trained on runs with {gain.costs} costs; this "
+                                 f"warehouse plans with {cfg.costs} costs (--costs {gain.costs}, or train on {cfg.costs})")
     if cfg.planning_clock_s is not None:
         clock = call_clock(cfg.planning_clock_s)
     try:
@@ -491,10 +509,7 @@ def _run(cfg, out, resume, events, progress, clock, person, gain, settings, part
             layout = Layout.covering([order_scene(cfg.preset, cfg.seed, i) for i in first])
         else:
             layout = Layout.of(order_scene(cfg.preset, cfg.seed, first[0]))
-        planner = load(cfg.planner, {"time_limit": cfg.time_limit, "help_after": cfg.help_after,
-                                     "bid_threshold": cfg.bid_threshold, "bid_window": cfg.bid_window,
-                                     "sample_help": cfg.sample_help, "help_at": cfg.help_at, "gate_minima": cfg.gate_minima,
-                                     "plan_while_queued": cfg.plan_while_queued, "max_help": cfg.max_help, **settings})
+        planner = planner_config(cfg, settings)
         allocator = highest_gain if cfg.planner == "pgf" else ALLOCATORS[cfg.allocator]
         mm = Mismatch(cfg.mass_scale, cfg.friction_scale) if (cfg.mass_scale, cfg.friction_scale) != (1.0, 1.0) else None
         operator = None
@@ -772,6 +787,6 @@ def summarise(cfg: WarehouseConfig, events: list[dict], wall_s: float, resumed: 
     }
 
 
-__all__ = ["SCHEMA", "WarehouseConfig", "WarehouseError", "WarehouseStopped", "EventLog", "order_scene", "run_warehouse", "summarise",
+__all__ = ["planner_config", "SCHEMA", "WarehouseConfig", "WarehouseError", "WarehouseStopped", "EventLog", "order_scene", "run_warehouse", "summarise",
            "resummarise", "rohe",
            "ALLOCATORS"]

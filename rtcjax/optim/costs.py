@@ -43,7 +43,7 @@ class CostConfig:
     success_threshold: float = 70.0  # total cost under which a trajectory counts as feasible
 
     @classmethod
-    def preset(cls, name: str) -> "CostConfig":
+    def preset(cls, name: str) -> "CostConfig":   # the names: COST_PRESETS
         """'ch4' (default values) or 'ch5' (thesis chapter 5)."""
         if name == "ch4":
             return cls()
@@ -53,6 +53,9 @@ class CostConfig:
 
     def with_(self, **kw) -> "CostConfig":
         return replace(self, **kw)
+
+
+COST_PRESETS = ("ch4", "ch5")   # `CostConfig.preset` names
 
 
 class Task(NamedTuple):
@@ -230,7 +233,7 @@ def success(ro, task: Task, bd: Breakdown, cfg: CostConfig, horizon=None):
     return ok & ~jnp.asarray(ro.unstable)
 
 
-__all__ = [
+__all__ = ["COST_PRESETS", 
     "CostConfig",
     "Task",
     "Breakdown",

@@ -79,11 +79,14 @@ def rmse(model, params, norm, ds: Dataset, residual: bool = False) -> float:
 
 
 def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfig(), cfg: TrainConfig = TrainConfig(),
-          progress: Callable[[int, float, float], None] | None = None, stop_after: int | None = None) -> dict:
+          progress: Callable[[int, float, float], None] | None = None, stop_after: int | None = None,
+          costs: str = "ch4") -> dict:
     """Train one predictor on ``ds`` into ``out/name`` (resuming a killed run there); returns its report.
 
     ``progress(epoch, train_rmse, val_rmse)`` hears every epoch; ``stop_after`` ends after that many
-    epochs of this call (tests use it to interrupt).
+    epochs of this call (tests use it to interrupt). ``costs``: the cost preset the data's planner priced its
+    trajectories with (`rtcjax.optim.costs.COST_PRESETS`), kept in the metadata: features and targets are costs,
+    so a predictor serves only fleets that plan with the same weights.
     """
     import orbax.checkpoint as ocp
 
@@ -162,7 +165,7 @@ def train(ds: Dataset, out: Path, name: str, model_cfg: ModelConfig = ModelConfi
             "epochs_run": int(state["epoch"]), "finished": finished, "rows": {"train": len(tr.y), "validation": len(va.y)},
             "rmse_val": float(state["best_rmse"]), "rmse_train": rmse(model, state["best"], norm, tr, res),
             "history": np.asarray(state["history"])[: int(state["epoch"])].tolist(),
-            "n_objects": sorted({int(v) for v in ds.x[:, 0]})}
+            "n_objects": sorted({int(v) for v in ds.x[:, 0]}), "costs": costs}
     tmp = folder / ".meta.json.tmp"
     tmp.write_text(json.dumps(meta, indent=1))
     os.replace(tmp, folder / "meta.json")
@@ -185,6 +188,7 @@ class Predictor:
         if meta.get("schema") != SCHEMA_VERSION or meta.get("features") != list(FEATURES):
             raise PredictorError(f"{folder}: feature schema {meta.get('schema')!r}; this rtcjax reads {SCHEMA_VERSION}")
         self.meta = meta
+        self.costs = str(meta.get("costs", "ch4"))   # checkpoints before the option were trained on ch4 costs
         self.residual = bool(meta["model"].get("residual", False))   # checkpoints before the option fit the total
         self.model = make(ModelConfig(tuple(meta["model"]["hidden"]), meta["model"]["dropout"], self.residual))
         self.norm = {k: np.asarray(v, np.float32) for k, v in meta["norm"].items()}
@@ -225,6 +229,9 @@ class Gain:
 
     def __init__(self, folder: Path):
         self.auto, self.human = Predictor(Path(folder) / "auto"), Predictor(Path(folder) / "human")
+        if self.auto.costs != self.human.costs:
+            raise PredictorError(f"{folder}: φ_auto was trained on {self.auto.costs} costs, φ_human on {self.human.costs}")
+        self.costs = self.auto.costs
 
     def __call__(self, x) -> np.ndarray:
         return self.auto(x) - self.human(x)

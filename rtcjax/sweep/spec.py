@@ -40,8 +40,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 KINDS = ("warehouse", "solve")
-TOP = {"kind", "name", "backend", "allocator", "predictor", "world", "teams", "grid", "resources"}
-WAREHOUSE_ONLY_TOP = {"allocator", "predictor", "teams"}
+TOP = {"kind", "name", "backend", "allocator", "predictor", "world", "teams", "costs", "grid", "resources"}
+WAREHOUSE_ONLY_TOP = {"allocator", "predictor", "teams", "costs"}
 GRID = {"planners", "presets", "scenes", "robots", "orders", "operators", "noises", "seeds", "time_limits"}
 WAREHOUSE_ONLY_GRID = {"robots", "orders", "operators"}
 RESOURCES = {"cpus": 1.0, "gpus": 0.0, "retries": 3}
@@ -102,7 +102,7 @@ class Spec:
 # WarehouseConfig fields added after sweeps were first run, with their defaults: left out of a cell's config
 # (and so of its key) at the default, so a sweep begun before a field existed resumes as the same sweep
 ADDED_DEFAULTS = {"gate_minima": False, "plan_while_queued": False, "help_at": 6, "max_help": None,
-                  "teams": ()}
+                  "teams": (), "costs": "ch4"}
 
 
 def cell_key(kind: str, config: dict) -> str:
@@ -179,7 +179,7 @@ def parse(text: str, base: Path = Path("."), name: str = "sweep") -> Spec:
     kind = raw.get("kind")
     if kind not in KINDS:
         raise SpecError(f"kind: expected one of {', '.join(KINDS)}, got {kind!r}")
-    for k in ("name", "backend", "allocator", "predictor", "world", "teams"):
+    for k in ("name", "backend", "allocator", "predictor", "world", "teams", "costs"):
         if k in raw and not isinstance(raw[k], str):
             raise SpecError(f"{k}: expected a string, got {raw[k]!r}")
     if kind == "solve" and WAREHOUSE_ONLY_TOP & set(raw):
@@ -249,7 +249,7 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
     if predictor is not None:
         predictor = str((base / predictor).resolve())
         if any(p == "pgf" for p, _ in planners):
-            digest = _check_predictor(predictor, raw["predictor"])
+            digest = _check_predictor(predictor, raw["predictor"], raw.get("costs", "ch4"))
     elif any(p == "pgf" for p, _ in planners):
         raise SpecError("predictor: planner pgf needs predictor = \"DIR\" (a folder written by rtc train)")
     cells = []
@@ -260,7 +260,7 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
                                   allocator=raw.get("allocator", "fcfs"), time_limit=limit,
                                   help_after=help_after or 20.0, world_noise=noise, world=world, backend=backend,
                                   predictor=predictor if planner == "pgf" else None,
-                                  teams=parse_teams(raw.get("teams"), r, h))
+                                  teams=parse_teams(raw.get("teams"), r, h), costs=raw.get("costs", "ch4"))
         except WarehouseError as e:
             raise SpecError(str(e).replace("--", "")) from None
         conf = asdict(cfg)
@@ -272,14 +272,17 @@ def _warehouse_cells(raw, grid, base, backend, world, planners, seeds, noises, l
     return cells
 
 
-def _check_predictor(path: str, given: str) -> str:
-    """Load the predictors in ``path`` (refusing a folder rtc train did not write); returns their digest."""
+def _check_predictor(path: str, given: str, costs: str = "ch4") -> str:
+    """Load the predictors in ``path`` (refusing a folder rtc train did not write, or trained on other ``costs``
+    than the sweep plans with); returns their digest."""
     from ..predict.train import Gain, PredictorError
 
     try:
-        Gain(Path(path))
+        gain = Gain(Path(path))
     except PredictorError as e:
         raise SpecError(f"predictor {given!r}: {e}") from None
+    if gain.costs != costs:
+        raise SpecError(f"predictor {given!r}: trained on runs with {gain.costs} costs; this sweep plans with {costs}")
     h = hashlib.sha256()
     for kind in ("auto", "human"):
         h.update((Path(path) / kind / "meta.json").read_bytes())

@@ -170,3 +170,16 @@ def test_keys_survive_warehouse_fields_added_later():
         "18f40c281f636e4a", "4028a5d8b8e68706", "8d5ca6f66f122ef6", "95f5677c3a6b507f", "98b92ae64dc0bdc1",
         "99578018be6a13a8", "b50aa245c1558b60", "b57b4a2264bb4da3"]
     assert all("gate_minima" not in c.config and "max_help" not in c.config for c in parse(BASE).cells)
+
+
+def test_a_warehouse_sweep_names_its_cost_preset_and_keeps_the_old_keys_without():
+    ch5 = parse('costs = "ch5"\n' + BASE)
+    assert {c.config["costs"] for c in ch5.cells} == {"ch5"}
+    assert not {c.key for c in ch5.cells} & {c.key for c in parse(BASE).cells}
+    assert all("costs" not in c.config for c in parse(BASE).cells)   # ch4, the default, is left out of the key
+    with pytest.raises(SpecError, match="unknown cost preset 'ch9'"):
+        parse('costs = "ch9"\n' + BASE)
+    with pytest.raises(SpecError, match="costs: expected a string"):
+        parse("costs = 5\n" + BASE)
+    with pytest.raises(SpecError, match="only a warehouse sweep takes it"):
+        parse('kind = "solve"\ncosts = "ch5"\n[grid]\nplanners = ["autonomous"]\npresets = ["ch4"]\n')
