@@ -100,6 +100,10 @@ def _mcnemar(b: int, c: int) -> float:
     return 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
 
 
+def _p(p: float) -> str:
+    return f"{p:.3f}" if p >= 0.001 else "< 0.001"
+
+
 def compare(specs: list[str]) -> int:
     """Planner variants side by side: ``LABEL=FILE`` (a ``--json`` output), the first the reference. For every World
     condition the files share: per variant the robots solved, failed, with ≥ 20 iterations or failed, the iterations
@@ -133,10 +137,10 @@ def compare(specs: list[str]) -> int:
             for i, v in enumerate((len(per), solved, len(per) - solved, slow, its, rst, only, only_ref)):
                 pooled[label][i] += v
             counted[label] &= rst_cell != "—"
-            vs = "—" if label == ref_label else f"{only} : {only_ref} ({_mcnemar(only, only_ref):.3f})"
+            vs = "—" if label == ref_label else f"{only} : {only_ref} ({_p(_mcnemar(only, only_ref))})"
             print(f"| {cond} | {label} | {solved}/{len(per)} | {len(per) - solved} | {slow} | {its} | {rst_cell} | {vs} |")
     for label, (n, solved, failed, slow, its, rst, only, only_ref) in pooled.items():
-        vs = "—" if label == ref_label else f"{only} : {only_ref} ({_mcnemar(only, only_ref):.3f})"
+        vs = "—" if label == ref_label else f"{only} : {only_ref} ({_p(_mcnemar(only, only_ref))})"
         print(f"| all | {label} | {solved}/{n} | {failed} | {slow} | {its} | {rst if counted[label] else '—'} | {vs} |")
     return 0
 

@@ -62,7 +62,7 @@ class Policy:
     online: bool = True            # replan after every executed knot (False: execute whole plans)
     ask: str | None = None         # None | "local-minimum" | "timeout" | "gain" | "sampled" | "early": when to ask
     answerer: str | None = None    # None | "operator" | "heuristic": who answers
-    restarts: bool = True          # restart from a perturbed best after repeated local minima
+    restarts: bool = True          # restart after repeated local minima (how: PlannerConfig.restart_*)
 
 
 @dataclass(frozen=True)
@@ -75,12 +75,13 @@ class PlannerConfig:
     stall: StallConfig = field(default_factory=StallConfig)
     restart_scale: float = 3.0         # noise multiple for a restart after a local minimum
     restart_patience: int = 4          # local minima in a row before a restart
-    restart_growth: float = 1.0        # beyond the thesis: the order's i-th restart (i = 0, 1, …) perturbs with
-                                       # restart_scale × restart_growth**i, at most restart_scale_max (1: the thesis's)
+    restart_growth: float = 1.0        # the order's i-th restart (i = 0, 1, …) perturbs with restart_scale ×
+                                       # restart_growth**i, at most restart_scale_max (1: a constant multiple)
     restart_scale_max: float = 12.0    # cap of a growing restart's noise multiple
-    restart_fresh_every: int = 0       # beyond the thesis: every m-th restart of an order starts from the task's
-                                       # straight-line trajectory from the robot's current state (perturbed as a
-                                       # restart), not from the best so far (0: never, the thesis's)
+    restart_fresh_every: int = 1       # every m-th restart of an order starts from the task's straight-line
+                                       # trajectory from the robot's current state (perturbed as a restart), the
+                                       # others from the best so far (0: always the best, as before Session 44;
+                                       # the thesis has no restarts). benchmarks/cpu_restarts.md: 1 fails least
     help_after: float = 20.0           # s of planning without success before or-hitl-fixed asks (Fixed z)
     ask_min_iterations: int = 10       # Adaptive: iterations of the current phase before a local minimum may ask
     n_knots: int = N_KNOTS             # knots per trajectory (0.375 s each: 3 s)

@@ -15,7 +15,7 @@ from rtcjax.optim.planners import load
 from rtcjax.optim.requests import request_endings
 from tests.optim.test_planner import WALLED, box, cyl, scene, ticking
 
-# a 2 kg box in front of the goal: autonomous needs about 20 iterations to push past it
+# a 2 kg box in front of the goal: autonomous needs 40–80 iterations to push past it (20–60 restarting from its best)
 BOXED = scene([cyl("goal", 0.55, 0.0), box("a", 0.44, 0.0, m=2.0)])
 
 
@@ -50,7 +50,7 @@ def test_a_queued_robot_plans_on_restarts_asks_once_and_is_served_with_its_curre
 
 def test_a_robot_that_finds_a_plan_before_an_operator_takes_its_request_withdraws_it():
     # or-hitl-fixed asking after ~0 s of planning: it asks at its first iteration, then solves BOXED on its own
-    fleet, fs, eff = _stepped(BOXED, "or-hitl-fixed", {"help_after": 1e-9}, 120)
+    fleet, fs, eff = _stepped(BOXED, "or-hitl-fixed", {"help_after": 1e-9}, 300)   # restarts from the line: ~140
     kinds = [type(e).__name__ for e in eff]
     assert "Ask" in kinds and "Withdraw" in kinds and kinds.index("Ask") < kinds.index("Withdraw")
     (w,) = [e for e in eff if isinstance(e, S.Withdraw)]

@@ -30,7 +30,8 @@ def test_one_noise_multiple_per_robot_is_each_robot_perturbed_alone():
 
 
 def test_a_growing_restart_noise_multiplies_per_restart_of_the_order_up_to_its_cap():
-    cfg = load("autonomous", {"restart_scale": 1.0, "restart_growth": 2.0, "restart_scale_max": 4.0})
+    cfg = load("autonomous", {"restart_scale": 1.0, "restart_growth": 2.0, "restart_scale_max": 4.0,
+                              "restart_fresh_every": 0})
     bm = make_batch_model([WALLED] * 4)
     fleet = S.Fleet.make(bm, cfg, "native")
     fs = S.init(fleet, bm.initial_state(), [1, 2, 3, 4], 0)
