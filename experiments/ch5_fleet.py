@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, ci95, run_warehouse, summarise
+from rtcjax.optim.costs import COST_PRESETS
 from rtcjax.sweep.results import hardware_line
 
 PLANNERS = ("pgf", "or-hitl-adaptive")
@@ -341,7 +342,7 @@ def main() -> None:
     ap.add_argument("--team-orders", type=int, default=1, help="--teams: orders each robot takes in turn")
     ap.add_argument("--plan-while-queued", action="store_true", help="robots plan on while their requests queue "
                     "(beyond the thesis; run folders end in -pq)")
-    ap.add_argument("--costs", default="ch4", choices=["ch4", "ch5"], help="the planner's cost weights (ch5: the "
+    ap.add_argument("--costs", default="ch4", choices=COST_PRESETS, help="the planner's cost weights (ch5: the "
                     "thesis's ch. 5, with the blocker term; --predictor must be trained on the same; folders end in -cch5)")
     args = ap.parse_args()
     cells = {}

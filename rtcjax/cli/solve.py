@@ -110,7 +110,7 @@ def solve_cmd(
     Exit status: 0 all solved, 1 some not solved, 2 bad input.
     """
     from ..fleet.solve import PLANNERS, solve_fleet
-    from ..optim.costs import CostConfig
+    from ..optim.costs import COST_PRESETS, CostConfig
     from ..optim.planners import load
     from ..optim.trajopt import OptConfig
     from ..search import GUIDED_PLANNERS, SEARCH_PLANNERS
@@ -134,8 +134,8 @@ def solve_cmd(
         _fail(f"unknown update {update!r}; choose greedy or mppi")
     if samples < 1:
         _fail(f"--samples must be at least 1, got {samples}")
-    if costs not in ("ch4", "ch5"):
-        _fail(f"unknown cost preset {costs!r}; choose ch4 or ch5")
+    if costs not in COST_PRESETS:
+        _fail(f"unknown cost preset {costs!r}; choose one of {', '.join(COST_PRESETS)}")
     if operator not in ("simulated", "console"):
         _fail(f"unknown operator {operator!r}; choose simulated or console")
     if not (help_after > 0 and help_after < float("inf")):
