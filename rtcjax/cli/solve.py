@@ -135,7 +135,7 @@ def solve_cmd(
     if samples < 1:
         _fail(f"--samples must be at least 1, got {samples}")
     if costs not in COST_PRESETS:
-        _fail(f"unknown cost preset {costs!r}; choose one of {', '.join(COST_PRESETS)}")
+        _fail(f"unknown cost preset {costs!r}; choose {' or '.join(COST_PRESETS)}")
     if operator not in ("simulated", "console"):
         _fail(f"unknown operator {operator!r}; choose simulated or console")
     if not (help_after > 0 and help_after < float("inf")):

@@ -49,7 +49,7 @@ class CostConfig:
             return cls()
         if name == "ch5":
             return cls(w_goal=4000.0, reach_tol=0.06, w_force=30.0, force_threshold=40.0, w_blocker=450.0, success_threshold=20.0)
-        raise ValueError(f"unknown cost preset {name!r}; choose one of {', '.join(COST_PRESETS)}")
+        raise ValueError(f"unknown cost preset {name!r}; choose {' or '.join(COST_PRESETS)}")
 
     def with_(self, **kw) -> "CostConfig":
         return replace(self, **kw)
