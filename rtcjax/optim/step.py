@@ -336,9 +336,9 @@ def _straight(fleet: Fleet, task: C.Task, x, r: int, action) -> np.ndarray:
 
 
 def _restart_means(fleet: Fleet, fs: FleetState, rb: Robots, opt: OptState, keys, restarts: np.ndarray):
-    """(means (R, n, 4), new keys) of the ``restarts`` (R,) bool robots: the best so far perturbed with
-    restart_scale (the thesis's); with restart_fresh_every every m-th restart of an order starts from the
-    task's straight line from the current state instead, and with restart_growth the noise grows per restart."""
+    """(means (R, n, 4), new keys) of the ``restarts`` (R,) bool robots: every restart_fresh_every-th restart of an
+    order (default: each) the task's straight line from the current state, the others the best so far, perturbed
+    with restart_scale (growing by restart_growth a restart of the order)."""
     cfg = fleet.cfg
     base = opt.best
     if cfg.restart_fresh_every:
@@ -347,7 +347,7 @@ def _restart_means(fleet: Fleet, fs: FleetState, rb: Robots, opt: OptState, keys
             line = np.asarray(base).copy()
             for r in np.nonzero(anew)[0]:
                 line[r] = _straight(fleet, fs.task, rb.x[r], r, fs.actions[r])
-            base = jnp.where(jnp.asarray(anew)[:, None, None], jnp.asarray(line, jnp.float32), base)
+            base = _pick_rows(jnp.asarray(anew), jnp.asarray(line, jnp.float32), base)   # compiled in warm_up
     if cfg.restart_growth == 1.0:
         return _perturb(keys, base, cfg.restart_scale, cfg.opt, restarts)
     scale = np.minimum(cfg.restart_scale * cfg.restart_growth ** rb.restarts.astype(float), cfg.restart_scale_max)
@@ -706,6 +706,8 @@ def warm_up(fleet: Fleet, fs: FleetState) -> None:
         _draws(fs.keys)
     world_checks(fleet, fs, rb.x)
     _pick_rows(jnp.asarray(none), (fs.opt, fs.stall, fs.keys), (fs.opt, fs.stall, fs.keys))   # a refill's
+    if fleet.cfg.restart_fresh_every:   # a restart from the straight line
+        _pick_rows(jnp.asarray(none), fs.opt.best, fs.opt.best)
 
 
 def initial_checks(fleet: Fleet, fs: FleetState) -> tuple[FleetState, list]:
