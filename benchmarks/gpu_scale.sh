@@ -49,11 +49,14 @@
 #                     ($OUT/train_data.tgz.part*: cat them | tar xz; data/<kind>/parts.jsonl holds each part's wall) and,
 #                     when it finished, $OUT/train/report.json (its "generation": the wall each kind cost) and plots;
 #                     TRAIN_PRESET (default ch5; e.g. heavy, in /root/train_heavy) and TRAIN_LIMIT (60 s) set the orders,
-#                     TRAIN_COSTS (default ch4; ch5: the thesis's ch. 5 weights with the blocker term) their planner's costs
+#                     TRAIN_COSTS (default ch4; ch5: the thesis's ch. 5 weights with the blocker term) their planner's costs;
+#                     the checkpoint, once trained, as $OUT/train_ckpt.tgz
 #   STAGES=ch5big     issue 12 §2 past the thesis's 30 robots: experiments/ch5_fleet.py's --big cells C5_BIG (default
 #                     1000:1,1000:100: 1 000 robots, one simulated operator, and one per 10) × C5_N (1000: one order a
 #                     robot, all at once) ch5 orders of C5_LIMIT (30) s, planning clock 0.2 s, C5_PLANNERS (default
-#                     pgf,or-hitl-adaptive,autonomous; PGF with results/ch5_predictor_gpu/ckpt),
+#                     pgf,or-hitl-adaptive,autonomous; PGF with C5_PREDICTOR, default results/ch5_predictor_gpu/ckpt;
+#                     /root/train: the checkpoints STAGES=train made on this machine, e.g. with TRAIN_COSTS=ch5 beside
+#                     C5_EXTRA="--costs ch5", whose costs must match the checkpoint's),
 #                     C5_PQ (default --plan-while-queued; C5_PQ= drops it), on mjx-warp, C5_EXTRA (more arguments,
 #                     e.g. "--max-help 2"); C5_SIZES (e.g. 1,5,10,20,30): Fig. 5.5's one-operator sizes as operator
 #                     teams (--teams: ceil(C5_N/s) fleets of each size s side by side, one run a planner; C5_BIG= then
@@ -165,10 +168,12 @@ train)
   tr '\r' '\n' < "$OUT/train.log" | quiet /dev/stdin 15
   mkdir -p "$OUT/train" && cp "$TD"/report.json "$TD"/*.png "$OUT/train/" 2>/dev/null
   # the generated data (event logs, parts' walls) in pieces of 15 MB: train again on the CPU from them
-  tar czf - -C "$TD" data | split -b 15M - "$OUT/train_data.tgz.part";;
+  tar czf - -C "$TD" data | split -b 15M - "$OUT/train_data.tgz.part"
+  # the checkpoints (auto/, human/; < 1 MB) once trained: $TD is STAGES=ch5big's C5_PREDICTOR on this machine
+  [ -d "$TD/human" ] && tar czf "$OUT/train_ckpt.tgz" -C "$TD" auto human;;
 ch5big)
   C5=/root/c5; mkdir -p "$C5"; NAME=${C5_NAME:-ch5_fleet_R1000}
-  stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor results/ch5_predictor_gpu/ckpt \
+  stage ch5big "${C5_S:-540}" python3 experiments/ch5_fleet.py --predictor "${C5_PREDICTOR:-results/ch5_predictor_gpu/ckpt}" \
     --sizes "${C5_SIZES:-}" ${C5_SIZES:+--teams --orders "${C5_N:-1000}"} \
     --big "${C5_BIG-1000:1,1000:100}" --big-orders "${C5_N:-1000}" --planners "${C5_PLANNERS:-pgf,or-hitl-adaptive,autonomous}" \
     ${C5_PQ---plan-while-queued} --backend mjx-warp --time-limit "${C5_LIMIT:-30}" --planning-clock 0.2 --out "$C5" --name "$NAME" ${C5_EXTRA:-} \
