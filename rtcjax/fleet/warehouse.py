@@ -462,12 +462,9 @@ def run_warehouse(cfg: WarehouseConfig, out: Path, resume: bool = False, log: Ca
         from ..predict.train import Gain, PredictorError
 
         try:
-            gain = Gain(Path(cfg.predictor))
+            gain = Gain(Path(cfg.predictor), costs=cfg.costs, user="this warehouse")
         except PredictorError as e:
             raise WarehouseError(f"--predictor: {e}") from None
-        if gain.costs != cfg.costs:   # its features and targets are costs: another weighting is another scale
-            raise WarehouseError(f"--predictor: {cfg.predictor} was trained on runs with {gain.costs} costs; this "
-                                 f"warehouse plans with {cfg.costs} costs (--costs {gain.costs}, or train on {cfg.costs})")
     if cfg.planning_clock_s is not None:
         clock = call_clock(cfg.planning_clock_s)
     try:

@@ -224,14 +224,20 @@ class Predictor:
 class Gain:
     """The PGF bid: φ_auto(x) − φ_human(x), predicted cost without help minus with help (cost units).
 
-    ``Gain(folder)`` loads ``folder/auto`` and ``folder/human`` (as `rtc train` writes them).
+    ``Gain(folder)`` loads ``folder/auto`` and ``folder/human`` (as `rtc train` writes them); ``costs`` (a
+    `rtcjax.optim.costs.COST_PRESETS` name, or None for any): the weights the caller plans with, refused unless
+    the predictors were trained on runs with the same (their features and targets are costs: other weights are
+    another scale); ``user`` names the caller in that message ("this warehouse", "this sweep").
     """
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, costs: str | None = None, user: str = "this run"):
         self.auto, self.human = Predictor(Path(folder) / "auto"), Predictor(Path(folder) / "human")
         if self.auto.costs != self.human.costs:
             raise PredictorError(f"{folder}: φ_auto was trained on {self.auto.costs} costs, φ_human on {self.human.costs}")
         self.costs = self.auto.costs
+        if costs is not None and costs != self.costs:
+            raise PredictorError(f"{folder} was trained on runs with {self.costs} costs; {user} plans with {costs} "
+                                 f"costs (--costs {self.costs}, or train on {costs})")
 
     def __call__(self, x) -> np.ndarray:
         return self.auto(x) - self.human(x)

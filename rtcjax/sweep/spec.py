@@ -278,11 +278,9 @@ def _check_predictor(path: str, given: str, costs: str = "ch4") -> str:
     from ..predict.train import Gain, PredictorError
 
     try:
-        gain = Gain(Path(path))
+        Gain(Path(path), costs=costs, user="this sweep")
     except PredictorError as e:
         raise SpecError(f"predictor {given!r}: {e}") from None
-    if gain.costs != costs:
-        raise SpecError(f"predictor {given!r}: trained on runs with {gain.costs} costs; this sweep plans with {costs}")
     h = hashlib.sha256()
     for kind in ("auto", "human"):
         h.update((Path(path) / kind / "meta.json").read_bytes())

@@ -56,3 +56,18 @@ def test_a_checkpoint_from_before_the_option_reads_as_ch4(tmp_path):
     del meta["costs"]
     meta_file.write_text(json.dumps(meta))
     assert Predictor(tmp_path / "pred" / "auto").costs == "ch4"
+
+
+def test_a_sweep_refuses_a_predictor_of_other_costs_with_the_warehouses_words(tmp_path):
+    from rtcjax.sweep.spec import SpecError, parse
+
+    _predictors(tmp_path / "pred")
+    text = (f'kind = "warehouse"\nbackend = "native"\npredictor = "{tmp_path / "pred"}"\ncosts = "{{}}"\n'
+            '[grid]\nplanners = ["pgf"]\nrobots = [1]\norders = 1\nseeds = [0]\npresets = ["ch5"]\n')
+    assert {c.config.get("costs", "ch4") for c in parse(text.format("ch4")).cells} == {"ch4"}   # ch4: the old keys
+    with pytest.raises(SpecError, match="trained on runs with ch4 costs; this sweep plans with ch5 costs"):
+        parse(text.format("ch5"))
+    with pytest.raises(WarehouseError, match="trained on runs with ch4 costs; this warehouse plans with ch5 costs"):
+        run_warehouse(WarehouseConfig(robots=1, orders=1, preset="ch5", planner="pgf", predictor=str(tmp_path / "pred"),
+                                      costs="ch5", backend="native"), tmp_path / "w")
+    assert Gain(tmp_path / "pred", costs="ch4").costs == "ch4"
