@@ -10,7 +10,7 @@ stopping); training (flax + optax, orbax checkpoints in ``OUT/ckpt/{auto,human}`
 Writes ``results/ch5_predictor.md``, ``ch5_predictor_scatter.png``, ``ch5_predictor_learning.png``.
 
   python experiments/ch5_predictor.py [--auto 150] [--human 60] [--time-limit 30] [--planning-clock 0.2]
-      [--robots 16] [--epochs 300] [--seed 0] [--backend native] [--out results/ch5_predictor]
+      [--robots 16] [--epochs 300] [--seed 0] [--backend native] [--costs ch4|ch5] [--out results/ch5_predictor]
 
 Thesis scale: --auto 4000 --human 1500 (on a many-core host or a GPU: --backend auto).
 """
@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rtcjax.bench.rollout import hardware
+from rtcjax.optim.costs import COST_PRESETS
 from rtcjax.fleet.training import THESIS_RMSE, generate, generation_walls, plot_learning, plot_scatter
 from rtcjax.predict.evaluate import current_total, measured_gain
 from rtcjax.predict.features import HORIZON, build, split
@@ -75,6 +76,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--backend", default="native")
     ap.add_argument("--preset", default="ch5", help="scene preset of the generated orders (rtcjax.scene.random.PRESETS)")
+    ap.add_argument("--costs", default="ch4", choices=COST_PRESETS, help="the data's planner cost weights (ch5: the "
+                    "thesis's ch. 5, with the blocker term; must be those the data was generated with)")
     ap.add_argument("--out", type=Path, default=Path("results/ch5_predictor"))
     ap.add_argument("--report", type=Path, default=Path("results/ch5_predictor.md"))
     ap.add_argument("--gain-horizons", default="10,30,50", help="horizons (iterations) of the measured-gain table")
@@ -91,7 +94,7 @@ def main() -> None:
         events = generate(args.out, kind, n, args.seed, args.robots, args.time_limit, args.backend,
                           progress=lambda c, kind=kind: print(f"φ_{kind}: {c['orders']}/{c['total']} orders", flush=True),
                           preset=args.preset, planning_clock_s=clock, sample_help=args.sample_help,
-                          hardware=hardware())
+                          hardware=hardware(), costs=args.costs)
         gen_s[kind] = time.perf_counter() - t
         data[kind] = (build([events], human=(kind == "human")), events)
     # what each kind's data cost, over all its parts (a part may have run on another machine, e.g. a GPU's)
@@ -101,7 +104,7 @@ def main() -> None:
     for kind, (ds, events) in data.items():
         trval, test = split(ds, args.test_fraction, args.seed + 1000)    # held-out problems
         meta = train(trval, ckpt, kind, ModelConfig(dropout=0.1 if kind == "human" else 0.0),
-                     TrainConfig(epochs=args.epochs, seed=args.seed),
+                     TrainConfig(epochs=args.epochs, seed=args.seed), costs=args.costs,
                      progress=lambda e, a, b, kind=kind: print(f"φ_{kind} epoch {e}: train {a:.1f} val {b:.1f}", flush=True)
                      if e % 25 == 0 else None)
         p = Predictor(ckpt / kind)
@@ -148,7 +151,9 @@ def main() -> None:
         f"{100 * args.test_fraction:.0f} % of the problems are held out as the test set below; the rest is split 80/20 "
         "for early stopping (validation). Features and targets as the thesis: [n_obj, (c_d, c_f, c_b) at i−2, i−1, i] → "
         "total cost 10 iterations later (an order solved before then: its final cost); the networks learn the change "
-        "from the current total (`ModelConfig.residual`).",
+        "from the current total (`ModelConfig.residual`). "
+        + ("**Cost weights: the thesis's chapter 5** (`--costs ch5`: w_g 4000, forces over 40 N, the blocker term "
+           "c_b)." if args.costs == "ch5" else "Cost weights: chapter 4's (`--costs ch4`; its c_b is 0)."),
         "",
         f"Hardware of this run: {hardware_line()}. Its wall: {summary['wall_s']:.0f} s (generation in it: φ_auto "
         f"{a['gen_wall_s']:.0f} s, φ_human {h['gen_wall_s']:.0f} s).",
