@@ -97,7 +97,8 @@ def solve_cmd(
     max_iterations: Optional[int] = typer.Option(None, help="optimiser iterations per scene before it fails"),
     update: str = typer.Option("greedy", help="optimiser update: greedy (thesis) or mppi"),
     samples: int = typer.Option(15, help="noisy samples per iteration (k)"),
-    costs: str = typer.Option("ch4", help="cost preset: ch4 or ch5"),
+    costs: str = typer.Option("ch4", help="cost preset: ch4 or ch5 (the thesis's ch. 5 weights as written; "
+                              "its feasibility test is rarely met with this gripper: benchmarks/RESULTS.md Session 45)"),
     settings: list[str] = typer.Option([], "--set", help="trajectory-optimisation planners: a planner setting KEY=VALUE "
                                        "(repeatable; rtcjax.optim.planners.PlannerConfig, e.g. restart_growth=1.5)"),
     out: Optional[Path] = typer.Option(None, "--out", help="folder: one <scene stem>.json per scene and summary.json"),

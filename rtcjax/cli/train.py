@@ -31,7 +31,8 @@ def train_cmd(
     backend: str = typer.Option("auto", help="auto, native, mjx or mjx-warp"),
     preset: str = typer.Option("ch5", help="scene preset of the generated orders (ch5 as the thesis; heavy, … where help matters more)"),
     costs: str = typer.Option("ch4", help="the fleets' cost weights: ch4, or ch5 (thesis ch. 5: w_g 4000, 40 N, the "
-                              "blocker term c_b); a warehouse using the predictor must plan with the same"),
+                              "blocker term c_b; its feasibility test, total ≤ 20, is rarely met with this gripper: benchmarks/RESULTS.md "
+                              "Session 45); a warehouse using the predictor must plan with the same"),
     part_s: float = typer.Option(None, "--part-s", help="stop the data generation after this many wall seconds (exit 3); "
                                  "the same command continues it"),
     out: Path = typer.Option(..., "--out", help="folder: data/, auto/, human/ (orbax checkpoints), report.json, *.png"),

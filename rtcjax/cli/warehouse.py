@@ -49,7 +49,8 @@ def warehouse_cmd(
                               "each) or SIZExCOUNT items in robot order, e.g. 1x10,5x4 (--robots 30 --operators 14); "
                               "default: every operator serves every robot"),
     costs: str = typer.Option("ch4", help="the planner's cost weights: ch4, or ch5 (thesis ch. 5: w_g 4000, forces over "
-                              "40 N, the blocker term c_b = 450 an object in the hand, feasible at ≤ 20)"),
+                              "40 N, the blocker term c_b = 450 an object in the hand, feasible at ≤ 20: rarely met with this gripper, "
+                              "benchmarks/RESULTS.md Session 45)"),
     world_noise: float = typer.Option(0.0, help="world velocity-noise std (m/s); 0 = none"),
     world: str = typer.Option("planar", help="the executing world: planar or 3d"),
     mismatch: str = typer.Option(None, help="world model error, e.g. mass=1.2,friction=0.8"),

@@ -44,7 +44,13 @@ class CostConfig:
 
     @classmethod
     def preset(cls, name: str) -> "CostConfig":   # the names: COST_PRESETS
-        """'ch4' (default values) or 'ch5' (thesis chapter 5)."""
+        """'ch4' (default values) or 'ch5' (thesis chapter 5, its numbers as written).
+
+        With this gripper 'ch5' is far harder than the thesis's chapter 5 reads: feasible needs total ≤ 20 at
+        4000 per metre, the end-effector point within 5 mm of the goal's centre (a goal of radius 0.03 m resting on
+        the palm sits 35 mm short of it) and no contact over 40 N (the object sensors count the gripper's contacts too).
+        16 ch5 scenes, native, 100 iterations: 0 solved against 15 with 'ch4' (benchmarks/RESULTS.md Session 45).
+        """
         if name == "ch4":
             return cls()
         if name == "ch5":
