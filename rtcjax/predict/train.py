@@ -237,7 +237,7 @@ class Gain:
         self.costs = self.auto.costs
         if costs is not None and costs != self.costs:
             raise PredictorError(f"{folder} was trained on runs with {self.costs} costs; {user} plans with {costs} "
-                                 f"costs (--costs {self.costs}, or train on {costs})")
+                                 f"costs (plan with {self.costs}, or train on {costs})")
 
     def __call__(self, x) -> np.ndarray:
         return self.auto(x) - self.human(x)
