@@ -73,15 +73,17 @@ class Bidding:
         earliest time a robot outside the windows could still bid; +inf when none can), earliest close first.
 
         ``alone``: no robot outside the windows is left at all (a fleet of one, or the last order running):
-        nobody can join, so each window closes at its last bid instead of waiting out its span.
+        nobody can join, so each window closes at its last bid instead of waiting out its span, as soon as the
+        horizon (robots that plan on through their windows learn the outcome on their own timelines) has passed
+        that bid.
         """
         out = []
         for w in sorted(self.windows, key=lambda w: w.close_s):
-            if w.close_s > horizon_s or (team is not None and w.team != team):
+            close = max(t for t, _ in w.bids.values()) if alone else w.close_s
+            if close > horizon_s or (team is not None and w.team != team):
                 continue
             self.windows.remove(w)
-            if alone:
-                w.close_s = max(t for t, _ in w.bids.values())
+            w.close_s = close
             winner = min(w.bids, key=lambda r: (-w.bids[r][1], w.bids[r][0], r))
             out.append(Outcome(w.close_s, winner, tuple(sorted(set(w.bids) - {winner})),
                                {r: max(0.0, w.close_s - t) for r, (t, _) in w.bids.items()}))

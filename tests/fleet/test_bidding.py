@@ -97,15 +97,28 @@ def test_with_no_robot_left_to_join_a_window_closes_at_its_last_bid():
     assert (w.winner, w.close_s) == (1, 5.5) and w.waits == pytest.approx({0: 0.5, 1: 0.0})
 
 
-def test_a_lone_pgf_robot_waits_for_no_window():
-    cfg = load("pgf", {"time_limit": 3.0, "ask_min_iterations": 1000})
+def test_with_no_robot_left_to_join_a_window_closes_once_every_bidder_has_reached_its_last_bid():
+    # bidders that plan on through their window hear its outcome on their own timelines: not before the last bid
+    b = Bidding(2.0)
+    b.bid(0, 5.0, 3.0)
+    b.bid(1, 5.5, 9.0)
+    assert b.due(5.4, alone=True) == []             # robot 0's time is still before robot 1's bid
+    (w,) = b.due(5.6, alone=True)                    # long before the span's close at 7.0
+    assert (w.winner, w.close_s) == (1, 5.5) and w.waits == pytest.approx({0: 0.5, 1: 0.0})
+
+
+@pytest.mark.parametrize("queued", [False, True], ids=["waits", "plans-while-queued"])
+def test_a_lone_pgf_robot_waits_for_no_window(queued):
+    cfg = load("pgf", {"time_limit": 3.0, "ask_min_iterations": 1000, "plan_while_queued": queued})
     run = FleetRun([WALLED], cfg, "native", seed=0, clock=ticking(0.05), operator=SimulatedOperator(seed=0, backend="native"),
                    orders=[1], gain=lambda x: np.full(len(x), 30.0))
-    windows = []
-    run.on_window = windows.append
+    windows, seen = [], []
+    run.on_window = lambda w: (windows.append(w), seen.append(run.now_s(0)))
     (res,) = run.run()
     assert windows and all(w.waits == {0: 0.0} for w in windows)
     assert res.human_inputs >= 1 and res.queued_time_s == 0.0
+    # planning on or not, nobody can join its window: it is served at its bid, not 2 s of planning later
+    assert all(t - w.close_s < 0.5 for w, t in zip(windows, seen)) and res.queued_planning_s < 0.5
 
 
 def test_a_push_in_progress_draws_no_sampled_request_and_its_iterations_are_tagged_push():
