@@ -92,14 +92,6 @@ def seeds_table(folder: Path) -> int:
     return 0
 
 
-def _mcnemar(b: int, c: int) -> float:
-    """Exact two-sided McNemar p for b and c discordant pairs."""
-    from math import comb
-
-    n, k = b + c, min(b, c)
-    return 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
-
-
 def _p(p: float) -> str:
     return f"{p:.3f}" if p >= 0.001 else "< 0.001"
 
@@ -109,6 +101,8 @@ def compare(specs: list[str]) -> int:
     condition the files share: per variant the robots solved, failed, with ≥ 20 iterations or failed, the iterations
     and restarts in all, and against the reference, robot by robot on the same scenes, the orders only one solved
     (exact McNemar p). Conditions are pooled in a last row per variant."""
+    from rtcjax.sweep.results import exact_mcnemar
+
     runs = []
     for spec in specs:
         label, eq, path = spec.partition("=")
@@ -137,10 +131,10 @@ def compare(specs: list[str]) -> int:
             for i, v in enumerate((len(per), solved, len(per) - solved, slow, its, rst, only, only_ref)):
                 pooled[label][i] += v
             counted[label] &= rst_cell != "—"
-            vs = "—" if label == ref_label else f"{only} : {only_ref} ({_p(_mcnemar(only, only_ref))})"
+            vs = "—" if label == ref_label else f"{only} : {only_ref} ({_p(exact_mcnemar(only, only_ref))})"
             print(f"| {cond} | {label} | {solved}/{len(per)} | {len(per) - solved} | {slow} | {its} | {rst_cell} | {vs} |")
     for label, (n, solved, failed, slow, its, rst, only, only_ref) in pooled.items():
-        vs = "—" if label == ref_label else f"{only} : {only_ref} ({_p(_mcnemar(only, only_ref))})"
+        vs = "—" if label == ref_label else f"{only} : {only_ref} ({_p(exact_mcnemar(only, only_ref))})"
         print(f"| all | {label} | {solved}/{n} | {failed} | {slow} | {its} | {rst if counted[label] else '—'} | {vs} |")
     return 0
 

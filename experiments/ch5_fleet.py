@@ -41,7 +41,7 @@ import numpy as np
 
 from rtcjax.fleet.warehouse import EventLog, WarehouseConfig, ci95, run_warehouse, summarise
 from rtcjax.optim.costs import COST_PRESETS
-from rtcjax.sweep.results import hardware_line
+from rtcjax.sweep.results import exact_mcnemar, hardware_line
 
 PLANNERS = ("pgf", "or-hitl-adaptive")
 LABEL = {"pgf": "PGF", "or-hitl-adaptive": "OR-HITL (Adaptive)", "autonomous": "Autonomous (no help; context)"}
@@ -128,11 +128,7 @@ def mcnemar(a: dict, b: dict) -> tuple[int, int, float]:
     both = sorted(set(a) & set(b))
     x = sum(bool(a[o]["success"]) and not b[o]["success"] for o in both)
     y = sum(bool(b[o]["success"]) and not a[o]["success"] for o in both)
-    n = x + y
-    if n == 0:
-        return x, y, 1.0
-    tail = sum(math.comb(n, k) for k in range(0, min(x, y) + 1)) / 2 ** n
-    return x, y, min(1.0, 2 * tail)
+    return x, y, exact_mcnemar(x, y)
 
 
 def paired(a: dict, b: dict, key: str) -> tuple[float, float]:

@@ -17,6 +17,14 @@ def ci95(xs) -> float:
     return 1.96 * statistics.stdev(xs) / math.sqrt(len(xs))
 
 
+def exact_mcnemar(b: int, c: int) -> float:
+    """Exact two-sided McNemar p-value of b and c discordant pairs (binomial, p = ½; 1 when there are none)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    return min(1.0, 2 * sum(math.comb(n, k) for k in range(min(b, c) + 1)) / 2 ** n)
+
+
 def mean_sd(xs) -> str:
     """"μ ± σ" of ``xs`` to one decimal (the thesis tables' form); "–" when empty, σ 0 for one value."""
     xs = list(xs)
